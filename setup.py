@@ -1,0 +1,36 @@
+"""ament_python package skate_ros (also pip-installable; ./skate does that into .venv)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'skate_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='skate_ros developers',
+    maintainer_email='skate_ros@example.org',
+    description='Real-time estimation on a caster board, with a speed-wobble warning monitor.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'skate-ros = skate_ros.cli.main:main',
+            'mocap_bridge = skate_ros.nodes.mocap_bridge:main',
+            'estimator = skate_ros.nodes.estimator:main',
+            'wobble_monitor = skate_ros.nodes.wobble_monitor:main',
+            'recorder = skate_ros.nodes.recorder:main',
+            'player = skate_ros.nodes.player:main',
+            'natnet_server = skate_ros.natnet.server:main',
+            'wearable_example = skate_ros.nodes.wearable_example:main',
+        ],
+    },
+)
