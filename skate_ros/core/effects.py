@@ -1,0 +1,141 @@
+"""Effects the reduced caster-board model lacks, as named, parameterised terms.
+
+A *dynamic* effect is a generalized force along ``u`` (its power divided by ``u``) added to
+``Q_extra``; a *measurement* effect changes what the sensors record. Names, parameters and
+formulas follow docs/MODEL.md; ``s_i = u / cos(alpha_i)`` is wheel ``i``'s rolling speed.
+
+Every effect is a frozen dataclass with its SI parameters as fields, so it serialises to the
+``{"kind": ..., "parameters": {...}}`` objects of ``analyze --json`` and back.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+
+from .errors import ParameterError
+from .params import from_mapping, spec
+
+GRAVITY_MPS2 = 9.81
+
+
+@dataclass(frozen=True)
+class Effect:
+    kind: ClassVar[str] = ''
+    is_dynamic: ClassVar[bool] = True
+
+    def as_dict(self) -> dict[str, Any]:
+        params = {k: (list(v) if isinstance(v, tuple) else v)
+                  for k, v in dataclasses.asdict(self).items()}
+        return {'kind': self.kind, 'parameters': params}
+
+
+@dataclass(frozen=True)
+class ViscousRolling(Effect):
+    """Viscous rolling resistance ``-c_v s_i`` at each wheel, along its rolling direction."""
+
+    kind: ClassVar[str] = 'rolling_resistance_viscous'
+    c_v: float = field(metadata=spec('N s/m', 'nonnegative'))
+
+    def generalized_force(self, kin):
+        # power -c_v s_i^2 per wheel, divided by u
+        return -self.c_v * kin.u * (1.0 / np.cos(kin.alpha1) ** 2 + 1.0 / np.cos(kin.alpha2) ** 2)
+
+
+@dataclass(frozen=True)
+class CoulombRolling(Effect):
+    """Coulomb rolling resistance of constant magnitude ``f_c`` at each wheel."""
+
+    kind: ClassVar[str] = 'rolling_resistance_coulomb'
+    f_c: float = field(metadata=spec('N', 'nonnegative'))
+
+    def generalized_force(self, kin):
+        return -self.f_c * np.sign(kin.u) * (1.0 / np.abs(np.cos(kin.alpha1))
+                                            + 1.0 / np.abs(np.cos(kin.alpha2)))
+
+
+@dataclass(frozen=True)
+class AeroDrag(Effect):
+    """Quadratic drag ``-c_d |V| V`` on the centre (rider and board)."""
+
+    kind: ClassVar[str] = 'aero_drag'
+    c_d: float = field(metadata=spec('kg/m', 'nonnegative'))
+
+    def generalized_force(self, kin):
+        return -self.c_d * np.abs(kin.u) * kin.u * (1.0 + kin.a ** 2) ** 1.5
+
+
+@dataclass(frozen=True)
+class GroundSlope(Effect):
+    """A ground plane tilted by ``angle_rad``, descending towards world ``direction_rad``."""
+
+    kind: ClassVar[str] = 'ground_slope'
+    angle_rad: float = field(metadata=spec('rad'))
+    direction_rad: float = field(metadata=spec('rad'))
+
+    def validate(self, where: str) -> None:
+        if abs(self.angle_rad) >= np.pi / 2:
+            raise ParameterError(f'{where}: angle_rad must be within +-pi/2, got {self.angle_rad}')
+
+    def generalized_force(self, kin):
+        f = kin.board.mass_kg * GRAVITY_MPS2 * np.sin(self.angle_rad)
+        rel = self.direction_rad - kin.theta  # world direction seen from the board frame
+        return f * np.cos(rel) + kin.a * f * np.sin(rel)  # Q = F_x + a F_y
+
+
+@dataclass(frozen=True)
+class YawDamping(Effect):
+    """A yaw torque ``-c_yaw omega`` (e.g. scrubbing of the wheels' contact patches)."""
+
+    kind: ClassVar[str] = 'yaw_damping'
+    c_yaw: float = field(metadata=spec('N m s/rad', 'nonnegative'))
+
+    def generalized_force(self, kin):
+        return -self.c_yaw * kin.b ** 2 * kin.u
+
+
+@dataclass(frozen=True)
+class MarkerOffset(Effect):
+    """Both toe markers sit at their caster joint plus ``offset_m`` (board frame x, y), m."""
+
+    kind: ClassVar[str] = 'marker_offset'
+    is_dynamic: ClassVar[bool] = False
+    offset_m: tuple = field(metadata=spec('m', 'list:finite'))
+
+    def validate(self, where: str) -> None:
+        if len(self.offset_m) != 2:
+            raise ParameterError(f'{where}: offset_m must be [x, y], got {list(self.offset_m)}')
+
+
+@dataclass(frozen=True)
+class ForceTimeOffset(Effect):
+    """The force channel records the true force delayed: ``F_rec(t) = F_N(t - dt_s)``."""
+
+    kind: ClassVar[str] = 'force_time_offset'
+    is_dynamic: ClassVar[bool] = False
+    dt_s: float = field(metadata=spec('s'))
+
+
+EFFECT_TYPES: dict[str, type[Effect]] = {
+    cls.kind: cls for cls in (ViscousRolling, CoulombRolling, AeroDrag, GroundSlope, YawDamping,
+                              MarkerOffset, ForceTimeOffset)}
+
+
+def effect_from_dict(obj: Mapping[str, Any], where: str = 'effect') -> Effect:
+    """``{"kind": ..., "parameters": {...}}`` -> the effect, validated by name."""
+    if not isinstance(obj, Mapping) or 'kind' not in obj:
+        raise ParameterError(f'{where}: expected {{"kind": ..., "parameters": {{...}}}}, got {obj!r}')
+    kind = obj['kind']
+    if kind not in EFFECT_TYPES:
+        raise ParameterError(f'{where}: unknown effect kind {kind!r}; known: {sorted(EFFECT_TYPES)}')
+    extra = sorted(set(obj) - {'kind', 'parameters'})
+    if extra:
+        raise ParameterError(f'{where}: unknown key(s) {extra}')
+    return from_mapping(EFFECT_TYPES[kind], obj.get('parameters', {}), f'{where} ({kind})')
+
+
+def find_effect(effects, kind: str):
+    """The first effect of ``kind`` in ``effects``, or None."""
+    return next((e for e in effects if e.kind == kind), None)

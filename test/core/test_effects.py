@@ -1,0 +1,60 @@
+"""Each effect's generalized force equals its power divided by u, computed independently."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from skate_ros.core.caster import BoardParams, Kinematics, no_slip_coefficients
+from skate_ros.core.effects import (AeroDrag, CoulombRolling, GroundSlope, ViscousRolling,
+                                    YawDamping, effect_from_dict)
+from skate_ros.core.errors import ParameterError
+
+BOARD = BoardParams.from_config()
+RNG = np.random.default_rng(7)
+N = 50
+U = RNG.uniform(-3.0, 3.0, N)
+THETA = RNG.uniform(-math.pi, math.pi, N)
+A1, A2 = RNG.uniform(-0.5, 0.5, N), RNG.uniform(-0.5, 0.5, N)
+a, b, _, _ = no_slip_coefficients(A1, A2, 0.0, 0.0, BOARD.half_wheelbase_m)
+KIN = Kinematics(u=U, theta=THETA, alpha1=A1, alpha2=A2, a=a, b=b, board=BOARD)
+S1, S2 = U / np.cos(A1), U / np.cos(A2)  # wheel rolling speeds
+V = a * U
+OMEGA = b * U
+
+
+@pytest.mark.parametrize('effect, power', [
+    (ViscousRolling(c_v=2.0), -2.0 * (S1 ** 2 + S2 ** 2)),
+    (CoulombRolling(f_c=3.0), -3.0 * (np.abs(S1) + np.abs(S2))),
+    (AeroDrag(c_d=0.4), -0.4 * np.hypot(U, V) ** 3),
+    (YawDamping(c_yaw=0.5), -0.5 * OMEGA ** 2),
+])
+def test_generalized_force_is_power_over_speed(effect, power):
+    assert np.allclose(effect.generalized_force(KIN) * U, power, rtol=1e-12, atol=1e-12)
+
+
+def test_slope_force_does_the_work_of_gravity():
+    slope = GroundSlope(angle_rad=0.02, direction_rad=0.7)
+    f = BOARD.mass_kg * 9.81 * math.sin(0.02)
+    # world velocity of the centre, dotted with the world force
+    vx = U * np.cos(THETA) - V * np.sin(THETA)
+    vy = U * np.sin(THETA) + V * np.cos(THETA)
+    power = f * (math.cos(0.7) * vx + math.sin(0.7) * vy)
+    assert np.allclose(slope.generalized_force(KIN) * U, power, rtol=1e-12, atol=1e-12)
+
+
+def test_effects_round_trip_through_their_json_form():
+    for effect in (ViscousRolling(2.0), GroundSlope(0.01, 1.0)):
+        assert effect_from_dict(effect.as_dict()) == effect
+
+
+@pytest.mark.parametrize('obj, message', [
+    ({'kind': 'magic_drag', 'parameters': {}}, "unknown effect kind 'magic_drag'"),
+    ({'kind': 'aero_drag', 'parameters': {'cd': 1.0}}, r"unknown parameter\(s\) \['cd'\]"),
+    ({'kind': 'aero_drag', 'parameters': {'c_d': -1.0}}, 'c_d must be non-negative'),
+    ({'kind': 'marker_offset', 'parameters': {'offset_m': [0.1]}}, r'offset_m must be \[x, y\]'),
+])
+def test_bad_effects_are_rejected_by_name(obj, message):
+    with pytest.raises(ParameterError, match=message):
+        effect_from_dict(obj)
