@@ -87,3 +87,47 @@ class Session:
     @property
     def has_force(self) -> bool:
         return bool(np.isfinite(self.force_n).any())
+
+
+# Order of the sinusoid-fit parameters (Ito's Table 1) wherever they travel as a vector.
+SINE_FIT_KEYS = ('f_hz', 'phi1_rad', 'phi2_rad', 'phiF_rad', 'A1_rad', 'A2_rad', 'FA_N', 'TA_Nm')
+
+
+@dataclass
+class BoardEstimate:
+    """What the online estimator knows after one mocap frame. Every float is finite.
+
+    Attributes:
+        stamp_s: stamp of the mocap frame behind this estimate (session/ROS clock), s.
+        frame_number: that frame's number.
+        state: (6,) ``[x, y, theta, u, v, omega]`` (m, m, rad, m/s, m/s, rad/s), world pose and
+            board-frame velocity.
+        state_cov: (6, 6) covariance of ``state``.
+        wheel_angles: (2,) ``alpha_1, alpha_2``, rad; ``wheel_rates`` (2,) rad/s;
+            ``wheel_angle_sigma`` (2,) 1-sigma, rad.
+        force_n, force_sigma_n: lateral force F_N estimate and 1-sigma, N.
+        force_measured: False when the force channel is missing and F_N is inferred.
+        torque_nm, torque_sigma_nm: the unmeasured yaw moment T and its 1-sigma, N m.
+        fit: (8,) sinusoid-fit parameters in the order of SINE_FIT_KEYS (SI: Hz, rad, N, N m);
+            ``fit_sigma`` (8,) their 1-sigma. ``fit_valid`` False until the window is full.
+        status: 'ok' | 'converging' | 'coasting' (no usable markers) | 'restarted'.
+        diagnostics: extra key values for /diagnostics (innovation gating counts etc.).
+    """
+
+    stamp_s: float
+    frame_number: int
+    state: np.ndarray
+    state_cov: np.ndarray
+    wheel_angles: np.ndarray
+    wheel_rates: np.ndarray
+    wheel_angle_sigma: np.ndarray
+    force_n: float
+    force_sigma_n: float
+    force_measured: bool
+    torque_nm: float
+    torque_sigma_nm: float
+    fit: np.ndarray
+    fit_sigma: np.ndarray
+    fit_valid: bool
+    status: str
+    diagnostics: dict[str, Any] = field(default_factory=dict)
