@@ -1,0 +1,15 @@
+# Wobble-monitor node: Rosatello's models at the estimated speed, and the rider warning.
+wobble_monitor:
+  ros__parameters:
+    rosatello_config: rosatello.yaml  # the parameter set of Rosatello's models
+    max_speed_mps: 15.0               # critical-speed search range
+    warning:
+      warn_speed_margin_mps: 0.5      # WARN within this of the critical wobble speed
+      lookahead_s: 1.0                # WARN when the current acceleration reaches it this soon
+      warn_real_part_per_s: -0.5      # WARN when the wobble pole's real part rises above this
+      hysteresis_mps: 0.2             # a raised level clears only this far beyond its threshold
+      hysteresis_real_part_per_s: 0.2
+      hold_s: 0.5                     # and only after staying clear this long
+      max_rate_hz: 20.0               # at most this many messages per second (changes: at once)
+      accel_time_constant_s: 0.3      # smoothing of the speed trend behind the lookahead
+      warn_below_model1_critical: false  # Model 1 (rigid rider) is marginal by construction

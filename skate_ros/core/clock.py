@@ -1,0 +1,52 @@
+"""Mapping a capture system's clock onto the ROS clock.
+
+A mocap frame is stamped on the server's clock (camera mid-exposure); the ROS graph runs on the
+host's clock. The offset between them is ``receive_time - source_time - latency`` where latency is
+never negative and usually near its minimum, so a running minimum over a window tracks the offset
+while ignoring network and scheduling jitter (the usual NTP-style lower envelope). A jump larger
+than ``reset_jump_s`` (server restarted, a looped file) resets the estimate.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+from .params import from_mapping, spec
+
+
+@dataclass(frozen=True)
+class ClockParams:
+    window: int = field(metadata=spec('frames', 'int>0', 'running-minimum window'))
+    reset_jump_s: float = field(metadata=spec('s', 'positive', 'offset jump that resets'))
+
+    @classmethod
+    def from_mapping(cls, mapping, where: str = 'clock') -> 'ClockParams':
+        return from_mapping(cls, mapping, where)
+
+
+class ClockMapper:
+    """Source-clock stamps -> host-clock stamps via a running-minimum offset estimate."""
+
+    def __init__(self, params: ClockParams):
+        self.params = params
+        self._offsets: deque[float] = deque(maxlen=params.window)
+        self.resets = 0
+
+    @property
+    def offset_s(self) -> float | None:
+        return min(self._offsets) if self._offsets else None
+
+    def map(self, source_s: float, receive_s: float) -> float:
+        """Host-clock time of the source instant ``source_s``, seen arriving at ``receive_s``."""
+        sample = receive_s - source_s
+        current = self.offset_s
+        if current is not None and abs(sample - current) > self.params.reset_jump_s:
+            self._offsets.clear()
+            self.resets += 1
+        self._offsets.append(sample)
+        return source_s + self.offset_s
+
+    def latency_s(self, source_s: float, receive_s: float) -> float:
+        """Observed delay of this frame beyond the best one in the window (jitter), s."""
+        off = self.offset_s
+        return 0.0 if off is None else receive_s - source_s - off
