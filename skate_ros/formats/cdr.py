@@ -1,8 +1,10 @@
 """CDR (de)serialization of standard ROS 2 messages without rclpy, through rosbags' typestore.
 
-The typestore is rosbags' newest ROS 2 store (``ros2_lyrical`` in rosbags 0.11.9); for every
-message type skate_ros publishes its definitions hash identically to the installed Kilted
-wheels (checked in ``test/formats/test_msgdefs.py``). Messages are rosbags dataclasses; the
+The typestore is rosbags' ``ros2_kilted`` store, the distribution of the installed wheels.
+rosbags 0.11.9 also has the newer ``ros2_lyrical``, but its sensor_msgs/PointField carries
+constants (INT64, UINT64, BOOL) the Kilted wheels lack; ``ros2_kilted`` parses identically to
+the wheels' schema text for every topic type and hashes to the same RIHS01 (checked in
+``test/formats/test_msgdefs.py``). Messages are rosbags dataclasses; the
 constructors below build the ones of ``config/topics.yaml`` from plain numbers.
 """
 from __future__ import annotations
@@ -16,7 +18,7 @@ from rosbags.typesys import Stores, get_typestore
 from ..core.errors import FormatError
 from . import msgdefs
 
-STORE = Stores.ROS2_LYRICAL
+STORE = Stores.ROS2_KILTED
 
 NS_PER_S = 1_000_000_000
 
