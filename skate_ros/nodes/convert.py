@@ -1,0 +1,188 @@
+"""The one place where ROS messages meet the core records. Layouts: docs/TOPICS.md.
+
+Nothing here publishes a NaN: a quantity that is unknown is left out of its message (or the
+message is not sent) and counted in the node's diagnostics.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+
+from ..core.interfaces import SINE_FIT_KEYS, BoardEstimate, MarkerFrame
+from ..formats import marker_cloud
+
+WHEEL_JOINTS = ('front_caster', 'rear_caster')
+# Order of /wobble/margins (documented in docs/TOPICS.md).
+MARGIN_KEYS = ('speed_mps', 'model1_margin_per_s', 'model2_margin_per_s',
+               'model1_critical_speed_mps', 'model2_critical_speed_mps',
+               'model1_speed_margin_mps', 'model2_speed_margin_mps', 'wobble_freq_hz')
+
+
+def to_time(seconds: float) -> Time:
+    sec = math.floor(seconds)
+    return Time(sec=int(sec), nanosec=min(999_999_999, int(round((seconds - sec) * 1e9))))
+
+
+def to_seconds(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def finite(*values: float) -> bool:
+    return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+
+
+# --- mocap bridge ------------------------------------------------------------------------------
+
+def marker_cloud_msg(frame: MarkerFrame, stamp_s: float, world_frame: str) -> PointCloud2:
+    data, width = marker_cloud.pack_markers(frame.positions, frame.frame_number)
+    msg = PointCloud2()
+    msg.header.stamp = to_time(stamp_s)
+    msg.header.frame_id = world_frame
+    msg.height, msg.width = 1, width
+    msg.fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=f.count)
+                  for f in marker_cloud.FIELDS]
+    msg.is_bigendian, msg.point_step = False, marker_cloud.POINT_STEP
+    msg.row_step, msg.is_dense = marker_cloud.POINT_STEP * width, True
+    msg.data = data
+    return msg
+
+
+def marker_frame_from_cloud(msg: PointCloud2, labels: tuple[str, ...],
+                            force_n: float = float('nan')) -> MarkerFrame:
+    """Raises FormatError (from the layout check) when the cloud is not ours."""
+    positions, frame_number, _ = marker_cloud.unpack_markers(
+        msg.data, msg.width, msg.point_step, msg.fields, len(labels), msg.is_bigendian,
+        msg.height)
+    return MarkerFrame(-1 if frame_number is None else int(frame_number),
+                       to_seconds(msg.header.stamp), labels, positions, force_n)
+
+
+def labels_msg(labels, force_label: str, world_frame: str) -> String:
+    return String(data=json.dumps({'labels': list(labels), 'force_label': force_label,
+                                   'world_frame': world_frame}))
+
+
+def board_pose_msg(frame: MarkerFrame, stamp_s: float, world_frame: str,
+                   roles=('board', 'front', 'rear')) -> PoseStamped | None:
+    """Centre from the board marker, heading from rear to front toe marker; None if occluded."""
+    centre, front, rear = (frame.marker(r) for r in roles)
+    if not finite(*centre, *front, *rear):
+        return None
+    yaw = math.atan2(front[1] - rear[1], front[0] - rear[0])
+    msg = PoseStamped()
+    msg.header.stamp, msg.header.frame_id = to_time(stamp_s), world_frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = map(float, centre)
+    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    return msg
+
+
+def force_msg(force_n: float, stamp_s: float, board_frame: str) -> WrenchStamped | None:
+    if not finite(force_n):
+        return None
+    msg = WrenchStamped()
+    msg.header.stamp, msg.header.frame_id = to_time(stamp_s), board_frame
+    msg.wrench.force.y = float(force_n)
+    return msg
+
+
+# --- estimator ---------------------------------------------------------------------------------
+
+def _checked(estimate: BoardEstimate) -> bool:
+    return finite(*estimate.state, *estimate.state_cov.ravel(), *estimate.wheel_angles,
+                  *estimate.wheel_rates, *estimate.wheel_angle_sigma, estimate.force_n,
+                  estimate.force_sigma_n, estimate.torque_nm, estimate.torque_sigma_nm,
+                  *estimate.fit, *estimate.fit_sigma)
+
+
+def estimate_msgs(est: BoardEstimate, world_frame: str, board_frame: str):
+    """(JointState, Odometry, WrenchStamped, Float64MultiArray) or None if anything is not finite.
+
+    Odometry: pose in ``world_frame``, twist in ``board_frame`` (u, v, omega). The covariance rows
+    are REP-147 order (x, y, z, roll, pitch, yaw) / (vx, vy, vz, wx, wy, wz); unobserved axes get
+    a large variance (1e6), not zero.
+    """
+    if not _checked(est):
+        return None
+    stamp = to_time(est.stamp_s)
+    joints = JointState()
+    joints.header.stamp, joints.header.frame_id = stamp, board_frame
+    joints.name = list(WHEEL_JOINTS)
+    joints.position = [float(v) for v in est.wheel_angles]
+    joints.velocity = [float(v) for v in est.wheel_rates]
+
+    x, y, theta, u, v, omega = (float(s) for s in est.state)
+    odom = Odometry()
+    odom.header.stamp, odom.header.frame_id = stamp, world_frame
+    odom.child_frame_id = board_frame
+    odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+    odom.pose.pose.orientation.z = math.sin(theta / 2)
+    odom.pose.pose.orientation.w = math.cos(theta / 2)
+    odom.twist.twist.linear.x, odom.twist.twist.linear.y = u, v
+    odom.twist.twist.angular.z = omega
+    cov = est.state_cov
+    pose_cov, twist_cov = np.diag([0, 0, 1e6, 1e6, 1e6, 0.0]), np.diag([0, 0, 1e6, 1e6, 1e6, 0.0])
+    pose_idx, twist_idx = [0, 1, 5], [0, 1, 5]
+    pose_cov[np.ix_(pose_idx, pose_idx)] = cov[:3, :3]
+    twist_cov[np.ix_(twist_idx, twist_idx)] = cov[3:, 3:]
+    odom.pose.covariance = [float(c) for c in pose_cov.ravel()]
+    odom.twist.covariance = [float(c) for c in twist_cov.ravel()]
+
+    wrench = WrenchStamped()
+    wrench.header.stamp, wrench.header.frame_id = stamp, board_frame
+    wrench.wrench.force.y = float(est.force_n)
+    wrench.wrench.torque.z = float(est.torque_nm)
+
+    fit = Float64MultiArray()
+    fit.layout.dim = [MultiArrayDimension(label=','.join(SINE_FIT_KEYS), size=len(SINE_FIT_KEYS),
+                                          stride=2 * len(SINE_FIT_KEYS)),
+                      MultiArrayDimension(label='value,sigma', size=2, stride=2)]
+    fit.data = [float(v) for pair in zip(est.fit, est.fit_sigma) for v in pair]
+    return joints, odom, wrench, fit
+
+
+def speed_from_odometry(msg: Odometry) -> tuple[float, float]:
+    """(stamp_s, u) from the estimator's odometry."""
+    return to_seconds(msg.header.stamp), float(msg.twist.twist.linear.x)
+
+
+# --- monitor and diagnostics -------------------------------------------------------------------
+
+def margins_msg(values: dict[str, float]) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=','.join(MARGIN_KEYS), size=len(MARGIN_KEYS),
+                                          stride=len(MARGIN_KEYS))]
+    # NaN means "no such speed" (no crossing in range); sent as -1, documented in TOPICS.md.
+    msg.data = [float(values[k]) if finite(values[k]) else -1.0 for k in MARGIN_KEYS]
+    return msg
+
+
+def key_values(values: dict) -> list[KeyValue]:
+    out = []
+    for key, value in values.items():
+        if isinstance(value, float):
+            text = f'{value:.6g}' if math.isfinite(value) else 'none'
+        else:
+            text = 'none' if value is None else str(value)
+        out.append(KeyValue(key=key, value=text))
+    return out
+
+
+def diagnostic_array(stamp_s: float, statuses: list[tuple[int, str, str, str, dict]]
+                     ) -> DiagnosticArray:
+    """statuses: (level, name, hardware_id, message, values)."""
+    msg = DiagnosticArray()
+    msg.header.stamp = to_time(stamp_s)
+    for level, name, hardware_id, message, values in statuses:
+        status = DiagnosticStatus(level=bytes([level]), name=name, hardware_id=hardware_id,
+                                  message=message)
+        status.values = key_values(values)
+        msg.status.append(status)
+    return msg
