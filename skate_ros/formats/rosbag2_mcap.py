@@ -188,19 +188,19 @@ class BagWriter:
             self._check_open()
             if topic not in self._topics:
                 raise FormatError(f'topic {topic!r} was not added (known: {sorted(self._topics)})')
+            lo, hi = self._chunk_t or (log_time_ns, log_time_ns)
+            lo, hi = min(lo, log_time_ns), max(hi, log_time_ns)
+            if hi - lo > self._span_ns:
+                # this message would stretch the open chunk past the span bound: close it first
+                self._flush_locked()
+                lo = hi = log_time_ns
             before = self._stream.tell()
             self._writer.add_message(self._topics[topic][0], log_time_ns, data, publish)
             self._counts[topic] += 1
             self._t_min = log_time_ns if self._t_min is None else min(self._t_min, log_time_ns)
             self._t_max = log_time_ns if self._t_max is None else max(self._t_max, log_time_ns)
-            if self._stream.tell() != before:
-                self._chunk_t = None  # the size bound closed a chunk (this message included)
-            else:
-                lo, hi = self._chunk_t or (log_time_ns, log_time_ns)
-                lo, hi = min(lo, log_time_ns), max(hi, log_time_ns)
-                self._chunk_t = (lo, hi)
-                if hi - lo >= self._span_ns:
-                    self._flush_locked()
+            # the size bound may have closed the chunk (this message included)
+            self._chunk_t = None if self._stream.tell() != before else (lo, hi)
 
     def flush(self) -> None:
         """Close the chunk being filled and hand it to the OS (a recorder may call this on a
