@@ -1,9 +1,7 @@
-"""Shared helpers for the NatNet tests: deterministic MarkerFrames and a real loopback server."""
+"""Deterministic MarkerFrames for the NatNet tests."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
 from skate_ros.core.interfaces import MarkerFrame
 
 LABELS = ('board', 'front', 'rear')
@@ -29,7 +27,3 @@ def float32_world(pos: np.ndarray) -> np.ndarray:
     (the Y-up swap and sign flip are exact, so only the float32 rounding remains)."""
     return np.asarray(pos, dtype=np.float32).astype(float)
 
-
-@pytest.fixture
-def frames():
-    return make_frames()

@@ -1,0 +1,175 @@
+"""The simulator and the receiver over real UDP sockets on 127.0.0.1 (ephemeral ports)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from skate_ros.core.errors import DataError, ParameterError
+from skate_ros.natnet import codec
+from skate_ros.natnet.packets import MessageId, Response
+from skate_ros.natnet.receiver import NatNetReceiver
+from skate_ros.natnet.server import FaultParams, NatNetServer, ServerParams
+from skate_ros.natnet.transport import NatNetTimeoutError
+
+from natnet_testdata import LABELS, float32_world, make_frames
+
+RATE_HZ = 500.0   # fast enough to keep the suite short, slow enough for 2 busy cores
+BUDGET_S = 10.0   # give-up time for a run, not a timing assertion
+
+
+def _serve(frames, version, faults=None, labels=None, rx_labels=None, **kw):
+    server = NatNetServer(frames, labels, RATE_HZ, '127.0.0.1', 0, 0, version=version,
+                          faults=faults, **kw).start()
+    rx_kw = {k: kw[k] for k in ('up_axis', 'length_unit') if k in kw}
+    try:
+        with NatNetReceiver('127.0.0.1', server.ports[0], labels=rx_labels, **rx_kw) as rx:
+            rx.connect(2.0)
+            got = []
+            deadline = time.monotonic() + BUDGET_S
+            while not server.done.is_set() and time.monotonic() < deadline:
+                got += rx.poll(0.02)
+            got += rx.poll(0.05)   # the last datagrams in flight
+            return got, rx.stats, server
+    finally:
+        server.stop()
+
+
+@pytest.mark.parametrize('version', ['3.1', '4.1'])
+def test_frames_labels_positions_stamps_force(version):
+    frames = make_frames(60, occlude_every=9)
+    got, stats, server = _serve(frames, version)
+    assert server.error is None and server.stats.sent == 60
+    assert [f.frame_number for f in got] == [f.frame_number for f in frames]
+    assert stats.drops == 0 and stats.malformed == 0
+    params = server.params
+    for sent, rec in zip(frames, got):
+        assert rec.labels == LABELS
+        visible = np.isfinite(sent.positions).all(axis=1)
+        # float32 on the wire: the received value is the float32 rounding of what was sent
+        np.testing.assert_array_equal(rec.positions[visible], float32_world(
+            sent.positions[visible]))
+        assert np.isnan(rec.positions[~visible]).all()   # occluded -> NaN, never zeros
+        # stamp: round(t * f) ticks / f, so within half a tick of epoch + t
+        assert abs(rec.stamp_s - (params.clock_epoch_s + sent.stamp_s)) <= (
+            0.5 / params.clock_frequency_hz + 1e-12)
+        assert rec.force_n == np.float32(sent.force_n)
+    assert stats.occlusions == sum(1 for i in range(60) if i % 9 == 0)
+
+
+def test_faults_show_up_as_drops_and_malformed():
+    faults = FaultParams(seed=3, drop_probability=0.1, skip_frames=(105, 106),
+                         occlusion_probability=0.2, truncate_frames=(110,),
+                         bad_count_frames=(112,), garbage_frames=(114, 115))
+    got, stats, server = _serve(make_frames(80), '4.1', faults)
+    s = server.stats
+    # a random drop may fall on a frame listed as malformed: it is then just dropped
+    assert s.skipped == 2 and s.dropped > 0 and 1 <= s.malformed <= 5
+    assert stats.malformed == s.malformed
+    lost = s.skipped + s.dropped + s.malformed
+    last = 179 in {f.frame_number for f in got}   # a lost last frame leaves no gap to count
+    assert stats.drops == lost - (0 if last else 1)
+    assert len(got) == 80 - lost
+    assert 0 < stats.occlusions <= s.occluded     # occlusions inside malformed frames vanish
+    nan_rows = sum(int(np.isnan(f.positions).all(axis=1).sum()) for f in got)
+    assert nan_rows == stats.occlusions > 0
+
+
+def test_mm_z_up_stream_and_label_subset():
+    frames = make_frames(20)
+    got, stats, _ = _serve(frames, '3.1', up_axis='z', length_unit='mm',
+                           rx_labels=('front', 'board'))
+    assert len(got) == 20 and got[0].labels == ('front', 'board')
+    for sent, rec in zip(frames, got):
+        want = sent.positions[[1, 0]]
+        # mm in float32: relative spacing 2^-24, plus the exact-enough 1e3 scalings
+        np.testing.assert_allclose(rec.positions, want, rtol=2**-23, atol=1e-9)
+
+
+def test_frames_with_other_labels_serve_missing_markers_as_occluded():
+    frames = make_frames(10, labels=('board', 'front'))
+    got, _, _ = _serve(frames, '4.1', labels=LABELS)
+    assert all(np.isnan(f.positions[2]).all() for f in got)
+    assert all(np.isfinite(f.positions[:2]).all() for f in got)
+
+
+def test_requests_answered_over_udp():
+    server = NatNetServer(make_frames(5), rate_hz=RATE_HZ, host='127.0.0.1', command_port=0,
+                          data_port=0, start_trigger='immediate').start()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(('127.0.0.1', 0))
+    sock.settimeout(2.0)
+    try:
+        target = ('127.0.0.1', server.ports[0])
+        sock.sendto(codec.encode_request(MessageId.REQUEST, 'TimelinePlay'), target)
+        reply = codec.decode(sock.recv(65535))
+        assert reply == Response(MessageId.UNRECOGNIZED_REQUEST, b'')
+        sock.sendto(b'\x00', target)                    # malformed: ignored, counted
+        sock.sendto(codec.encode_connect(), target)
+        info = codec.decode(sock.recv(65535))
+        assert info.version == (4, 1) and info.data_port == server.ports[1]
+        assert server.stats.bad_requests == 1
+    finally:
+        sock.close()
+        server.stop()
+    assert not server._thread.is_alive()
+
+
+def test_connect_times_out_when_nobody_answers():
+    quiet = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    quiet.bind(('127.0.0.1', 0))      # a port that receives but never answers
+    try:
+        with NatNetReceiver('127.0.0.1', quiet.getsockname()[1]) as rx:
+            with pytest.raises(NatNetTimeoutError, match='no SERVERINFO'):
+                rx.connect(0.2)
+            assert rx.poll(0.01) == []
+    finally:
+        quiet.close()
+
+
+def test_multicast_on_loopback():
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(('127.0.0.1', 0))
+    port = probe.getsockname()[1]     # a free port number for the group
+    probe.close()
+    server = NatNetServer(make_frames(30), rate_hz=RATE_HZ, host='127.0.0.1', command_port=0,
+                          data_port=port, multicast=True).start()
+    try:
+        try:
+            rx = NatNetReceiver('127.0.0.1', server.ports[0], multicast=True, data_port=port)
+        except OSError as exc:
+            pytest.skip(f'multicast not available on loopback here: {exc}')
+        with rx:
+            rx.connect(2.0)
+            got = []
+            deadline = time.monotonic() + BUDGET_S
+            while not server.done.is_set() and time.monotonic() < deadline:
+                got += rx.poll(0.02)
+            got += rx.poll(0.05)
+        assert [f.frame_number for f in got] == list(range(100, 130))
+    finally:
+        server.stop()
+
+
+def test_bad_server_parameters_and_inputs():
+    with pytest.raises(ParameterError, match='start_trigger'):
+        ServerParams.load(start_trigger='later')
+    with pytest.raises(ParameterError, match='natnet_major'):
+        ServerParams.load(natnet_major=2)
+    with pytest.raises(ParameterError, match='drop_probability'):
+        FaultParams.load(drop_probability=1.5)
+    with pytest.raises(DataError, match='no frames and no labels'):
+        NatNetServer([], host='127.0.0.1', command_port=0, data_port=0)
+    server = NatNetServer(make_frames(2), host='127.0.0.1', command_port=0, data_port=0)
+    bad = dataclasses.replace(make_frames(1)[0], positions=np.zeros((2, 3)))
+    with pytest.raises(DataError, match='positions shape'):
+        server.frame_record(bad)
+    early = dataclasses.replace(make_frames(1)[0], stamp_s=-1e6)
+    with pytest.raises(DataError, match='before the host clock epoch'):
+        server.frame_record(early)
+    server.stop()
+    assert math.isfinite(server.params.rate_hz)
