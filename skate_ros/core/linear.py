@@ -63,7 +63,8 @@ class PoleMargin:
         # a pole at the origin has no damping ratio of its own; count it as undamped (0)
         zeta = -s.real / np.where(modulus > 0.0, modulus, 1.0)
         i = int(np.argmin(zeta))
-        return cls(s, float(s.real.max()), float(zeta[i]), float(abs(s[i].imag)))
+        # + 0.0 turns a -0.0 margin (round-off on the imaginary axis) into 0.0
+        return cls(s, float(s.real.max()) + 0.0, float(zeta[i]) + 0.0, float(abs(s[i].imag)))
 
     @property
     def least_damped_frequency_hz(self) -> float:

@@ -76,6 +76,8 @@ class RosatelloParams:
     u_step: float = dataclasses.field(metadata=spec('m/s', 'positive', 'speed scan spacing'))
     wobble_f_min_hz: float = dataclasses.field(
         metadata=spec('Hz', 'positive', 'slowest oscillation counted as wobble'))
+    u_report: float = dataclasses.field(
+        metadata=spec('m/s', 'nonnegative', 'speed reported when none is asked for'))
 
     def validate(self, where: str = '') -> None:
         """Cross-field checks (called by :func:`skate_ros.core.params.from_mapping`)."""
