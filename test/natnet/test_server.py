@@ -71,9 +71,10 @@ def test_faults_show_up_as_drops_and_malformed():
     assert s.skipped == 2 and s.dropped > 0 and 1 <= s.malformed <= 5
     assert stats.malformed == s.malformed
     lost = s.skipped + s.dropped + s.malformed
-    last = 179 in {f.frame_number for f in got}   # a lost last frame leaves no gap to count
-    assert stats.drops == lost - (0 if last else 1)
     assert len(got) == 80 - lost
+    numbers = [f.frame_number for f in got]
+    # frames lost before the first or after the last received leave no gap to count
+    assert stats.drops == numbers[-1] - numbers[0] + 1 - len(got) > 0
     assert 0 < stats.occlusions <= s.occluded     # occlusions inside malformed frames vanish
     nan_rows = sum(int(np.isnan(f.positions).all(axis=1).sum()) for f in got)
     assert nan_rows == stats.occlusions > 0
