@@ -1,0 +1,20 @@
+# Mocap bridge node: frames in (NatNet, a file, or the simulated rider), labelled markers out.
+mocap_bridge:
+  ros__parameters:
+    source: simulated            # simulated | natnet | file
+    file: ''                     # C3D, CSV or MCAP session, for source = file
+    rider_config: rider.yaml     # the simulated rider, for source = simulated
+    realtime: true               # pace file/simulated frames at their capture times
+    loop: false                  # start a file over at its end (stamps then jump back)
+    natnet:
+      server_host: 127.0.0.1     # Motive (or skate-ros natnet-server) address
+      command_port: 1510
+      up_axis: y                 # Motive streams Y-up by default; z if set to Z-up
+      length_unit: m             # m, or mm if Motive streams millimetres
+      multicast: false           # receive on 239.255.42.99:1511 instead of unicast
+    clock:                       # camera mid-exposure stamps -> ROS clock
+      window: 240                # running-minimum window (2 s at 120 Hz)
+      reset_jump_s: 0.5          # an offset jump this large resets the mapping
+    restart_after_frames: 60     # a frame number this far back = a new take / looped file
+    poll_timeout_s: 0.05         # source poll granularity (also the shutdown latency)
+    diagnostics_period_s: 1.0

@@ -1,0 +1,70 @@
+"""Running nodes: as separate processes (console scripts) or several in one process."""
+from __future__ import annotations
+
+import threading
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+
+def run_nodes(args, node_classes, until=None) -> None:
+    """Init rclpy, spin the nodes until Ctrl-C (or ``until(nodes)`` is true), shut down cleanly."""
+    rclpy.init(args=args)
+    nodes = []
+    try:
+        nodes = [cls() for cls in node_classes]
+        executor = MultiThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        try:
+            while rclpy.ok() and not (until and until(nodes)):
+                executor.spin_once(timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+
+
+class SpinningGraph:
+    """Nodes spun by one executor in a background thread (demo, replay, tests).
+
+    Use as a context manager; nodes are destroyed and the thread joined on exit, before the
+    context is shut down (otherwise the process aborts at exit).
+    """
+
+    def __init__(self, context=None, threads: int = 4):
+        self.context = context
+        self.executor = MultiThreadedExecutor(num_threads=threads, context=context)
+        self.nodes = []
+        self._thread = None
+        self._stop = threading.Event()
+
+    def add(self, node):
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def __enter__(self):
+        self._thread = threading.Thread(target=self._spin, name='graph', daemon=True)
+        self._thread.start()
+        return self
+
+    def _spin(self):
+        while not self._stop.is_set():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except (ExternalShutdownException, KeyboardInterrupt):
+                break
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        for node in reversed(self.nodes):
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.executor.shutdown(timeout_sec=1.0)
+        self.nodes.clear()
