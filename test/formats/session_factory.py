@@ -1,4 +1,6 @@
-"""Small synthetic sessions shared by the format tests (no simulator needed)."""
+"""Small synthetic sessions shared by the format tests (no simulator needed).
+
+A plain module (not conftest.py: that name is taken by test/conftest.py on sys.path)."""
 from __future__ import annotations
 
 import numpy as np
@@ -29,9 +31,6 @@ def make_session(n: int = 240, first_frame: int = 1000, seed: int = 7,
     return Session(RATE_HZ, LABELS, t, frames, markers, force, 'FN', {})
 
 
-@pytest.fixture
-def session() -> Session:
-    return make_session()
 
 
 def assert_same_session(a: Session, b: Session, pos_atol: float = 0.0, t_atol: float = 0.0,
