@@ -1,4 +1,4 @@
-"""rosbag2-compatible MCAP bags: a thread-safe writer of serialized CDR and a damage-tolerant reader.
+"""rosbag2-compatible MCAP bags: a thread-safe writer of serialized CDR, a damage-tolerant reader.
 
 Layout as rosbag2_storage_mcap writes it (docs/FORMATS.md): header profile ``ros2``; one schema
 per type (``pkg/msg/Type``, encoding ``ros2msg``, text from :mod:`.msgdefs`); one channel per

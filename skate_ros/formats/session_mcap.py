@@ -137,7 +137,8 @@ def read_session_bag(path: str | Path, labels: Sequence[str] | None = None,
     want = tuple(labels) if labels is not None else bag_labels
     missing = [x for x in want if x not in bag_labels]
     if missing:
-        raise FormatError(f'{bag.path}: label(s) {missing} not in the bag labels {list(bag_labels)}')
+        raise FormatError(f'{bag.path}: label(s) {missing} not in the bag labels '
+                          f'{list(bag_labels)}')
     cols = [bag_labels.index(x) for x in want]
 
     stamps, frames, rows = [], [], []

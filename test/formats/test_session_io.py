@@ -94,7 +94,8 @@ def test_c3d_large_frame_numbers_and_gaps(tmp_path):
     write_session(s, tmp_path / 'g.c3d')
     back = read_session(tmp_path / 'g.c3d')
     assert back.frame_numbers[0] == 1_234_567 and len(back) == 50  # gaps become frames
-    assert np.isnan(back.markers[[10, 11, 30]]).all() and np.isnan(back.force_n[[10, 11, 30]]).all()
+    gaps = [10, 11, 30]
+    assert np.isnan(back.markers[gaps]).all() and np.isnan(back.force_n[gaps]).all()
     np.testing.assert_allclose(back.markers[keep], s.markers, atol=C3D_POS_ATOL)
 
 
