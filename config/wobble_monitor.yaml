@@ -2,7 +2,9 @@
 wobble_monitor:
   ros__parameters:
     rosatello_config: rosatello.yaml  # the parameter set of Rosatello's models
-    max_speed_mps: 15.0               # critical-speed search range
+    somatosensory_weight: 0.5         # the rider's W_s (Model 2): the parameter that decides
+                                      #   whether a wobble exists at all (none above 0.3)
+    diagnostics_period_s: 1.0
     warning:
       warn_speed_margin_mps: 0.5      # WARN within this of the critical wobble speed
       lookahead_s: 1.0                # WARN when the current acceleration reaches it this soon

@@ -1,0 +1,160 @@
+"""Estimator node: the online estimator (core.estimator) between the bridge and the monitor.
+
+Subscribes to the markers, their labels and F_N; publishes wheel angles (JointState), the board
+state (Odometry with covariance), the F_N and yaw-moment estimates (WrenchStamped), the current
+sinusoid fit (Float64MultiArray, 8 x [value, sigma]) and diagnostics. Never publishes a NaN: an
+estimate that is not finite is dropped and counted.
+"""
+from __future__ import annotations
+
+import json
+import time
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64MultiArray, String
+
+from ..core.errors import SkateError
+from ..core.estimator import OnlineEstimator
+from ..core.stats import RunningStats
+from . import convert
+from .node_params import declare_from_config
+
+
+class Estimator(Node):
+    def __init__(self, **node_kwargs):
+        super().__init__('estimator', **node_kwargs)
+        p = self.p = declare_from_config(self, 'estimator_node.yaml')
+        self.estimator = OnlineEstimator.from_config(p['estimator_config'])
+        self.labels = tuple(p['marker_labels'])
+        topics = p['topics']
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_joints = self.create_publisher(JointState, topics['wheel_angles'], 100)
+        self.pub_odom = self.create_publisher(Odometry, topics['odometry'], 100)
+        self.pub_wrench = self.create_publisher(WrenchStamped, topics['wrench_estimate'], 100)
+        self.pub_fit = self.create_publisher(Float64MultiArray, topics['sine_fit'], 100)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
+        self.create_subscription(String, topics['marker_labels'], self.on_labels, latched)
+        self.create_subscription(WrenchStamped, topics['force'], self.on_force, 100)
+        self.create_subscription(PointCloud2, topics['markers'], self.on_markers, 100)
+        self.create_timer(float(p['sync_check_period_s']), self.flush_pending)
+        self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
+        self.forces: dict[int, float] = {}      # stamp (ns) -> F_N, a few frames deep
+        self.pending: tuple[object, float] | None = None  # (frame, arrival) awaiting its F_N
+        self.last_force_arrival = -float('inf')
+        self.cost = RunningStats()
+        self.counts = {'frames': 0, 'estimates': 0, 'bad_messages': 0, 'nonfinite_dropped': 0,
+                       'force_missing': 0}
+        self.last_status = 'waiting'
+        self.last_error = ''
+
+    def on_labels(self, msg: String) -> None:
+        try:
+            labels = tuple(json.loads(msg.data)['labels'])
+        except (ValueError, KeyError, TypeError):
+            self.counts['bad_messages'] += 1
+            return
+        if labels != self.labels:
+            self.get_logger().info(f'marker labels from the bridge: {list(labels)}')
+            self.labels = labels
+
+    def on_force(self, msg: WrenchStamped) -> None:
+        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.forces[key] = float(msg.wrench.force.y)
+        self.last_force_arrival = time.monotonic()
+        while len(self.forces) > 16:
+            self.forces.pop(next(iter(self.forces)))
+        if self.pending is not None and self._stamp_ns(self.pending[0]) == key:
+            frame, _ = self.pending
+            self.pending = None
+            frame.force_n = self.forces.pop(key)
+            self.estimate(frame)
+
+    @staticmethod
+    def _stamp_ns(frame) -> int:
+        return int(round(frame.stamp_s * 1e9))
+
+    def on_markers(self, msg: PointCloud2) -> None:
+        try:
+            frame = convert.marker_frame_from_cloud(msg, self.labels)
+        except SkateError as exc:
+            self.counts['bad_messages'] += 1
+            self.last_error = str(exc)
+            return
+        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        frame.stamp_s = key * 1e-9
+        if self.pending is not None:  # the previous frame's F_N never came
+            self._flush()
+        if key in self.forces:
+            frame.force_n = self.forces.pop(key)
+            self.estimate(frame)
+        elif time.monotonic() - self.last_force_arrival > float(self.p['force_absent_after_s']):
+            self.estimate(frame)  # no force channel: don't wait for one
+        else:
+            self.pending = (frame, time.monotonic())
+
+    def flush_pending(self) -> None:
+        if self.pending is not None and (time.monotonic() - self.pending[1]
+                                         > float(self.p['force_sync_timeout_s'])):
+            self._flush()
+
+    def _flush(self) -> None:
+        frame, _ = self.pending
+        self.pending = None
+        self.counts['force_missing'] += 1
+        self.estimate(frame)
+
+    def estimate(self, frame) -> None:
+        self.counts['frames'] += 1
+        start = time.perf_counter()
+        try:
+            est = self.estimator.update(frame)
+        except SkateError as exc:
+            self.counts['bad_messages'] += 1
+            self.last_error = str(exc)
+            return
+        self.cost.add(time.perf_counter() - start)
+        if est is None:
+            return
+        msgs = convert.estimate_msgs(est, self.p['world_frame'], self.p['board_frame'])
+        if msgs is None:
+            self.counts['nonfinite_dropped'] += 1
+            return
+        joints, odom, wrench, fit = msgs
+        self.pub_odom.publish(odom)  # first: the wobble monitor's latency path
+        self.pub_joints.publish(joints)
+        self.pub_wrench.publish(wrench)
+        self.pub_fit.publish(fit)
+        self.counts['estimates'] += 1
+        self.last_status = est.status
+        self.last_estimate = est
+
+    def publish_diagnostics(self) -> None:
+        values = {**self.counts, 'status': self.last_status,
+                  **self.cost.summary('update_cost_ms', 1e3)}
+        est = getattr(self, 'last_estimate', None)
+        if est is not None:
+            values.update({k: v for k, v in est.diagnostics.items()
+                           if isinstance(v, (int, float, str, bool))})
+            values['force_measured'] = est.force_measured
+        if self.last_error:
+            values['last_error'] = self.last_error
+        level = 0 if self.last_status == 'ok' else 1
+        self.pub_diag.publish(convert.diagnostic_array(
+            self.get_clock().now().nanoseconds * 1e-9,
+            [(level, 'skate_ros: estimator', 'estimator', self.last_status, values)]))
+
+
+def main(args=None):
+    from .runner import run_nodes
+    run_nodes(args, [Estimator])
+
+
+if __name__ == '__main__':
+    main()

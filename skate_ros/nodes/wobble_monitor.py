@@ -1,0 +1,117 @@
+"""Wobble-monitor node: Rosatello's pole margins at the estimated speed, and the rider warning.
+
+Subscribes to the estimator's odometry; publishes /wobble/margins every frame and the rider
+warning (diagnostic_msgs/DiagnosticArray, contract in docs/WEARABLE.md) with hysteresis and a
+rate limit. The warning's header stamp is the stamp of the mocap frame behind it.
+"""
+from __future__ import annotations
+
+
+from rclpy.node import Node
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Float64MultiArray
+
+from ..core.params import from_mapping
+from ..core.stats import RunningStats
+from ..core.warning import WarningParams, WarningPolicy
+from ..core.wobble import RosatelloParams, WobbleAnalyzer
+from . import convert
+from .node_params import declare_from_config
+
+WARNING_NAME = 'skate_ros: rider warning'
+
+
+def _validate(values: dict) -> None:
+    from_mapping(WarningParams, values['warning'], 'wobble_monitor.warning')
+
+
+class WobbleMonitor(Node):
+    def __init__(self, **node_kwargs):
+        super().__init__('wobble_monitor', **node_kwargs)
+        p = self.p = declare_from_config(self, 'wobble_monitor.yaml', _validate,
+                                         runtime_keys=('warning.',))
+        rosatello = RosatelloParams.from_config(p['rosatello_config']).with_overrides(
+            W_s=float(p['somatosensory_weight']))
+        self.analyzer = WobbleAnalyzer(rosatello)
+        self.policy = WarningPolicy(from_mapping(WarningParams, p['warning'], 'warning'))
+        self.add_on_set_parameters_callback(self._apply_warning_params)
+        topics = p['topics']
+        self.pub_margins = self.create_publisher(Float64MultiArray, topics['wobble_margins'], 100)
+        self.pub_warning = self.create_publisher(DiagnosticArray, topics['rider_warning'], 100)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
+        self.create_subscription(Odometry, topics['odometry'], self.on_odometry, 100)
+        self.latency = RunningStats()
+        self.counts = {'OK': 0, 'WARN': 0, 'ERROR': 0}
+        self.frames = 0
+        self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
+
+    def _apply_warning_params(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+        changed = {x.name[len('warning.'):]: x.value for x in params
+                   if x.name.startswith('warning.')}
+        if changed:  # already validated by declare_from_config's callback
+            current = {k: getattr(self.policy.p, k) for k in self.p['warning']}
+            self.policy.p = from_mapping(WarningParams, {**current, **changed}, 'warning')
+        return SetParametersResult(successful=True)
+
+    def on_odometry(self, msg: Odometry) -> None:
+        stamp, speed = convert.speed_from_odometry(msg)
+        if not convert.finite(stamp, speed):
+            return
+        self.frames += 1
+        state = self.analyzer.at_speed(abs(speed))
+        pole = state.wobble_pole
+        real = pole.real if pole is not None else state.model2.margin
+        freq = state.wobble_frequency_hz or 0.0
+        a = self.policy.assess(stamp, speed, state.model2_critical_wobble_speed_mps,
+                               state.model1_critical_speed_mps, real, freq)
+        self.pub_margins.publish(convert.margins_msg({
+            'speed_mps': state.speed_mps, 'model1_margin_per_s': state.model1.margin,
+            'model2_margin_per_s': state.model2.margin,
+            'model1_critical_speed_mps': state.model1_critical_speed_mps,
+            'model2_critical_speed_mps': (state.model2_critical_wobble_speed_mps
+                                          if state.model2_critical_wobble_speed_mps is not None
+                                          else float('nan')),
+            'model1_speed_margin_mps': state.model1_speed_margin_mps,
+            'model2_speed_margin_mps': (state.model2_speed_margin_mps
+                                        if state.model2_speed_margin_mps is not None
+                                        else float('nan')),
+            'wobble_freq_hz': freq}))
+        if not a.publish:
+            return
+        self.counts[a.level_name] += 1
+        now = self.get_clock().now().nanoseconds * 1e-9
+        values = {'level': a.level_name, 'speed_mps': a.speed_mps,
+                  'accel_mps2': a.accel_mps2, 'wobble_speed_mps': a.wobble_speed_mps,
+                  'speed_margin_mps': a.speed_margin_mps, 'time_to_wobble_s': a.time_to_wobble_s,
+                  'wobble_real_part_per_s': a.wobble_real_part_per_s,
+                  'wobble_freq_hz': a.wobble_freq_hz,
+                  'model1_speed_margin_mps': a.model1_margin_mps,
+                  'latency_ms': (now - stamp) * 1e3}
+        warning = convert.diagnostic_array(stamp, [(a.level, WARNING_NAME, 'wearable',
+                                                    a.message, values)])
+        self.pub_warning.publish(warning)
+        self.latency.add(self.get_clock().now().nanoseconds * 1e-9 - stamp)
+
+    def publish_diagnostics(self) -> None:
+        values = {'frames': self.frames, **{f'warnings_{k}': v for k, v in self.counts.items()},
+                  **self.latency.summary('frame_to_warning_ms', 1e3),
+                  'model1_critical_speed_mps': self.analyzer.model1_critical_speed_mps,
+                  'model2_critical_wobble_speed_mps':
+                      self.analyzer.model2_critical_wobble_speed_mps}
+        level = 0 if self.frames else 1
+        self.pub_diag.publish(convert.diagnostic_array(
+            self.get_clock().now().nanoseconds * 1e-9,
+            [(level, 'skate_ros: wobble_monitor', 'wobble_monitor',
+              'monitoring' if self.frames else 'no odometry yet', values)]))
+
+
+def main(args=None):
+    from .runner import run_nodes
+    run_nodes(args, [WobbleMonitor])
+
+
+if __name__ == '__main__':
+    main()
