@@ -1,0 +1,50 @@
+# The board estimator (docs/ESTIMATION.md): the online EKF (section `online`) and Ito's offline
+# method (section `paper`). SI units, radians inside.
+/**:
+  ros__parameters:
+    online:
+      marker_roles: [board, front, rear]   # labels of centre, front-toe, rear-toe markers
+      # Measurement noise (R): white noise per marker axis and on the force channel.
+      marker_noise_m: 0.0005
+      force_noise_n: 1.0
+      # Toe markers' offset from their caster joints, board frame [x, y]; its prior 1-sigma.
+      # With sigma > 0 the offset is a state, estimated from the marker geometry; 0 fixes it.
+      toe_marker_offset_m: [0.0, 0.0]
+      toe_marker_offset_sigma_m: 0.05
+      # Prior at (re)start: the board starts from rest ("propel the board from the rest state").
+      initial_speed_sigma_mps: 0.3
+      initial_frequency_hz: 2.9            # Ito: the motion is "commonly 3 Hz"
+      initial_frequency_sigma_hz: 0.4
+      initial_wheel_angle_sigma_rad: 0.5
+      initial_force_sigma_n: 60.0
+      initial_torque_sigma_nm: 8.0
+      # Process noise densities (Q = q^2 dt): how fast each quantity may change beyond the model.
+      q_position_m: 0.002                  # m/sqrt(s): unmodelled slip of the centre
+      q_heading_rad: 0.01                  # rad/sqrt(s)
+      q_speed_mps: 0.05                    # m/s/sqrt(s): unmodelled longitudinal forces
+      q_wheel_angle_rad: 0.05              # rad/sqrt(s): amplitude/phase wander of alpha_i
+      q_force_n: 6.0                       # N/sqrt(s): of F_N
+      q_torque_nm: 1.0                     # N m/sqrt(s): of T
+      q_frequency_hz: 0.06                 # Hz/sqrt(s): frequency random walk (step re-locking)
+      frequency_min_hz: 0.5                # the tracked frequency is kept inside these bounds
+      frequency_max_hz: 8.0
+      # Paper's assumption F_N and T in phase, applied as a pseudo-measurement when the force
+      # channel is missing: 1-sigma of sin(phase difference).
+      same_phase_sigma: 0.05
+      # Innovation gating: Mahalanobis distance squared per marker (2 dof) and force (1 dof).
+      gate_chi2_marker: 16.0               # chi2(2) tail 3.4e-4
+      gate_chi2_force: 12.0                # chi2(1) tail 5.3e-4
+      max_consecutive_rejections: 60       # then restart (0.5 s at 120 Hz)
+      # Timing.
+      restart_gap_s: 1.0                   # a gap longer than this restarts the filter cleanly
+      reorder_tolerance_s: 0.5             # an older frame within this is dropped; beyond, restart
+      max_step_s: 0.05                     # coasting is integrated in steps no longer than this
+      fit_window_s: 2.0                    # fit_valid once this long since the (re)start
+    paper:
+      fft_pad_factor: 1                    # 1 = the plain periodogram of the session
+      bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)
+      min_speed_mps: 0.15                  # wheel angles below this speed are interpolated
+      torque_min_nm: -15.0                 # grid search range for T_A
+      torque_max_nm: 15.0
+      torque_step_nm: 0.1                  # Ito 3.4: increments of 0.1 N m
+      torque_coarse_step_nm: 2.0           # coarse pass, then the 0.1 N m grid around its best

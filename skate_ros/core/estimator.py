@@ -1,0 +1,189 @@
+"""The online estimator: one mocap frame in, one :class:`BoardEstimate` out.
+
+It owns the board EKF (:mod:`skate_ros.core.ekf`), screens the frame stream (out-of-order,
+duplicate and backwards frames, gaps, occlusions, a missing force channel) and reads the Table 1
+row off the EKF's oscillators (:mod:`skate_ros.core.sinefit`). Phases are referred to the
+session's first frame; a stamp that goes back by more than ``reorder_tolerance_s`` starts a new
+session (status 'restarted').
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from .caster import BoardParams
+from .ekf import (IA1, IDT, IF, IOX, IOY, IR1, IW, N_STATE, BoardEKF, OnlineParams)
+from .errors import ParameterError
+from .interfaces import BoardEstimate, MarkerFrame
+from .params import from_mapping, load_ros_parameters
+from .sinefit import row_from_oscillators
+
+ESTIMATOR_CONFIG = 'estimator.yaml'
+FIT_STATES = list(range(IA1, IDT + 1)) + [IW]   # a1 r1 a2 r2 F dF T dT omega_f
+
+
+class OnlineEstimator:
+    """Frame-by-frame estimator of the board state, wheel angles, F_N, T and the Table 1 row.
+
+    Args:
+        params: the ``online`` section of config/estimator.yaml.
+        board: board parameters (config/ito_board.yaml by default).
+    """
+
+    def __init__(self, params: OnlineParams, board: BoardParams | None = None):
+        self.params = params
+        self.board = board or BoardParams.from_config()
+        self.roles = tuple(params.marker_roles)
+        self.ekf = BoardEKF(self.board, params)
+        self.counts = {'frames': 0, 'dropped_out_of_order': 0, 'dropped_duplicate': 0,
+                       'dropped_invalid': 0, 'restarts': 0, 'coasted': 0, 'rejected': 0}
+        self.reset()
+
+    @classmethod
+    def from_config(cls, path: str = ESTIMATOR_CONFIG, board: BoardParams | None = None,
+                    **overrides: Any) -> 'OnlineEstimator':
+        """Build from ``path`` (section ``online``) with keyword overrides of its keys."""
+        raw = load_ros_parameters(path)
+        if 'online' not in raw:
+            raise ParameterError(f'{path}: no section online')
+        return cls(from_mapping(OnlineParams, {**raw['online'], **overrides},
+                                f'{path}: online'), board)
+
+    def reset(self) -> None:
+        """Forget everything: the next usable frame starts a new session."""
+        self.t0: float | None = None          # session's first frame stamp
+        self.last_stamp: float | None = None
+        self.last_frame: int | None = None
+        self.started_at: float | None = None  # stamp of the last (re)start of the filter
+        self.last_fix: float | None = None    # stamp of the last frame with a usable marker
+        self._restarted = False
+
+    # ---- frame screening ---------------------------------------------------------------------
+    def _markers(self, frame: MarkerFrame) -> np.ndarray:
+        out = np.full((3, 2), np.nan)
+        pos = np.asarray(frame.positions, dtype=float)
+        for k, role in enumerate(self.roles):
+            if role in frame.labels:
+                row = pos[frame.labels.index(role)]
+                if row.shape[0] >= 2 and np.all(np.isfinite(row[:3] if row.shape[0] >= 3
+                                                            else row)):
+                    out[k] = row[:2]
+        return out
+
+    def _restart(self, stamp: float, new_session: bool) -> None:
+        if new_session:
+            self.t0 = stamp
+        self.started_at = None
+        self.last_fix = None
+        self._restarted = True
+        self.counts['restarts'] += 1
+
+    def update(self, frame: MarkerFrame) -> BoardEstimate | None:
+        """Fuse one frame. None until the first frame with all three markers.
+
+        Out-of-order and duplicate frames are dropped (None, counted); a stamp more than
+        ``reorder_tolerance_s`` behind the newest restarts the estimator as a new session.
+        """
+        p = self.params
+        stamp = float(frame.stamp_s)
+        self.counts['frames'] += 1
+        if not math.isfinite(stamp):
+            self.counts['dropped_invalid'] += 1
+            return None
+        if self.last_stamp is not None:
+            if stamp < self.last_stamp - p.reorder_tolerance_s:
+                self._restart(stamp, new_session=True)
+                self.last_stamp = None
+            elif stamp == self.last_stamp or frame.frame_number == self.last_frame:
+                self.counts['dropped_duplicate'] += 1
+                return None
+            elif stamp < self.last_stamp:
+                self.counts['dropped_out_of_order'] += 1
+                return None
+        markers = self._markers(frame)
+        force = float(frame.force_n)
+        force = force if math.isfinite(force) else float('nan')
+        if self.started_at is not None and self.last_fix is not None \
+                and stamp - self.last_fix > p.restart_gap_s \
+                and np.isfinite(markers).all():
+            self._restart(stamp, new_session=False)   # a long gap: clean restart, same t = 0
+        if self.started_at is None:
+            if not np.isfinite(markers).all():
+                return None                            # cannot place the board yet
+            if self.t0 is None:
+                self.t0 = stamp
+            self.ekf.initialise(markers[0], markers[1], markers[2], force)
+            self.started_at = self.last_fix = self.last_stamp = stamp
+            self.last_frame = frame.frame_number
+            return self._estimate(frame, force, {'markers_used': 3, 'rejected': 0}, False)
+        self.ekf.predict(stamp - self.last_stamp)
+        self.last_stamp, self.last_frame = stamp, frame.frame_number
+        info = self.ekf.update(markers, force, same_phase=not math.isfinite(force))
+        self.counts['rejected'] += info['rejected']
+        if info['markers_used']:
+            self.last_fix = stamp
+        coasting = info['markers_used'] == 0
+        self.counts['coasted'] += int(coasting)
+        estimate = self._estimate(frame, force, info, coasting)
+        if self.ekf.consecutive_rejections >= p.max_consecutive_rejections:
+            self._restart(stamp, new_session=False)   # the filter lost the board: start over
+        return estimate
+
+    # ---- output ------------------------------------------------------------------------------
+    def _estimate(self, frame: MarkerFrame, force: float, info: dict,
+                  coasting: bool) -> BoardEstimate:
+        ekf, p = self.ekf, self.params
+        x, P = ekf.kf.x, ekf.kf.P
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
+            # numerical failure: fall back to the last finite posterior and restart from the
+            # next complete frame; never emit NaN
+            ekf.kf.x, ekf.kf.P = self._good[0].copy(), self._good[1].copy()
+            x, P = ekf.kf.x, ekf.kf.P
+            self._restart(float(frame.stamp_s), new_session=False)
+            self._restarted = False
+            status_override = 'restarted'
+        else:
+            self._good = (x.copy(), P.copy())
+            status_override = None
+        state, state_cov = ekf.board_state()
+        sub = np.ix_(FIT_STATES, FIT_STATES)
+        t = float(frame.stamp_s) - float(self.t0)
+        fit, fit_sigma = row_from_oscillators(x[FIT_STATES], P[sub], t)
+        sd = np.sqrt(np.maximum(np.diag(P), 0.0))
+        valid = (float(frame.stamp_s) - float(self.started_at)) >= p.fit_window_s
+        if status_override or self._restarted:
+            status, self._restarted = 'restarted', False
+        elif coasting:
+            status = 'coasting'
+        else:
+            status = 'ok' if valid else 'converging'
+        diagnostics = {**self.counts, 'markers_used': info['markers_used'],
+                       'rejected_this_frame': info['rejected'],
+                       'toe_offset_x_m': float(x[IOX]), 'toe_offset_y_m': float(x[IOY]),
+                       'frequency_hz': float(x[IW] / (2 * math.pi))}
+        return BoardEstimate(
+            stamp_s=float(frame.stamp_s), frame_number=int(frame.frame_number),
+            state=state, state_cov=state_cov,
+            wheel_angles=np.array([x[IA1], x[IA1 + 2]]),
+            wheel_rates=np.array([x[IR1], x[IR1 + 2]]),
+            wheel_angle_sigma=np.array([sd[IA1], sd[IA1 + 2]]),
+            force_n=float(x[IF]), force_sigma_n=float(sd[IF]),
+            force_measured=math.isfinite(force),
+            torque_nm=float(x[IF + 2]), torque_sigma_nm=float(sd[IF + 2]),
+            fit=fit, fit_sigma=fit_sigma, fit_valid=bool(valid), status=status,
+            diagnostics=diagnostics)
+
+    @property
+    def n_state(self) -> int:
+        return N_STATE
+
+    def replace_params(self, **overrides: Any) -> None:
+        """New parameters (validated), then :meth:`reset`."""
+        self.params = from_mapping(OnlineParams, {**dataclasses.asdict(self.params),
+                                                  **overrides}, 'OnlineEstimator')
+        self.roles = tuple(self.params.marker_roles)
+        self.ekf = BoardEKF(self.board, self.params)
+        self.reset()
