@@ -121,6 +121,14 @@ def test_frames_with_other_labels_serve_missing_markers_as_occluded():
     assert all(np.isfinite(f.positions[:2]).all() for f in got)
 
 
+def _reply(sock, message_id):
+    """The next packet of ``message_id`` (frames streamed meanwhile are skipped)."""
+    while True:
+        data = sock.recv(65535)
+        if data[0] == message_id:
+            return codec.decode(data)
+
+
 def test_requests_answered_over_udp():
     server = NatNetServer(make_frames(5), rate_hz=RATE_HZ, host='127.0.0.1', command_port=0,
                           data_port=0, start_trigger='immediate').start()
@@ -130,11 +138,11 @@ def test_requests_answered_over_udp():
     try:
         target = ('127.0.0.1', server.ports[0])
         sock.sendto(codec.encode_request(MessageId.REQUEST, 'TimelinePlay'), target)
-        reply = codec.decode(sock.recv(65535))
+        reply = _reply(sock, MessageId.UNRECOGNIZED_REQUEST)
         assert reply == Response(MessageId.UNRECOGNIZED_REQUEST, b'')
         sock.sendto(b'\x00', target)                    # malformed: ignored, counted
         sock.sendto(codec.encode_connect(), target)
-        info = codec.decode(sock.recv(65535))
+        info = _reply(sock, MessageId.SERVERINFO)
         assert info.version == (4, 1) and info.data_port == server.ports[1]
         assert server.stats.bad_requests == 1
     finally:
