@@ -117,8 +117,8 @@ def test_malformed_is_counted_then_raised():
     with pytest.raises(ProtocolError):
         proto.feed(packet[:-3])
     assert proto.stats.malformed == 1 and 'n_bytes' in proto.stats.last_error
-    bad_members = codec.encode_frame(FrameOfData(2, (MarkerSet('skateboard', ((1.0, 1.0, 1.0),)),)),
-                                     (4, 1))
+    one_marker = (MarkerSet('skateboard', ((1.0, 1.0, 1.0),)),)
+    bad_members = codec.encode_frame(FrameOfData(2, one_marker), (4, 1))
     with pytest.raises(ProtocolError, match='MODELDEF says 3'):
         proto.feed(bad_members)
     assert proto.stats.malformed == 2
