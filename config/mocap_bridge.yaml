@@ -6,6 +6,7 @@ mocap_bridge:
     rider_config: rider.yaml     # the simulated rider, for source = simulated
     realtime: true               # pace file/simulated frames at their capture times
     loop: false                  # start a file over at its end (stamps then jump back)
+    start_delay_s: 0.5           # file/simulated: wait this long for subscribers to discover us
     natnet:
       server_host: 127.0.0.1     # Motive (or skate-ros natnet-server) address
       command_port: 1510

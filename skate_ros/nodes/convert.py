@@ -20,6 +20,15 @@ from ..core.interfaces import SINE_FIT_KEYS, BoardEstimate, MarkerFrame
 from ..formats import marker_cloud
 
 WHEEL_JOINTS = ('front_caster', 'rear_caster')
+# The message type each key of config/topics.yaml `topics` carries.
+TOPIC_TYPES = {
+    'markers': 'sensor_msgs/msg/PointCloud2', 'marker_labels': 'std_msgs/msg/String',
+    'board_pose': 'geometry_msgs/msg/PoseStamped', 'force': 'geometry_msgs/msg/WrenchStamped',
+    'wheel_angles': 'sensor_msgs/msg/JointState', 'odometry': 'nav_msgs/msg/Odometry',
+    'wrench_estimate': 'geometry_msgs/msg/WrenchStamped',
+    'sine_fit': 'std_msgs/msg/Float64MultiArray', 'wobble_margins': 'std_msgs/msg/Float64MultiArray',
+    'rider_warning': 'diagnostic_msgs/msg/DiagnosticArray',
+    'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray', 'clock': 'rosgraph_msgs/msg/Clock'}
 # Order of /wobble/margins (documented in docs/TOPICS.md).
 MARGIN_KEYS = ('speed_mps', 'model1_margin_per_s', 'model2_margin_per_s',
                'model1_critical_speed_mps', 'model2_critical_speed_mps',

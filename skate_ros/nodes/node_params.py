@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any, Callable
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -49,8 +50,14 @@ def declare_from_config(node: Node, config: str | None,
         else:
             node.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
 
+    def value(name: str) -> Any:
+        try:
+            return node.get_parameter(name).value
+        except ParameterUninitializedException:  # an empty list nobody has set
+            return []
+
     def current() -> dict[str, Any]:
-        return {name: node.get_parameter(name).value for name in defaults}
+        return {name: value(name) for name in defaults}
 
     def on_set(params: list[Parameter]) -> SetParametersResult:
         for p in params:

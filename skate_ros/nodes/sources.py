@@ -20,9 +20,10 @@ class PacedSession:
     """
 
     def __init__(self, session: Session, realtime: bool = True, loop: bool = False,
-                 batch: int = 64):
+                 start_delay_s: float = 0.0, batch: int = 64):
         self.frames = list(session.frames())
         self.realtime, self.loop, self.batch = realtime, loop, batch
+        self.start_delay_s = start_delay_s
         self._i, self._t0, self.loops = 0, None, 0
 
     @property
@@ -30,11 +31,14 @@ class PacedSession:
         return not self.loop and self._i >= len(self.frames)
 
     def open(self) -> None:
-        self._t0 = time.monotonic()
+        self._t0 = time.monotonic() + self.start_delay_s
 
     def poll(self, timeout_s: float) -> list[MarkerFrame]:
         if self._t0 is None:
             self.open()
+        if time.monotonic() < self._t0:  # let subscribers discover us first
+            time.sleep(min(timeout_s, self._t0 - time.monotonic()))
+            return []
         if self.finished:
             time.sleep(timeout_s)
             return []
@@ -115,9 +119,11 @@ def make_source(params: dict, labels) -> Any:
         if not params['file']:
             raise ParameterError('mocap_bridge: source "file" needs the parameter file')
         session = read_session(params['file'], labels=list(labels))
-        return PacedSession(session, bool(params['realtime']), bool(params['loop']))
+        return PacedSession(session, bool(params['realtime']), bool(params['loop']),
+                            float(params['start_delay_s']))
     if kind == 'simulated':
         from ..core.rider import RiderParams, simulate_session
         sim = simulate_session(RiderParams.from_config(params['rider_config']), labels=labels)
-        return PacedSession(sim.session, bool(params['realtime']), bool(params['loop']))
+        return PacedSession(sim.session, bool(params['realtime']), bool(params['loop']),
+                            float(params['start_delay_s']))
     raise ParameterError(f'mocap_bridge: unknown source {kind!r} (natnet, file or simulated)')

@@ -41,8 +41,11 @@ def test_simulated_source_publishes_every_frame_with_labels(ros, tmp_path):
     got = np.array([f.positions for f in frames])
     assert np.allclose(got, sim.session.markers, atol=1e-12)  # FLOAT64 on the wire: exact
     stamps = np.array([f.stamp_s for f in frames])
-    # Stamps follow the capture times (mapped by a constant offset), not the receive times.
-    assert np.allclose(np.diff(stamps), 1 / 120, atol=1e-6)
+    # Stamps follow the capture times, mapped by the running-minimum clock offset: they step
+    # only when that minimum improves (scheduling jitter of the first frames, well under
+    # 0.5 ms here), never by the receive-time jitter of each frame.
+    assert np.allclose(np.diff(stamps), 1 / 120, atol=5e-4)
+    assert np.median(np.abs(np.diff(stamps) - 1 / 120)) < 1e-6
     assert len(sink.messages['/mocap/force']) == 121
 
 

@@ -1,0 +1,47 @@
+# Residual analysis (skate-ros analyze): input identification, residual tests and the
+# effect-selection loop. Units SI; see docs/ANALYSIS.md for what each stage does.
+/**:
+  ros__parameters:
+    identify:
+      # Ito's rider strides at 2.5-3.1 Hz (Table 1); the shared frequency is searched in this band.
+      min_frequency_hz: 0.5
+      max_frequency_hz: 8.0
+      frequency_grid_hz: 0.002        # grid step of the first (coarse) frequency search
+      # The toe markers are at most this far from their joints (a shoe is ~0.1 m wide).
+      max_marker_offset_m: 0.15
+      # A force channel delayed by more than this is a wiring fault, not a time offset.
+      max_time_offset_s: 0.15
+      time_offset_grid_s: 0.002       # step of the profile scan that seeds the dt_s fit
+      # Ito's T_A selection: after the inverse-dynamics fit, T_A (and the initial speed) are
+      # polished by minimising the travelled-distance RMS of the forward simulation (Ito 3.4).
+      refine_by_travel: true
+      refine_max_evaluations: 40
+      # Below this speed the kinetic-energy balance is dominated by noise in u (m/s).
+      min_speed_mps: 0.3
+    residual:
+      # The work residual is taken over windows this many derivative windows long; one window
+      # makes the energy samples' noise independent (the Savitzky-Golay supports do not overlap).
+      window_multiple: 1
+      # Savitzky-Golay window for the generalized-force residual's du/dt, da/dt, db/dt (spectrum).
+      force_residual_window_s: 0.15
+      force_residual_order: 4
+      ljung_box_lags: 10              # lags of the whiteness test (capped at n/4)
+      spectrum_segment_s: 2.0         # Welch segment length of the residual spectra
+    selection:
+      # Family-wise significance of the loop: each round tests every candidate with a
+      # likelihood-ratio test at significance_level / (number of candidates) (Bonferroni), and an
+      # effect is added only if its BIC also improves. The residual is called white when the
+      # Ljung-Box p-value of every channel exceeds whiteness_level / (number of channels).
+      significance_level: 0.001
+      whiteness_level: 0.001
+      # Two candidates whose BIC differ by less than this (Kass & Raftery: < 6 is not "strong"
+      # evidence) are reported as not distinguishable on this session.
+      distinguishable_bic: 6.0
+      max_rounds: 4                   # a safety stop; the loop normally ends by the tests
+      # A candidate that explains less than this fraction of the structured (non-noise) part of
+      # the residual sum of squares does not count as the explanation of that structure.
+      min_explained_fraction: 0.3
+    report:
+      dpi: 110
+      figure_width_in: 7.0
+      figure_height_in: 3.2

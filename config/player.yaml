@@ -1,0 +1,10 @@
+# Player node: republishes a bag (the serialized bytes as recorded) with /clock.
+player:
+  ros__parameters:
+    bag: ''                    # bag directory or .mcap file
+    rate: 1.0                  # 1 = real time, 2 = twice as fast, 0 = as fast as possible
+    only_topics: []            # empty: every topic of the bag
+    publish_clock: true        # rosgraph_msgs/Clock from the bag's time (for use_sim_time)
+    clock_period_s: 0.01       # at most this often
+    wait_for_subscribers_s: 2.0  # wait up to this long for a subscriber on each topic
+    queue_depth: 1000
