@@ -74,5 +74,6 @@ def run(args: argparse.Namespace) -> int:
         print(f'{name} poles: {_fmt_poles(doc[name]["poles"])}')
     freq = doc['model2']['wobble_frequency_hz']
     if freq is not None and math.isfinite(freq):
-        print(f'model2 wobble mode: {freq:.2f} Hz, real part {doc["model2"]["wobble_pole"][0]:+.4g} 1/s')
+        real = doc['model2']['wobble_pole'][0]
+        print(f'model2 wobble mode: {freq:.2f} Hz, real part {real:+.4g} 1/s')
     return 0

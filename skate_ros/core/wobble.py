@@ -43,7 +43,7 @@ _DEGREE_KEYS = {'lambda_f_deg': 'lambda_f', 'lambda_r_deg': 'lambda_r'}
 
 @dataclasses.dataclass(frozen=True)
 class RosatelloParams:
-    """Rosatello's skateboard-rider parameters (Table 1), the Model 2 controller and analysis set-up.
+    """Rosatello's skateboard-rider parameters (Table 1), Model 2 controller, analysis set-up.
 
     Field names follow the paper's symbols. ``W_v = 1 - W_s`` is derived, not stored, so the
     weights always sum to one. In YAML the pivot angles are given in degrees
@@ -122,7 +122,8 @@ class RosatelloParams:
         known = (fields - set(_DEGREE_KEYS.values())) | set(_DEGREE_KEYS)
         unknown = sorted(set(flat) - known - fields)
         if unknown:
-            raise ParameterError(f'{where}: unknown parameter(s) {unknown}; known: {sorted(known)}')
+            raise ParameterError(f'{where}: unknown parameter(s) {unknown}; '
+                                 f'known: {sorted(known)}')
         for deg_key, field in _DEGREE_KEYS.items():
             if deg_key in flat:
                 if field in flat:
@@ -197,11 +198,10 @@ def model1_stability(prm: RosatelloParams, u: float, rtol: float = 1e-12) -> str
     exact where the pole real parts are zero up to round-off (the symmetric board). A
     coefficient within ``rtol`` of the scale of its terms counts as zero.
     """
-    a0, b0, c0 = model1_coefficients(prm, u)
-    big_l = prm.h + prm.l
-    b_scale = (prm.m_R * big_l + prm.m_B * prm.h) * (abs(prm.eps) + prm.eta * abs(prm.p) / prm.a) * u
-    c_scale = prm.k_gamma + prm.g * (prm.m_R * big_l + prm.m_B * prm.h) * (1 + prm.eta * u ** 2
-                                                                            / (prm.g * prm.a))
+    _, b0, c0 = model1_coefficients(prm, u)
+    mass_moment = prm.m_R * (prm.h + prm.l) + prm.m_B * prm.h
+    b_scale = mass_moment * (abs(prm.eps) + prm.eta * abs(prm.p) / prm.a) * u
+    c_scale = prm.k_gamma + mass_moment * (prm.g + prm.eta * u ** 2 / prm.a)
     b_zero, c_zero = abs(b0) <= rtol * b_scale, abs(c0) <= rtol * c_scale
     if (b0 < 0 and not b_zero) or (c0 < 0 and not c_zero):
         return 'unstable'
@@ -272,8 +272,8 @@ def _pade(delay: float, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     ``D = sum c_k (delay s)^k``; controllable canonical form of ``N/D``.
     """
     n = order
-    c = [math.factorial(2 * n - k) * math.factorial(n)
-         / (math.factorial(2 * n) * math.factorial(k) * math.factorial(n - k)) for k in range(n + 1)]
+    fac = math.factorial
+    c = [fac(2 * n - k) * fac(n) / (fac(2 * n) * fac(k) * fac(n - k)) for k in range(n + 1)]
     den = np.array([c[k] * delay ** k for k in range(n + 1)])          # ascending powers
     num = np.array([c[k] * (-delay) ** k for k in range(n + 1)])
     den, num = den / den[n], num / den[n]                               # monic denominator

@@ -44,18 +44,20 @@ def eps_eta() -> tuple[sp.Expr, sp.Expr]:
 
 
 def _first_order(expr: sp.Expr, scaled: dict) -> sp.Expr:
-    """First-order part of ``expr`` in the small quantities (``scaled`` maps each to ``e`` times it)."""
+    """First-order part of ``expr`` in the small quantities (``scaled``: each -> ``e`` * it)."""
     return sp.expand(sp.diff(expr.subs(scaled), _e).subs(_e, 0))
 
 
 def _constraint_rates(gamma, theta):
-    """``y_O'`` and ``theta'`` from the constraints (6) with ``x_O' = u`` and the steer of eq. (5)."""
+    """``y_O'``, ``theta'`` from the constraints (6), ``x_O' = u``, steer angles of eq. (5)."""
     mu, u, a = S['mu'], S['u'], S['a']
     delta_f = sp.atan(sp.tan(S['lambda_f']) * sp.sin((1 + mu) / (2 * mu) * gamma))
     delta_r = sp.atan(sp.tan(S['lambda_r']) * sp.sin((1 + mu) / 2 * gamma))
     yd, thd = sp.symbols('yd thd')
-    eqs = [u * sp.sin(theta - delta_f) - yd * sp.cos(theta - delta_f) - a / 2 * thd * sp.cos(delta_f),
-           u * sp.sin(theta + delta_r) - yd * sp.cos(theta + delta_r) + a / 2 * thd * sp.cos(delta_r)]
+    eqs = [u * sp.sin(theta - delta_f) - yd * sp.cos(theta - delta_f)
+           - a / 2 * thd * sp.cos(delta_f),
+           u * sp.sin(theta + delta_r) - yd * sp.cos(theta + delta_r)
+           + a / 2 * thd * sp.cos(delta_r)]
     sol = sp.solve(eqs, [yd, thd], dict=True)[0]
     return sol[yd], sol[thd]
 
@@ -89,7 +91,8 @@ def derive(model: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
         lean_r, coords = h * sp.sin(ga) + l * sp.sin(ph), [ga, ph]
         z_r = h * sp.cos(ga) + l * sp.cos(ph)
     # eqs. (13), (19): B and R in the world frame
-    r_b = sp.Matrix([x + h * sp.sin(ga) * sp.sin(th), y - h * sp.sin(ga) * sp.cos(th), h * sp.cos(ga)])
+    r_b = sp.Matrix([x + h * sp.sin(ga) * sp.sin(th), y - h * sp.sin(ga) * sp.cos(th),
+                     h * sp.cos(ga)])
     r_r = sp.Matrix([x + lean_r * sp.sin(th) + p * sp.cos(th),
                      y - lean_r * sp.cos(th) + p * sp.sin(th), z_r])
     v_b, v_r = r_b.diff(_t), r_r.diff(_t)
@@ -175,7 +178,8 @@ def printed_model1() -> tuple[sp.Expr, sp.Expr, sp.Expr]:
     big_l = h + l
     return (S['I_Bx'] + S['I_Rx'] + m_r * big_l ** 2 + m_b * h ** 2,
             (m_r * big_l * (eps + eta * p / a) + m_b * h * eps) * u,
-            S['k_gamma'] - m_r * g * big_l - m_b * g * h + eta * u ** 2 / a * (m_r * big_l + m_b * h))
+            S['k_gamma'] - m_r * g * big_l - m_b * g * h
+            + eta * u ** 2 / a * (m_r * big_l + m_b * h))
 
 
 def printed_model2() -> dict[str, sp.Expr]:

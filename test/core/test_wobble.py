@@ -1,4 +1,4 @@
-"""Rosatello's wobble models: Table 1 facts, the derivation, the paper's claims, errors, the CLI."""
+"""Rosatello's wobble models: Table 1, the derivation, the paper's claims, errors, the CLI."""
 from __future__ import annotations
 
 import json
