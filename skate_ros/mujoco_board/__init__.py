@@ -1,0 +1,1 @@
+"""An independent MuJoCo simulation of Ito's caster board (docs/MUJOCO.md)."""
