@@ -1,9 +1,11 @@
 """Mapping a capture system's clock onto the ROS clock.
 
 A mocap frame is stamped on the server's clock (camera mid-exposure); the ROS graph runs on the
-host's clock. The offset between them is ``receive_time - source_time - latency`` where latency is
-never negative and usually near its minimum, so a running minimum over a window tracks the offset
-while ignoring network and scheduling jitter (the usual NTP-style lower envelope). A jump larger
+host's clock. The offset between them is ``receive_time - reference_time - latency`` where the
+reference is the server's transmit stamp when it sends one (NatNet 3+ does: the latency is then
+the network's alone) or the mid-exposure stamp itself. The latency is never negative and usually
+near its minimum, so a running minimum over a window tracks the offset while ignoring network and
+scheduling jitter (the usual NTP-style lower envelope). A jump larger
 than ``reset_jump_s`` (server restarted, a looped file) resets the estimate.
 """
 from __future__ import annotations
@@ -36,9 +38,12 @@ class ClockMapper:
     def offset_s(self) -> float | None:
         return min(self._offsets) if self._offsets else None
 
-    def map(self, source_s: float, receive_s: float) -> float:
-        """Host-clock time of the source instant ``source_s``, seen arriving at ``receive_s``."""
-        sample = receive_s - source_s
+    def map(self, source_s: float, receive_s: float, reference_s: float = float('nan')) -> float:
+        """Host-clock time of the source instant ``source_s``, seen arriving at ``receive_s``.
+
+        ``reference_s``: the source-clock time the frame was sent, if known (NaN otherwise).
+        """
+        sample = receive_s - (reference_s if reference_s == reference_s else source_s)
         current = self.offset_s
         if current is not None and abs(sample - current) > self.params.reset_jump_s:
             self._offsets.clear()
@@ -46,7 +51,3 @@ class ClockMapper:
         self._offsets.append(sample)
         return source_s + self.offset_s
 
-    def latency_s(self, source_s: float, receive_s: float) -> float:
-        """Observed delay of this frame beyond the best one in the window (jitter), s."""
-        off = self.offset_s
-        return 0.0 if off is None else receive_s - source_s - off

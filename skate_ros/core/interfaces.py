@@ -22,6 +22,8 @@ class MarkerFrame:
         labels: marker names, in the order of ``positions`` rows.
         positions: (K, 3) float array, m; a row of NaN is an occluded marker.
         force_n: lateral force channel F_N at this frame, N (NaN if absent).
+        transmit_s: when the frame left the capture system, on the same clock as ``stamp_s``
+            (NatNet's transmit stamp), s; NaN if the source does not say.
     """
 
     frame_number: int
@@ -29,6 +31,7 @@ class MarkerFrame:
     labels: tuple[str, ...]
     positions: np.ndarray
     force_n: float = float('nan')
+    transmit_s: float = float('nan')
 
     def marker(self, label: str) -> np.ndarray:
         """Position (3,) of ``label``; NaNs if occluded. Raises KeyError if unknown."""

@@ -268,13 +268,16 @@ class ClientProtocol:
         stats.occlusions += int(occluded.sum())
 
         freq = self.clock_frequency_hz
+        transmit = float('nan')
         if frame.stamp_mid_exposure and freq:
             stamp = frame.stamp_mid_exposure / freq
+            if frame.stamp_transmit:  # same host clock: lets the bridge map stamps exactly
+                transmit = frame.stamp_transmit / freq
         else:
             stats.stamp_fallbacks += 1
             stamp = float(frame.timestamp)
         stats.frames += 1
-        return MarkerFrame(number, stamp, self.labels, positions, self._force(frame))
+        return MarkerFrame(number, stamp, self.labels, positions, self._force(frame), transmit)
 
     def _force(self, frame: FrameOfData) -> float:
         if self._device_id is None:

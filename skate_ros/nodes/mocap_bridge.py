@@ -79,11 +79,11 @@ class MocapBridge(Node):
         verdict = self.gate.screen(frame)
         if verdict == DROP:
             return
-        stamp = self.clock_map.map(frame.stamp_s, receive_s)
+        stamp = self.clock_map.map(frame.stamp_s, receive_s, frame.transmit_s)
         if verdict == RESTART:
             self.get_logger().warn(f'stream restarted at frame {frame.frame_number} '
                                    '(time went backwards)')
-        self.latency.add(receive_s - stamp)  # delay beyond the best frame in the window
+        self.latency.add(receive_s - stamp)  # mid-exposure to here, on the ROS clock
         # Force first: the estimator pairs it with the markers of the same stamp.
         force = convert.force_msg(frame.force_n, stamp, self.p['board_frame'])
         if force is not None:
@@ -100,7 +100,7 @@ class MocapBridge(Node):
         rate = (self.published - n0) / max(now - t0, 1e-9)
         self._rate_mark = (now, self.published)
         values = {'source': self.p['source'], 'rate_hz': rate, 'published': self.published,
-                  **self.gate.stats.as_dict(), **self.latency.summary('jitter_ms', 1e3),
+                  **self.gate.stats.as_dict(), **self.latency.summary('latency_ms', 1e3),
                   'clock_offset_s': self.clock_map.offset_s, 'clock_resets': self.clock_map.resets}
         values.update({f'source_{k}': v for k, v in self.source.stats().items()})
         level, message = OK, 'streaming'
