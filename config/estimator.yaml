@@ -25,7 +25,7 @@
       q_wheel_angle_rad: 0.05              # rad/sqrt(s): amplitude/phase wander of alpha_i
       q_force_n: 6.0                       # N/sqrt(s): of F_N
       q_torque_nm: 1.0                     # N m/sqrt(s): of T
-      q_frequency_hz: 0.06                 # Hz/sqrt(s): frequency random walk (step re-locking)
+      q_frequency_hz: 0.02                 # Hz/sqrt(s): frequency random walk (step re-locking)
       frequency_min_hz: 0.5                # the tracked frequency is kept inside these bounds
       frequency_max_hz: 8.0
       # Paper's assumption F_N and T in phase, applied as a pseudo-measurement when the force

@@ -277,6 +277,7 @@ class BoardEKF:
         zhat, Hm = self.marker_model(x)
         rows, zs, hs, rs = [], [], [], []
         used = rejected = 0
+        nis = 0.0
         r_m = p.marker_noise_m ** 2
         S_all = Hm @ P @ Hm.T                               # S = HPH' + R, all markers
         for k in range(3):
@@ -292,6 +293,7 @@ class BoardEKF:
                 rejected += 1
                 continue
             used += 1
+            nis += d2
             rows.append(Hm[r:r + 2])
             zs.append(markers[k])
             hs.append(zhat[k])
@@ -326,7 +328,8 @@ class BoardEKF:
             # K = PH'(HPH' + R)^-1; x = x + K(z - h(x)); P = (I-KH)P(I-KH)' + KRK'
             kf.update(z, lambda _x: H, lambda _x: hx, R=np.diag(rs))
             kf.x[IW] = min(max(kf.x[IW], self.w_min), self.w_max)
-        return {'markers_used': used, 'rejected': rejected}
+        return {'markers_used': used, 'rejected': rejected,
+                'nis': nis / (2 * used) if used else float('nan')}
 
     def _same_phase(self, x: np.ndarray):
         """h = F (dT/w) - (dF/w) T = A_F A_T sin(phase_T - phase_F), wanted 0; H; sigma."""
