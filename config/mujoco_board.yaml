@@ -11,7 +11,7 @@
     geometry:
       wheel_radius_m: 0.035      # a 70 mm urethane caster wheel
       fork_drop_m: 0.04          # steering joint (board underside) to wheel axle, vertical
-      caster_trail_m: 0.0        # axle behind the steering axis; 0 = the reduced model's kinematics
+      caster_trail_m: 0.0        # axle behind the steering axis (0: reduced-model kinematics)
       board_thickness_m: 0.015
     inertia:
       # The board + casters + wheels together have Ito's total mass M and yaw inertia I about the

@@ -120,7 +120,8 @@ class MujocoBoardParams:
         known = set(cls._TOP) | set(_SECTIONS)
         unknown = sorted(set(raw) - known)
         if unknown:
-            raise ParameterError(f'{where}: unknown parameter(s) {unknown}; known: {sorted(known)}')
+            raise ParameterError(f'{where}: unknown parameter(s) {unknown}; '
+                                 f'known: {sorted(known)}')
         top = {}
         for key, check in cls._TOP.items():
             if key not in raw:

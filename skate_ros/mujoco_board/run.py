@@ -19,7 +19,6 @@ import numpy as np
 
 from ..core.caster import BoardParams, InputSample
 from ..core.errors import DataError
-from ..core.interfaces import Session
 from .model import BOARD_JOINTS, WHEELS, MujocoBoardParams, build_model
 
 LABELS = ('board', 'front', 'rear')

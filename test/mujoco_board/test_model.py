@@ -1,4 +1,4 @@
-"""The MJCF: parameters by name, Ito's totals of mass and yaw inertia, planar degrees of freedom."""
+"""The MJCF: parameters by name, Ito's total mass and yaw inertia, planar degrees of freedom."""
 from __future__ import annotations
 
 import mujoco
