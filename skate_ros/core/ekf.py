@@ -117,21 +117,21 @@ class BoardEKF:
 
     # ---- initialisation ------------------------------------------------------------------
     def initialise(self, centre: np.ndarray, front: np.ndarray, rear: np.ndarray,
-                   force: float) -> None:
-        """Start from rest at the pose the markers show (all three must be finite)."""
+                   force: float, speed: float = 0.0, speed_sigma: float | None = None) -> None:
+        """Start at the pose the markers show (all three finite), by default from rest."""
         p = self.p
         ox, oy = p.toe_marker_offset_m
         axis = front - rear
         th = math.atan2(axis[1], axis[0])  # a common toe offset does not turn this axis
         x = np.zeros(N_STATE)
-        x[IX], x[IY], x[ITH] = centre[0], centre[1], th
+        x[IX], x[IY], x[ITH], x[IU] = centre[0], centre[1], th, speed
         x[IW] = 2.0 * math.pi * p.initial_frequency_hz
         x[IOX], x[IOY] = ox, oy
         w = x[IW]
         sig = np.zeros(N_STATE)
         sig[IX] = sig[IY] = p.marker_noise_m
         sig[ITH] = 2.0 * p.marker_noise_m / (2.0 * self.d)
-        sig[IU] = p.initial_speed_sigma_mps
+        sig[IU] = p.initial_speed_sigma_mps if speed_sigma is None else speed_sigma
         sig[IA1] = sig[IA2] = p.initial_wheel_angle_sigma_rad
         sig[IR1] = sig[IR2] = p.initial_wheel_angle_sigma_rad * w
         if math.isfinite(force):
@@ -332,16 +332,21 @@ class BoardEKF:
                 'nis': nis / (2 * used) if used else float('nan')}
 
     def _same_phase(self, x: np.ndarray):
-        """h = F (dT/w) - (dF/w) T = A_F A_T sin(phase_T - phase_F), wanted 0; H; sigma."""
+        """h = (F dT/w - dF/w T) / A_F = A_T sin(phase_T - phase_F), wanted 0; H; sigma.
+
+        Divided by A_F (held constant in H) so that shrinking F_N's amplitude cannot satisfy
+        it; only T's phase is pulled onto F_N's.
+        """
         w = x[IW]
         F, dF, T, dT = x[IF], x[IDF], x[IT], x[IDT]
-        h = (F * dT - dF * T) / w
-        H = np.zeros((1, N_STATE))
-        H[0, IF], H[0, IDT], H[0, IDF], H[0, IT] = dT / w, F / w, -T / w, -dF / w
-        H[0, IW] = -h / w
         amp_f = max(math.hypot(F, dF / w), self.p.force_noise_n)
+        h = (F * dT - dF * T) / (w * amp_f)
+        H = np.zeros((1, N_STATE))
+        H[0, IF], H[0, IDT], H[0, IDF], H[0, IT] = dT, F, -T, -dF
+        H /= w * amp_f
+        H[0, IW] = -h / w
         amp_t = max(math.hypot(T, dT / w), 0.1 * self.p.initial_torque_sigma_nm)
-        return H, h, self.p.same_phase_sigma * amp_f * amp_t
+        return H, h, self.p.same_phase_sigma * amp_t
 
     # ---- outputs ---------------------------------------------------------------------------
     def board_state(self):

@@ -59,6 +59,7 @@ class OnlineEstimator:
         self.last_frame: int | None = None
         self.started_at: float | None = None  # stamp of the last (re)start of the filter
         self.last_fix: float | None = None    # stamp of the last frame with a usable marker
+        self._pending = None                  # first complete frame of a (re)start
         self._restarted = False
 
     # ---- frame screening ---------------------------------------------------------------------
@@ -78,11 +79,12 @@ class OnlineEstimator:
             self.t0 = stamp
         self.started_at = None
         self.last_fix = None
+        self._pending = None
         self._restarted = True
         self.counts['restarts'] += 1
 
     def update(self, frame: MarkerFrame) -> BoardEstimate | None:
-        """Fuse one frame. None until the first frame with all three markers.
+        """Fuse one frame. None until two consecutive frames with all three markers.
 
         Out-of-order and duplicate frames are dropped (None, counted); a stamp more than
         ``reorder_tolerance_s`` behind the newest restarts the estimator as a new session.
@@ -115,9 +117,19 @@ class OnlineEstimator:
                 return None                            # cannot place the board yet
             if self.t0 is None:
                 self.t0 = stamp
-            self.ekf.initialise(markers[0], markers[1], markers[2], force)
+            pending, self._pending = self._pending, (stamp, markers)
+            if pending is None or not 0 < stamp - pending[0] <= p.max_step_s:
+                return None                            # two complete frames give the speed
+            dt = stamp - pending[0]
+            axis = markers[1] - markers[2]
+            heading = axis / max(float(np.hypot(*axis)), 1e-9)
+            # u: the centre's displacement along the heading; sigma from the marker noise
+            speed = float(np.dot(markers[0] - pending[1][0], heading)) / dt
+            speed_sigma = 2.0 * math.sqrt(2.0) * p.marker_noise_m / dt
+            self.ekf.initialise(markers[0], markers[1], markers[2], force, speed, speed_sigma)
             self.started_at = self.last_fix = self.last_stamp = stamp
             self.last_frame = frame.frame_number
+            self._pending = None
             return self._estimate(frame, force, {'markers_used': 3, 'rejected': 0}, False)
         self.ekf.predict(stamp - self.last_stamp)
         self.last_stamp, self.last_frame = stamp, frame.frame_number

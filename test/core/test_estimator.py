@@ -1,0 +1,168 @@
+"""OnlineEstimator: the frame stream's faults, occlusions, drift, missing force, never NaN."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from skate_ros.core.caster import SineInputs
+from skate_ros.core.chirp import ChirpInputs
+from skate_ros.core.errors import ParameterError
+from skate_ros.core.estimator import OnlineEstimator
+from skate_ros.core.interfaces import BoardEstimate, MarkerFrame
+from skate_ros.core.rider import RiderParams, simulate_session
+from skate_ros.core.sinefit import row_error
+
+
+def _finite(est: BoardEstimate | None) -> bool:
+    if est is None:
+        return True  # nothing said (only before the first two complete frames)
+    parts = [est.state, est.state_cov, est.wheel_angles, est.wheel_rates, est.wheel_angle_sigma,
+             est.fit, est.fit_sigma, [est.force_n, est.force_sigma_n, est.torque_nm,
+                                      est.torque_sigma_nm, est.stamp_s]]
+    return all(np.all(np.isfinite(np.asarray(p, dtype=float))) for p in parts)
+
+
+def _truth_row(inputs: SineInputs) -> np.ndarray:
+    return np.array([inputs.f_hz, inputs.phi1_rad, inputs.phi2_rad, inputs.phiF_rad,
+                     inputs.A1_rad, inputs.A2_rad, inputs.FA_N, inputs.TA_Nm])
+
+
+def _run(sim, **over):
+    est = OnlineEstimator.from_config(**over)
+    return est, [est.update(f) for f in sim.session.frames()]
+
+
+def test_occlusion_gap_of_half_a_second_coasts_and_recovers():
+    sim = simulate_session(RiderParams.from_config(
+        duration_s=6.0, occlusions=['board:3.0:0.5', 'front:3.0:0.5', 'rear:3.0:0.5']))
+    est, outs = _run(sim)
+    t = sim.session.t
+    gap = (t >= 3.0) & (t < 3.5)
+    assert {o.status for o, g in zip(outs, gap) if g} == {'coasting'}
+    assert all(_finite(o) for o in outs)
+    # 0.5 s < restart_gap_s: no restart, and the uncertainty grows while coasting
+    assert est.counts['restarts'] == 0
+    i0, i1 = np.flatnonzero(gap)[[0, -1]]
+    assert outs[i1].wheel_angle_sigma[0] > outs[i0].wheel_angle_sigma[0]
+    # recovered one second later: wheel angle back within 3 of its own sigma
+    k = np.searchsorted(t, 4.5)
+    err = abs(outs[k].wheel_angles[0] - sim.truth.inputs.alpha1[k])
+    assert outs[k].status == 'ok' and err < 3 * outs[k].wheel_angle_sigma[0]
+
+
+def test_long_gap_restarts_cleanly():
+    sim = simulate_session(RiderParams.from_config(
+        duration_s=6.0, occlusions=['board:2.0:1.5', 'front:2.0:1.5', 'rear:2.0:1.5']))
+    est, outs = _run(sim)
+    after = [o for o, tt in zip(outs, sim.session.t) if tt >= 3.5 and o is not None]
+    assert after[0].status == 'restarted' and est.counts['restarts'] == 1
+    assert after[1].status == 'converging' and not after[1].fit_valid
+    assert all(_finite(o) for o in outs)
+
+
+def test_frequency_drift_is_followed_with_bounded_lag():
+    base = SineInputs.from_trial(5)
+    inputs = ChirpInputs(base, drift_hz_per_s=0.05)
+    sim = simulate_session(RiderParams.from_config(duration_s=8.0), inputs=inputs)
+    _, outs = _run(sim)
+    t = sim.session.t
+    lag_hz = np.array([inputs.frequency(tt) - o.fit[0] for o, tt in zip(outs, t)
+                       if tt > 4.0])
+    # budget: a 0.8 s delay at 0.05 Hz/s (the issue's drift) = 0.04 Hz; the random-walk
+    # frequency model lags a ramp by ~0.6 s with q_frequency_hz = 0.02 (measured 0.031 Hz)
+    assert np.abs(lag_hz).max() < 0.04
+    assert np.mean(lag_hz) > 0  # it lags (the frequency rises), it does not lead
+
+
+def _no_force_run():
+    sim = simulate_session(RiderParams.from_config(duration_s=6.0))
+    sim.session.force_n[:] = np.nan
+    return sim, _run(sim)[1]
+
+
+def test_missing_force_channel_keeps_the_rest_working():
+    sim, outs = _no_force_run()
+    last = outs[-1]
+    assert not last.force_measured and all(_finite(o) for o in outs)
+    err = row_error(last.fit, _truth_row(sim.inputs))
+    # frequency, wheel-angle amplitudes and phases do not need the force: same 3-sigma claims
+    for k in (0, 1, 2, 4, 5):
+        assert abs(err[k]) < 3 * last.fit_sigma[k], (k, err[k], last.fit_sigma[k])
+    assert abs(last.wheel_angles[0] - sim.truth.inputs.alpha1[-1]) < math.radians(0.5)
+
+
+@pytest.mark.xfail(strict=True, reason='known miss: without the force channel the EKF does not '
+                   'separate a F_N from b T; F_A collapses towards 0 (docs/ESTIMATION.md)')
+def test_missing_force_amplitude_is_recovered():
+    sim, outs = _no_force_run()
+    err = row_error(outs[-1].fit, _truth_row(sim.inputs))
+    assert abs(err[6]) < 3 * outs[-1].fit_sigma[6]
+
+
+def test_out_of_order_duplicate_and_backwards_frames():
+    sim = simulate_session(RiderParams.from_config(duration_s=3.0))
+    frames = list(sim.session.frames())
+    est = OnlineEstimator.from_config()
+    assert est.update(frames[0]) is None  # the speed needs two frames
+    for f in frames[1:100]:
+        assert est.update(f) is not None
+    assert est.update(frames[99]) is None                  # duplicate
+    assert est.update(frames[90]) is None                  # late (75 ms old)
+    assert est.counts['dropped_duplicate'] == 1 and est.counts['dropped_out_of_order'] == 1
+    out = est.update(frames[100])
+    assert out.status != 'restarted'
+    # the clock jumps back by more than reorder_tolerance_s: a new session
+    back = dataclasses.replace(frames[0], frame_number=10_000)
+    assert est.update(back) is None and est.counts['restarts'] == 1
+    later = dataclasses.replace(frames[1], frame_number=10_001)
+    assert est.update(later).status == 'restarted'  # emitted once the filter is placed again
+    again = dataclasses.replace(frames[2], frame_number=10_002)
+    assert est.update(again).status == 'converging'
+
+
+def test_nan_and_junk_markers_never_give_nan():
+    sim = simulate_session(RiderParams.from_config(duration_s=3.0))
+    rng = np.random.default_rng(5)
+    est = OnlineEstimator.from_config()
+    outs = []
+    for f in sim.session.frames():
+        pos = f.positions.copy()
+        r = rng.random()
+        if r < 0.1:
+            pos[rng.integers(3)] = np.nan                   # one marker occluded
+        elif r < 0.12:
+            pos[rng.integers(3)] += 0.3                     # a 30 cm outlier: gated
+        force = np.nan if rng.random() < 0.1 else f.force_n
+        o = est.update(MarkerFrame(f.frame_number, f.stamp_s, f.labels, pos, force))
+        if o is not None:
+            outs.append(o)
+    assert all(_finite(o) for o in outs)
+    assert est.counts['rejected'] > 0
+    assert est.update(MarkerFrame(99999, float('nan'), f.labels, pos, 0.0)) is None
+    assert est.counts['dropped_invalid'] == 1
+
+
+def test_nothing_before_the_first_complete_frame():
+    est = OnlineEstimator.from_config()
+    labels = ('board', 'front', 'rear')
+    pos = np.array([[0, 0, 0.1], [0.3, 0, 0.2], [np.nan] * 3])
+    assert est.update(MarkerFrame(0, 0.0, labels, pos)) is None
+
+
+def test_toe_marker_offset_is_estimated():
+    sim = simulate_session(RiderParams.from_config(duration_s=4.0,
+                                                   toe_marker_offset_m=[0.03, -0.02]))
+    est, outs = _run(sim)
+    d = outs[-1].diagnostics
+    # geometry gives it directly: ~0.5 mm noise averaged over 480 frames; 2 mm is generous
+    assert abs(d['toe_offset_x_m'] - 0.03) < 0.002 and abs(d['toe_offset_y_m'] + 0.02) < 0.002
+
+
+@pytest.mark.parametrize('key, value', [('marker_noise_m', -1.0), ('marker_roles', ['a']),
+                                        ('initial_frequency_hz', 20.0)])
+def test_bad_parameters_name_the_key(key, value):
+    with pytest.raises(ParameterError, match=key):
+        OnlineEstimator.from_config(**{key: value})
