@@ -18,13 +18,22 @@
       refine_max_evaluations: 40
       # Below this speed the kinetic-energy balance is dominated by noise in u (m/s).
       min_speed_mps: 0.3
+      # Numerical floors of the estimated noise (a noise-free simulation would make the noise
+      # covariance singular): far below any real mocap (~1e-4 m) or force channel (~0.1 N).
+      noise_floor_m: 1.0e-6
+      noise_floor_n: 1.0e-4
     residual:
-      # The work residual is taken over windows this many derivative windows long; one window
-      # makes the energy samples' noise independent (the Savitzky-Golay supports do not overlap).
-      window_multiple: 1
+      # The work residual is taken over windows of this many frames. Short windows resolve the
+      # stride's second harmonic, which separates T_A from constant forces; the energy noise of
+      # overlapping derivative windows is correlated and that is in the covariance.
+      window_frames: 3
       # Savitzky-Golay window for the generalized-force residual's du/dt, da/dt, db/dt (spectrum).
       force_residual_window_s: 0.15
       force_residual_order: 4
+      # Relative error of the model's own arithmetic (a 9-frame cubic Savitzky-Golay derivative
+      # is off by ~(2 pi f h)^4 ~ 3e-3 at the stride's 2nd harmonic): it sets the floor of the
+      # residuals' predicted sigma, so noise-free data does not turn that error into "effects".
+      model_relative_error: 0.003
       ljung_box_lags: 10              # lags of the whiteness test (capped at n/4)
       spectrum_segment_s: 2.0         # Welch segment length of the residual spectra
     selection:
@@ -38,9 +47,6 @@
       # evidence) are reported as not distinguishable on this session.
       distinguishable_bic: 6.0
       max_rounds: 4                   # a safety stop; the loop normally ends by the tests
-      # A candidate that explains less than this fraction of the structured (non-noise) part of
-      # the residual sum of squares does not count as the explanation of that structure.
-      min_explained_fraction: 0.3
     report:
       dpi: 110
       figure_width_in: 7.0
