@@ -43,10 +43,11 @@ class Estimator(Node):
         self.create_subscription(String, topics['marker_labels'], self.on_labels, latched)
         self.create_subscription(WrenchStamped, topics['force'], self.on_force, 100)
         self.create_subscription(PointCloud2, topics['markers'], self.on_markers, 100)
-        self.create_timer(float(p['sync_check_period_s']), self.flush_pending)
         self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
         self.forces: dict[int, float] = {}      # stamp (ns) -> F_N, a few frames deep
-        self.pending: tuple[object, float] | None = None  # (frame, arrival) awaiting its F_N
+        # A frame whose F_N has not arrived yet (the bridge sends F_N first, so this is rare):
+        # it goes out when its F_N arrives, or without it when the next frame arrives.
+        self.pending: tuple[object, float] | None = None
         self.last_force_arrival = -float('inf')
         self.cost = RunningStats()
         self.counts = {'frames': 0, 'estimates': 0, 'bad_messages': 0, 'nonfinite_dropped': 0,
@@ -89,7 +90,7 @@ class Estimator(Node):
             return
         key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         frame.stamp_s = key * 1e-9
-        if self.pending is not None:  # the previous frame's F_N never came
+        if self.pending is not None:  # the previous frame's F_N never came: go without it
             self._flush()
         if key in self.forces:
             frame.force_n = self.forces.pop(key)
@@ -98,11 +99,6 @@ class Estimator(Node):
             self.estimate(frame)  # no force channel: don't wait for one
         else:
             self.pending = (frame, time.monotonic())
-
-    def flush_pending(self) -> None:
-        if self.pending is not None and (time.monotonic() - self.pending[1]
-                                         > float(self.p['force_sync_timeout_s'])):
-            self._flush()
 
     def _flush(self) -> None:
         frame, _ = self.pending

@@ -8,6 +8,7 @@ a crash loses at most the last chunk.
 from __future__ import annotations
 
 import importlib
+import threading
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -39,6 +40,7 @@ class Recorder(Node):
         name = p['bag_name'] or datetime.now(timezone.utc).strftime('skate_%Y%m%dT%H%M%SZ')
         self.bag_path = Path(p['output_dir']) / name
         self.writer = BagWriter(self.bag_path, custom_data={'recorded_by': 'skate_ros recorder'})
+        self._lock = threading.Lock()
         self.subscribed: dict[str, str] = {}
         self.counts: dict[str, int] = {}
         for key, topic in p['topics'].items():  # the graph's own topics: no discovery needed
@@ -72,19 +74,21 @@ class Recorder(Node):
         self.counts[topic] = 0
 
         def on_message(data: bytes, info, topic=topic) -> None:
-            if self.writer.closed:
-                return
             receive = info.get('received_timestamp') or time.time_ns()
             source = info.get('source_timestamp') or receive
-            self.writer.write(topic, data, int(receive), int(source))
+            with self._lock:  # close() takes the same lock: nothing is written after it
+                if self.writer.closed:
+                    return
+                self.writer.write(topic, data, int(receive), int(source))
             self.counts[topic] += 1
 
         self.create_subscription(cls, topic, on_message, qos, raw=True)
         self.subscribed[topic] = msg_type
 
     def close(self) -> None:
-        if not self.writer.closed:
-            self.writer.close()
+        with self._lock:
+            if not self.writer.closed:
+                self.writer.close()
 
     def destroy_node(self):
         self.close()

@@ -4,7 +4,13 @@ from __future__ import annotations
 import threading
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+
+def make_executor(context=None):
+    """A SingleThreadedExecutor: under the GIL, more threads only add the MultiThreaded
+    executor's overhead per callback. (rclpy 9's experimental EventsExecutor hung here.)"""
+    return SingleThreadedExecutor(context=context)
 
 
 def run_nodes(args, node_classes, until=None) -> None:
@@ -13,7 +19,7 @@ def run_nodes(args, node_classes, until=None) -> None:
     nodes = []
     try:
         nodes = [cls() for cls in node_classes]
-        executor = MultiThreadedExecutor()
+        executor = make_executor()
         for node in nodes:
             executor.add_node(node)
         try:
@@ -35,9 +41,9 @@ class SpinningGraph:
     context is shut down (otherwise the process aborts at exit).
     """
 
-    def __init__(self, context=None, threads: int = 4):
+    def __init__(self, context=None):
         self.context = context
-        self.executor = MultiThreadedExecutor(num_threads=threads, context=context)
+        self.executor = make_executor(context)
         self.nodes = []
         self._thread = None
         self._stop = threading.Event()

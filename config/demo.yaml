@@ -1,0 +1,16 @@
+# The main job (`./skate demo`): the simulated rider served over NatNet on loopback, through the
+# bridge, estimator and wobble monitor, every topic recorded to an MCAP bag under bags/.
+demo:
+  ros__parameters:
+    trial: 5                  # Table 1 row the simulated rider performs
+    duration_s: 10.0          # session length, s
+    rider_config: rider.yaml  # noise, marker heights, occlusions... of the simulated rider
+    natnet_version: '4.1'     # 3.1 or 4.1
+    stream_up_axis: y         # serve Y-up like Motive's default, so the bridge converts
+    stream_length_unit: mm    # and in millimetres, so the unit conversion is exercised too
+    # A rider leaning on vision more than on the feet (Rosatello's W_s): Model 2 then has a
+    # wobble speed (about 6.1 m/s) inside the 0-6.3 m/s that trial 5 reaches in 10 s, so the
+    # warning path runs. Rosatello's Table 1 rider (W_s = 0.5) never wobbles below 20 m/s.
+    somatosensory_weight: 0.05
+    output_dir: bags
+    timeout_margin_s: 10.0    # give up this long after the session should have ended

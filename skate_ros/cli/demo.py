@@ -1,0 +1,138 @@
+"""skate-ros demo: the main job. Simulated rider -> NatNet (loopback) -> bridge -> estimator ->
+wobble monitor, all recorded to an MCAP bag; prints a summary of what was measured."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+HELP = ('run the whole graph on the simulated rider (served over NatNet on loopback) and record '
+        'it to bags/')
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--config', default='demo.yaml', help='demo parameters (config/demo.yaml)')
+    p.add_argument('--trial', type=int, help='Table 1 trial (1-5)')
+    p.add_argument('--duration', type=float, help='session length, s')
+    p.add_argument('--out', help='bag directory (default bags/demo_<UTC time>)')
+    p.add_argument('--json', action='store_true', help='print the summary as JSON')
+
+
+def run(args: argparse.Namespace) -> int:
+    import rclpy
+
+    from ..core.params import load_ros_parameters
+    from ..core.rider import RiderParams, simulate_session
+    from ..natnet.server import NatNetServer
+    from ..nodes.estimator import Estimator
+    from ..nodes.graph import compare_with_truth, percentiles_ms, run_graph
+    from ..nodes.mocap_bridge import MocapBridge
+    from ..nodes.node_params import config_defaults
+    from ..nodes.recorder import Recorder
+    from ..nodes.wobble_monitor import WobbleMonitor
+
+    p = load_ros_parameters(args.config, 'demo')
+    trial = args.trial or p['trial']
+    duration = args.duration or p['duration_s']
+    sim = simulate_session(RiderParams.from_config(p['rider_config'], trial=trial,
+                                                   duration_s=duration))
+    out = Path(args.out) if args.out else Path(p['output_dir']) / datetime.now(
+        timezone.utc).strftime('demo_%Y%m%dT%H%M%SZ')
+    out.parent.mkdir(parents=True, exist_ok=True)
+    topics = {k.split('.', 1)[1]: v for k, v in config_defaults(None, None).items()
+              if k.startswith('topics.')}
+    log = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr))
+
+    server = NatNetServer(sim.session.frames(), sim.session.labels, rate_hz=sim.session.rate_hz,
+                          host='127.0.0.1', command_port=0, data_port=0,
+                          version=str(p['natnet_version']), up_axis=p['stream_up_axis'],
+                          length_unit=p['stream_length_unit']).start()
+    log(f'demo: trial {trial}, {duration:g} s at {sim.session.rate_hz:g} Hz, NatNet '
+        f'{p["natnet_version"]} on 127.0.0.1:{server.ports[0]}, recording to {out}')
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        result = run_graph(context, [
+            (Recorder, {'output_dir': str(out.parent), 'bag_name': out.name}),
+            (Estimator, {}),
+            (WobbleMonitor, {'somatosensory_weight': float(p['somatosensory_weight'])}),
+            (MocapBridge, {'source': 'natnet', 'natnet.command_port': server.ports[0],
+                           'natnet.up_axis': p['stream_up_axis'],
+                           'natnet.length_unit': p['stream_length_unit']}),
+        ], topics, done=lambda nodes: server.done.is_set(),
+            timeout_s=duration + float(p['timeout_margin_s']),
+            progress=lambda t: log(f'  {t:4.0f} s: {server.stats.sent} frames served'))
+    finally:
+        server.stop()
+        context.try_shutdown()
+    truth = sim.truth_dict()
+    Path(str(out) + '.truth.json').write_text(json.dumps(truth))
+    summary = summarize(result, truth, server, sim)
+    Path(str(out) + '.summary.json').write_text(json.dumps(summary, indent=1))
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        print_summary(summary)
+    return 0 if summary['frames']['estimated'] > 0 else 1
+
+
+def summarize(result, truth, server, sim) -> dict:
+    from ..nodes.graph import compare_with_truth, percentiles_ms
+    obs = result.observer
+    bridge = obs.diagnostics.get('skate_ros: mocap_bridge', {})
+    estimator = obs.diagnostics.get('skate_ros: estimator', {})
+    monitor = obs.diagnostics.get('skate_ros: wobble_monitor', {})
+    levels = {0: 'OK', 1: 'WARN', 2: 'ERROR'}
+    first = {}
+    for w in obs.warnings:
+        name = levels[w['level']]
+        first.setdefault(name, {'t_s': w['stamp'] - obs.first_frame[1] if obs.first_frame
+                                else None, 'speed_mps': float(w['speed_mps']),
+                                'message': w['message']})
+    return {
+        'bag': result.bag_path, 'wall_s': result.wall_s,
+        'frames': {'simulated': len(sim.session), 'served': server.stats.sent,
+                   'published_by_bridge': obs.frames, 'estimated': len(obs.odometry),
+                   'dropped': bridge.get('dropped_frames'),
+                   'occluded_markers': {k: v for k, v in bridge.items()
+                                        if k.startswith('occluded_')}},
+        'latency': {'mocap_frame_to_warning': percentiles_ms(w['latency_s']
+                                                             for w in obs.warnings),
+                    'bridge_mid_exposure_to_publish_p99_ms': bridge.get('latency_ms_p99'),
+                    'estimator_update_cost_p99_ms': estimator.get('update_cost_ms_p99')},
+        'estimates_vs_truth': compare_with_truth(obs, truth),
+        'warnings': {'count': {levels[k]: sum(1 for w in obs.warnings if w['level'] == k)
+                               for k in levels},
+                     'first': first,
+                     'model2_critical_wobble_speed_mps':
+                         monitor.get('model2_critical_wobble_speed_mps'),
+                     'model1_critical_speed_mps': monitor.get('model1_critical_speed_mps')},
+    }
+
+
+def print_summary(s: dict) -> None:
+    f, lat, est, w = s['frames'], s['latency'], s['estimates_vs_truth'], s['warnings']
+    print(f"\nbag: {s['bag']}  ({s['wall_s']:.1f} s wall)")
+    print(f"frames: {f['simulated']} simulated, {f['served']} served over NatNet, "
+          f"{f['published_by_bridge']} published, {f['estimated']} estimated, "
+          f"{f['dropped']} dropped")
+    m2w = lat['mocap_frame_to_warning']
+    if m2w:
+        print(f"latency mocap mid-exposure -> warning: p50 {m2w['p50_ms']:.2f} ms, "
+              f"p99 {m2w['p99_ms']:.2f} ms (n = {m2w['n']})")
+    print(f"estimator update cost p99: {lat['estimator_update_cost_p99_ms']} ms")
+    if 'fit' in est:
+        print('\nTable 1 row at the end      estimate    1-sigma     truth')
+        for k, v in est['fit'].items():
+            print(f"  {k:10s} {v['estimate']:19.3f} {v['sigma']:10.3f} {v['truth']:9.3f}")
+    for k in ('speed_rms_error_mps', 'torque_rms_error_nm', 'torque_rms_true_nm'):
+        if k in est:
+            print(f'  {k}: {est[k]:.4f}')
+    print(f"\nwarnings: {w['count']}; Model 2 wobble speed {w['model2_critical_wobble_speed_mps']}"
+          f" m/s, Model 1 critical speed {w['model1_critical_speed_mps']} m/s")
+    for level, info in w['first'].items():
+        t = info['t_s']
+        print(f"  first {level:5s} at t = {t:.2f} s, speed {info['speed_mps']:.2f} m/s: "
+              f"{info['message']}" if t is not None else f'  first {level}: {info}')
