@@ -11,8 +11,8 @@ Stages (docs/ANALYSIS.md):
    parameters enter linearly, ``dt_s`` and the toe-marker offset nonlinearly (the markers are
    re-read with each offset). 1-sigma uncertainties from the Jacobian, with the residual
    variance estimated from the data.
-4. A forward simulation of the fitted model (Ito's RK4), ``T_A`` and the initial speed polished on
-   the travelled distance as Ito selected ``T_A``.
+4. A forward simulation of the fitted model (Ito's RK4) from the first frame, its initial speed
+   polished on the travelled distance.
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
-from scipy.optimize import least_squares, lsq_linear
+from scipy.optimize import least_squares, lsq_linear, minimize_scalar
 
 from . import residual as res
 from .caster import BoardParams, CasterBoard, Kinematics, SineInputs, no_slip_coefficients
@@ -396,9 +396,8 @@ class Identifier:
         sources = [(m_eff * u * sigma_u, a * f_smooth * sigma_u),
                    (de1 * sig_a1, 0.5 * sec1 * f_smooth * u * sig_a1),
                    (de2 * sig_a2, 0.5 * sec2 * f_smooth * u * sig_a2)]
-        cov = res.work_covariance(windows, sources, self.autocorrelation, a * u,
-                                  self.sigma_force, model_error)
-        whiten = res.whitener(cov)
+        whiten = res.work_covariance(windows, sources, self.autocorrelation, a * u,
+                                     self.sigma_force, model_error).whiten
         columns = {n: whiten(windows.integrate(unit_generalized_forces(n, kin) * u))
                    for names in LINEAR_PARAMETERS.values() for n in names}
         # Kinematic samples one derivative window apart: their noise is independent.
@@ -589,22 +588,28 @@ class Identifier:
         return float(u[i0 + finite[0]]) if len(finite) else 0.0
 
     def refine_by_travel(self, fit: ModelFit) -> tuple[float, float]:
-        """Ito's T_A selection: ``T_A`` and the initial speed that minimise the travelled-distance
-        error of the forward simulation, started from the inverse-dynamics values."""
+        """``(T_A, u0)`` for the forward simulation: ``T_A`` from the inverse-dynamics fit, the
+        initial speed polished on the travelled distance (it is a nuisance: a 0.02 m/s error
+        of the edge derivative would grow into centimetres of travel).
+
+        Ito selected ``T_A`` itself by the travel RMS; that would let ``T_A``'s mean propulsion
+        absorb every effect collinear with it (Coulomb resistance, a slope along x), so the
+        model *before* would look better than its inverse dynamics say.
+        """
         obs = self.base_obs
         i0 = int(np.argmax(np.isfinite(obs.x) & np.isfinite(obs.theta)))
-        x0 = np.array([fit.values['T_A_Nm'], self.initial_speed(i0)])
+        torque, u0 = fit.values['T_A_Nm'], self.initial_speed(i0)
         if not self.params.refine_by_travel:
-            return float(x0[0]), float(x0[1])
+            return torque, u0
 
-        def fun(z):
+        def cost(z):
             try:
-                x, _, _ = self.simulate(fit, z[0], z[1])
+                x, _, _ = self.simulate(fit, torque, z)
             except DataError:
-                return np.full(int(np.isfinite(obs.x).sum()), 1e3)
+                return np.inf
             ok = np.isfinite(obs.x) & np.isfinite(x)
-            return x[ok] - obs.x[ok]
+            return float(np.mean((x[ok] - obs.x[ok]) ** 2))
 
-        sol = least_squares(fun, x0, max_nfev=self.params.refine_max_evaluations,
-                            diff_step=1e-3, x_scale=np.array([1.0, 0.1]))
-        return float(sol.x[0]), float(sol.x[1])
+        sol = minimize_scalar(cost, bracket=(u0 - 0.05, u0 + 0.05),
+                              options={'maxiter': self.params.refine_max_evaluations})
+        return torque, float(sol.x) if np.isfinite(sol.fun) else u0

@@ -24,8 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats
-from scipy.interpolate import CubicSpline
-from scipy.linalg import solve_triangular
+from scipy.linalg import cholesky_banded, solve_banded
 from scipy.signal import savgol_coeffs, welch
 
 from .errors import DataError
@@ -92,42 +91,48 @@ def derivative_gain(window: int, order: int, dt: float) -> float:
 
 @dataclass
 class WorkWindows:
-    """Non-overlapping windows ``[start_k, stop_k]`` (frame indices) of the work residual.
+    """Windows ``[start_k, start_k + span]`` (frame indices) of the work residual.
 
     Attributes:
-        start, stop: (K,) frame indices of each window's end samples.
-        weights: (K, N) trapezoid weights: ``weights @ g`` is ``integral g dt`` over each window.
-        n_frames: N. dt: frame period, s.
+        start, stop: (K,) frame indices of each window's end samples (sorted).
+        weights: (span + 1,) closed Newton-Cotes weights, s: ``integral g dt`` over window k is
+            ``weights @ g[start_k:stop_k + 1]`` (exact for polynomials of degree span; the
+            trapezoid rule's ``dt^2/12`` error is ~1 % of a 6 Hz power at 120 Hz, enough to fake
+            a small dissipation).
+        n_frames: N.
     """
 
     start: np.ndarray
     stop: np.ndarray
     weights: np.ndarray
     n_frames: int
-    dt: float
-    segments: tuple = ()  # (first frame, end frame, window rows) of each valid run
+
+    @property
+    def span(self) -> int:
+        return len(self.weights) - 1
 
     @property
     def samples(self) -> np.ndarray:
         """The frame indices where the energy is sampled (window ends), sorted, unique."""
         return np.unique(np.concatenate([self.start, self.stop]))
 
-    def integrate(self, values: np.ndarray) -> np.ndarray:
-        """``integral values dt`` over each window: a cubic spline through each valid run.
+    def gather(self, values: np.ndarray) -> np.ndarray:
+        """(K, span + 1) values at each window's frames."""
+        return values[self.start[:, None] + np.arange(self.span + 1)[None, :]]
 
-        The trapezoid rule is off by ``dt^2/12`` times the second derivative, ~1 % of a power
-        oscillating at the stride's 2nd harmonic (6 Hz at 120 Hz sampling): enough to fake a
-        small dissipation. The spline's error is 4th order.
-        """
-        out = np.empty(len(self.start))
-        for lo, hi, rows in self.segments:
-            t = np.arange(lo, hi) * self.dt
-            spline = CubicSpline(t, values[lo:hi]).antiderivative()
-            out[rows] = spline(self.stop[rows] * self.dt) - spline(self.start[rows] * self.dt)
-        return out
+    def integrate(self, values: np.ndarray) -> np.ndarray:
+        return self.gather(values) @ self.weights
 
     def difference(self, values: np.ndarray) -> np.ndarray:
         return values[self.stop] - values[self.start]
+
+
+def newton_cotes(span: int, dt: float) -> np.ndarray:
+    """Closed Newton-Cotes weights on ``span + 1`` equispaced points, step ``dt``."""
+    nodes = np.arange(span + 1, dtype=float)
+    vander = np.vander(nodes, increasing=True).T
+    moments = np.array([span ** (k + 1) / (k + 1) for k in range(span + 1)])
+    return np.linalg.solve(vander, moments) * dt
 
 
 def work_windows(valid: np.ndarray, span: int, dt: float) -> WorkWindows:
@@ -137,23 +142,14 @@ def work_windows(valid: np.ndarray, span: int, dt: float) -> WorkWindows:
         DataError: no run is long enough for one window.
     """
     valid = np.asarray(valid, dtype=bool)
-    n = len(valid)
     edges = np.diff(np.concatenate([[0], valid.astype(np.int8), [0]]))
-    start, stop, segments = [], [], []
+    start = []
     for s, e in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-        first = len(start)
-        for k in range(s, e - span, span):
-            start.append(k)
-            stop.append(k + span)
-        if len(start) > first:
-            segments.append((int(s), int(e), np.arange(first, len(start))))
+        start.extend(range(s, e - span, span))
     if not start:
         raise DataError(f'no stretch of {span + 1} valid frames for the work residual')
-    weights = np.zeros((len(start), n))
-    for i, (s, e) in enumerate(zip(start, stop)):
-        weights[i, s:e + 1] = dt
-        weights[i, s] = weights[i, e] = 0.5 * dt
-    return WorkWindows(np.array(start), np.array(stop), weights, n, dt, tuple(segments))
+    start = np.array(start)
+    return WorkWindows(start, start + span, newton_cotes(span, dt), len(valid))
 
 
 def derivative_autocorrelation(window: int, order: int) -> np.ndarray:
@@ -164,9 +160,29 @@ def derivative_autocorrelation(window: int, order: int) -> np.ndarray:
     return full / full[0]
 
 
+@dataclass
+class BandedCovariance:
+    """A symmetric positive-definite banded matrix kept as its lower Cholesky factor (LAPACK band
+    storage ``factor[i - j, j] = L[i, j]``). Banded on purpose: small dense BLAS calls spin
+    threads and run 20x slower on a loaded machine."""
+
+    factor: np.ndarray
+
+    def whiten(self, r: np.ndarray) -> np.ndarray:
+        """``L^-1 r``: unit variance and uncorrelated if ``r`` has this covariance."""
+        return solve_banded((self.factor.shape[0] - 1, 0), self.factor, r, check_finite=False)
+
+    def dense(self) -> np.ndarray:
+        k = self.factor.shape[1]
+        lower = np.zeros((k, k))
+        for m in range(self.factor.shape[0]):
+            lower += np.diag(self.factor[m, :k - m], -m)
+        return lower @ lower.T
+
+
 def work_covariance(windows: WorkWindows, sources, autocorrelation: np.ndarray,
                     force_weight: np.ndarray, force_sigma: float,
-                    model_error: np.ndarray | None = None) -> np.ndarray:
+                    model_error: np.ndarray | None = None) -> BandedCovariance:
     """Covariance of the work residual under the (linearized) noise model.
 
     Each noise source is a derivative-filtered marker noise ``sigma_k n_k`` at every frame,
@@ -184,31 +200,31 @@ def work_covariance(windows: WorkWindows, sources, autocorrelation: np.ndarray,
             (derivative truncation, quadrature), which noise-free data would otherwise expose.
 
     Returns:
-        (K, K) covariance matrix.
+        The (K, K) covariance, banded (windows further apart than the filter share no noise).
     """
-    from scipy.ndimage import convolve1d
-    k = len(windows.start)
-    rows = np.arange(k)
+    k, span, h = len(windows.start), windows.span, len(autocorrelation) - 1
+    band = min(k - 1, 1 + int(np.ceil(h / span)))
     kernel = np.concatenate([autocorrelation[:0:-1], autocorrelation])
-    cov = np.zeros((k, k))
+    width = span + 1 + 2 * h
+    diag = np.zeros((band + 1, k))  # diag[m, i] = cov[i + m, i]
     for e_coef, p_coef in sources:
-        op = -windows.weights * p_coef[None, :]
-        op[rows, windows.stop] += e_coef[windows.stop]
-        op[rows, windows.start] -= e_coef[windows.start]
-        cov += convolve1d(op, kernel, axis=1, mode='constant') @ op.T
-    diag = force_sigma ** 2 * np.sum((windows.weights * force_weight) ** 2, axis=1)
+        op = -windows.gather(p_coef) * windows.weights[None, :]
+        op[:, 0] -= e_coef[windows.start]
+        op[:, -1] += e_coef[windows.stop]
+        # R op at frames start_i - h .. stop_i + h, zero-padded for the offsets below
+        conv = np.zeros((k, width + span + 1))
+        for j in range(span + 1):
+            conv[:, j:j + 2 * h + 1] += op[:, j:j + 1] * kernel[None, :]
+        for m in range(band + 1):
+            offset = windows.start[m:] - windows.start[:k - m] + h
+            idx = np.minimum(offset[:, None] + np.arange(span + 1)[None, :], conv.shape[1] - 1)
+            vals = np.sum(np.take_along_axis(conv[:k - m], idx, axis=1) * op[m:], axis=1)
+            diag[m, :k - m] += np.where(offset <= width, vals, 0.0)
+    white = force_sigma ** 2 * np.sum((windows.gather(force_weight) * windows.weights) ** 2, 1)
     if model_error is not None:
-        diag = diag + np.asarray(model_error) ** 2
-    return cov + np.diag(diag)
-
-
-def whitener(cov: np.ndarray):
-    """A function ``r -> L^-1 r`` with ``L L' = cov`` (Cholesky)."""
-    lower = np.linalg.cholesky(cov)
-
-    def apply(r):
-        return solve_triangular(lower, r, lower=True, check_finite=False)
-    return apply
+        white = white + np.asarray(model_error) ** 2
+    diag[0] += white
+    return BandedCovariance(cholesky_banded(diag, lower=True, check_finite=False))
 
 
 def kinematic_residual(v, omega, u, a, b, d: float):
