@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 from scipy.linalg import cholesky_banded, solve_banded
-from scipy.signal import savgol_coeffs, welch
+from scipy.signal import savgol_coeffs, welch  # noqa: F401 (re-exported for tests)
 
 from .errors import DataError
 

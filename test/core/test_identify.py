@@ -1,0 +1,70 @@
+"""Batch identification: the sinusoid fit, d and noise from the markers, the joint model fit."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from skate_ros.core.caster import SineInputs
+from skate_ros.core.errors import DataError, ParameterError
+from skate_ros.core.identify import IdentifyParams, Identifier, fit_sines
+from skate_ros.core.rider import RiderParams, simulate_session
+
+
+def session(**kw):
+    return simulate_session(RiderParams.from_config(duration_s=4.0, **kw)).session
+
+
+def test_sine_fit_recovers_trial_5():
+    truth = SineInputs.from_trial(5)
+    t = np.arange(600) / 120
+    inp = truth(t)
+    rng = np.random.default_rng(3)
+    fit = fit_sines(t, inp.alpha1 + rng.normal(0, 0.01, 600), inp.alpha2 + rng.normal(0, 0.01, 600),
+                    inp.force + rng.normal(0, 1.0, 600), IdentifyParams.from_config())
+    s = fit.inputs
+    # 0.01 rad noise on 600 samples: sigma(A) ~ 0.01 sqrt(2/600) = 6e-4 rad; allow ~5 sigma.
+    assert abs(s.A1_rad - truth.A1_rad) < 3e-3 and abs(s.A2_rad - truth.A2_rad) < 3e-3
+    assert s.f_hz == pytest.approx(3.1, abs=2e-3)
+    # Table 1 has F_A < 0: the fit reports A >= 0 and the phase shifted by pi
+    assert abs(math.remainder(s.phiF_rad - truth.phiF_rad - math.pi, 2 * math.pi)) < 0.02
+    assert fit.sigma['A1_rad'] < 1e-3
+
+
+def test_wheelbase_and_noise_come_from_the_markers():
+    idf = Identifier(session())
+    # 0.5 mm noise on 480 frames: the median distance is within ~0.1 mm of 2d
+    assert idf.d == pytest.approx(0.30, abs=2e-4)
+    # robust 4th-difference estimate of 0.5 mm / 1 N: within 10 % (thousands of differences)
+    assert idf.sigma_marker == pytest.approx(5e-4, rel=0.1)
+    assert idf.sigma_force == pytest.approx(1.0, rel=0.1)
+
+
+def test_base_fit_gives_the_torque_amplitude():
+    idf = Identifier(session())
+    fit = idf.fit(())
+    # Trial 5: T_A = 3.8 N m with F_A < 0; our F_A >= 0 convention flips T_A's sign.
+    assert fit.values['T_A_Nm'] == pytest.approx(-3.8, abs=5 * fit.sigma['T_A_Nm'] + 0.02)
+    # the whitened work residual has unit variance when the noise model is right (213 windows:
+    # sample variance within ~3 * sqrt(2/213) = 0.3)
+    assert 0.7 < np.var(fit.work) < 1.3
+
+
+def test_viscous_fit_recovers_c_v():
+    drag = json.dumps({'kind': 'rolling_resistance_viscous', 'parameters': {'c_v': 2.0}})
+    fit = Identifier(session(effects=[drag])).fit(('rolling_resistance_viscous',))
+    # 4 s at 0.5 mm: sigma(c_v) ~ 0.04; 10 % is > 4 sigma
+    assert fit.values['c_v'] == pytest.approx(2.0, rel=0.1)
+
+
+def test_errors_say_what_is_wrong():
+    s = session()
+    s.force_n[:] = np.nan
+    with pytest.raises(DataError, match='no force channel'):
+        Identifier(s)
+    with pytest.raises(ParameterError, match='unknown effect kind'):
+        Identifier(session()).fit(('wind',))
+    with pytest.raises(ParameterError, match='min_frequency_hz'):
+        IdentifyParams.from_config(min_frequency_hz=9.0)
