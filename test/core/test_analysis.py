@@ -156,3 +156,18 @@ def test_json_contract_is_exact():
     assert sorted(effect['uncertainty']) == sorted(effect['parameters'])
     assert effect['uncertainty']['c_v'] > 0
     json.dumps(out)  # plain types only
+
+
+def test_mujoco_session_pins_what_analyze_finds():
+    """The independent MuJoCo board (test/data/mujoco, docs/MUJOCO.md): its truth is dry axle
+    friction (Coulomb, f_c = 0.12 N per wheel) plus lateral creep slip. The loop finds one
+    speed-dependent resistance instead (viscous, tied with aero): pinned here, discussed in
+    docs/ANALYSIS.md as a misattribution."""
+    from skate_ros.formats import read_session
+    path = DATA.parent / 'mujoco' / 'trial5.c3d'
+    out = analyze_session(read_session(path)).to_json()
+    assert [e['kind'] for e in out['effects']] == ['rolling_resistance_viscous']
+    # measured 0.184 +- 0.010 N s/m on this file; pinned to 3 sigma
+    assert out['effects'][0]['parameters']['c_v'] == pytest.approx(0.184, abs=0.03)
+    assert out['error_after']['travel_rms_m'] <= 0.5 * out['error_before']['travel_rms_m']
+    assert out['unexplained'] is False
