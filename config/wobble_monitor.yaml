@@ -4,6 +4,8 @@ wobble_monitor:
     rosatello_config: rosatello.yaml  # the parameter set of Rosatello's models
     somatosensory_weight: 0.5         # the rider's W_s (Model 2): the parameter that decides
                                       #   whether a wobble exists at all (none above 0.3)
+    table_max_speed_mps: 15.0         # margins are tabulated up to this speed (exact beyond)
+    table_step_mps: 0.01              # ... every this many m/s, interpolated in between
     diagnostics_period_s: 1.0
     warning:
       warn_speed_margin_mps: 0.5      # WARN within this of the critical wobble speed

@@ -114,16 +114,20 @@ class RunResult:
 
 def run_graph(context, node_specs: list[tuple[type, dict[str, Any]]], topics: dict[str, str],
               done: Callable[[list], bool], timeout_s: float, settle_s: float = 0.5,
-              progress: Callable[[float], None] | None = None) -> RunResult:
+              progress: Callable[[float], None] | None = None,
+              started: Callable[[Observer], None] | None = None) -> RunResult:
     """Spin the given nodes (class, parameter overrides) until ``done(nodes)`` or the timeout.
 
     The recorder, if present, must come first so that it is subscribed before frames flow.
+    ``started(observer)`` runs once the nodes exist (e.g. to start a server after discovery).
     """
     start = time.monotonic()
     with SpinningGraph(context) as graph:
         observer = graph.add(Observer(topics, context=context))
         nodes = [graph.add(cls(context=context, parameter_overrides=overrides(params)))
                  for cls, params in node_specs]
+        if started is not None:
+            started(observer)
         next_report = start + 1.0
         while time.monotonic() - start < timeout_s and not done(nodes):
             time.sleep(0.05)

@@ -117,9 +117,10 @@ class MocapBridge(Node):
                              values)]))
 
     def destroy_node(self):
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        self.source.close()
+        if hasattr(self, '_thread'):  # construction may have failed half-way
+            self._stop.set()
+            self._thread.join(timeout=2.0)
+            self.source.close()
         return super().destroy_node()
 
 

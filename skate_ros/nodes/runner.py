@@ -1,10 +1,13 @@
 """Running nodes: as separate processes (console scripts) or several in one process."""
 from __future__ import annotations
 
+import sys
 import threading
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+from ..core.errors import SkateError
 
 
 def make_executor(context=None):
@@ -18,7 +21,11 @@ def run_nodes(args, node_classes, until=None) -> None:
     rclpy.init(args=args)
     nodes = []
     try:
-        nodes = [cls() for cls in node_classes]
+        try:
+            nodes = [cls() for cls in node_classes]
+        except SkateError as exc:  # a bad parameter or file: say so, no traceback
+            print(f'ERROR: {exc}', file=sys.stderr)
+            raise SystemExit(2) from None
         executor = make_executor()
         for node in nodes:
             executor.add_node(node)

@@ -17,6 +17,7 @@ from ..core.params import from_mapping
 from ..core.stats import RunningStats
 from ..core.warning import WarningParams, WarningPolicy
 from ..core.wobble import RosatelloParams, WobbleAnalyzer
+from ..core.wobble_table import WobbleTable
 from . import convert
 from .node_params import declare_from_config
 
@@ -35,6 +36,8 @@ class WobbleMonitor(Node):
         rosatello = RosatelloParams.from_config(p['rosatello_config']).with_overrides(
             W_s=float(p['somatosensory_weight']))
         self.analyzer = WobbleAnalyzer(rosatello)
+        self.table = WobbleTable(self.analyzer, float(p['table_max_speed_mps']),
+                                 float(p['table_step_mps']))
         self.policy = WarningPolicy(from_mapping(WarningParams, p['warning'], 'warning'))
         self.add_on_set_parameters_callback(self._apply_warning_params)
         topics = p['topics']
@@ -61,24 +64,21 @@ class WobbleMonitor(Node):
         if not convert.finite(stamp, speed):
             return
         self.frames += 1
-        state = self.analyzer.at_speed(abs(speed))
-        pole = state.wobble_pole
-        real = pole.real if pole is not None else state.model2.margin
-        freq = state.wobble_frequency_hz or 0.0
-        a = self.policy.assess(stamp, speed, state.model2_critical_wobble_speed_mps,
-                               state.model1_critical_speed_mps, real, freq)
+        m = self.table.at_speed(speed)
+        a = self.policy.assess(stamp, speed, m.model2_critical_speed_mps,
+                               m.model1_critical_speed_mps, m.wobble_real_part_per_s,
+                               m.wobble_freq_hz)
+        none = float('nan')  # no such speed: margins_msg sends -1 (docs/TOPICS.md)
         self.pub_margins.publish(convert.margins_msg({
-            'speed_mps': state.speed_mps, 'model1_margin_per_s': state.model1.margin,
-            'model2_margin_per_s': state.model2.margin,
-            'model1_critical_speed_mps': state.model1_critical_speed_mps,
-            'model2_critical_speed_mps': (state.model2_critical_wobble_speed_mps
-                                          if state.model2_critical_wobble_speed_mps is not None
-                                          else float('nan')),
-            'model1_speed_margin_mps': state.model1_speed_margin_mps,
-            'model2_speed_margin_mps': (state.model2_speed_margin_mps
-                                        if state.model2_speed_margin_mps is not None
-                                        else float('nan')),
-            'wobble_freq_hz': freq}))
+            'speed_mps': m.speed_mps, 'model1_margin_per_s': m.model1_margin_per_s,
+            'model2_margin_per_s': m.model2_margin_per_s,
+            'model1_critical_speed_mps': m.model1_critical_speed_mps,
+            'model2_critical_speed_mps': none if m.model2_critical_speed_mps is None
+            else m.model2_critical_speed_mps,
+            'model1_speed_margin_mps': m.model1_speed_margin_mps,
+            'model2_speed_margin_mps': none if m.model2_speed_margin_mps is None
+            else m.model2_speed_margin_mps,
+            'wobble_freq_hz': m.wobble_freq_hz}))
         if not a.publish:
             return
         self.counts[a.level_name] += 1
