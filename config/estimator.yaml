@@ -15,6 +15,7 @@
       initial_speed_sigma_mps: 0.3
       initial_frequency_hz: 2.9            # Ito: the motion is "commonly 3 Hz"
       initial_frequency_sigma_hz: 0.4
+      initial_frequency_rate_sigma_hz_per_s: 0.3  # a rider's cadence change (see q_frequency_rate)
       initial_wheel_angle_sigma_rad: 0.5
       initial_force_sigma_n: 60.0
       initial_torque_sigma_nm: 8.0
@@ -25,9 +26,20 @@
       q_wheel_angle_rad: 0.05              # rad/sqrt(s): amplitude/phase wander of alpha_i
       q_force_n: 6.0                       # N/sqrt(s): of F_N
       q_torque_nm: 1.0                     # N m/sqrt(s): of T
-      q_frequency_hz: 0.02                 # Hz/sqrt(s): frequency random walk (step re-locking)
+      # Cadence: f' = fdot, fdot a random walk. Physics, not the test cases: a rider changes
+      # cadence by a few tenths of a Hz within about a second (Ito's riders: 2.5-3.1 Hz), so
+      # the rate wanders by ~0.1 Hz/s per sqrt(s) (a 0.3 Hz change builds up over ~2 s); |fdot| is capped at 2 Hz/s.
+      q_frequency_hz: 0.02                 # Hz/sqrt(s): frequency random walk (steps)
+      q_frequency_rate_hz_per_s: 0.1       # Hz/s/sqrt(s): random walk of the cadence rate
       frequency_min_hz: 0.5                # the tracked frequency is kept inside these bounds
       frequency_max_hz: 8.0
+      frequency_rate_max_hz_per_s: 2.0
+      # Adaptive process noise: per-dof marker NIS averaged over nis_time_constant_s (~30
+      # frames x 6 dof: mean 1, 1-sigma ~0.1 when the model fits); above nis_threshold
+      # (5 sigma) the frequency and rate noise variances are scaled by (NIS/threshold)^2.
+      nis_time_constant_s: 0.25
+      nis_threshold: 1.5
+      nis_max_q_scale: 100.0
       # Paper's assumption F_N and T in phase, applied as a pseudo-measurement when the force
       # channel is missing: 1-sigma of sin(phase difference).
       same_phase_sigma: 0.05

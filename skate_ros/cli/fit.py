@@ -58,7 +58,8 @@ def fit_online(session, config: str) -> dict:
                             **to_table(out.fit)})
     if last is None:
         raise DataError('fit: no frame with the board, front and rear markers all visible')
-    return {'method': 'online', 'row': to_table(last.fit), 'sigma': to_table(last.fit_sigma),
+    row = to_table(last.fit)
+    return {'method': 'online', **row, 'row': row, 'sigma': to_table(last.fit_sigma),
             'fit_valid': last.fit_valid, 'status': last.status,
             'diagnostics': {k: v for k, v in last.diagnostics.items()
                             if isinstance(v, (int, float))}, 'history': history}
@@ -67,7 +68,8 @@ def fit_online(session, config: str) -> dict:
 def fit_paper(session) -> dict:
     from ..core.paper_fit import paper_fit
     res = paper_fit(session)
-    return {'method': 'paper', 'row': to_table(res.row),
+    row = to_table(res.row)
+    return {'method': 'paper', **row, 'row': row,
             'sigma': {k: None for k in TABLE_KEYS},   # the paper's method gives none
             'peaks_hz': list(res.peaks_hz), 'history': []}
 

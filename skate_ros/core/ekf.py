@@ -1,6 +1,6 @@
 """Extended Kalman filter of the caster board fed by the three markers and the force channel.
 
-State (15,), SI units::
+State (16,), SI units::
 
     0 x, 1 y, 2 theta       world pose of the centre (theta unwrapped)
     3 u                     longitudinal speed, board frame
@@ -10,12 +10,24 @@ State (15,), SI units::
     10 T, 11 dT             yaw moment T, rate        /
     12 omega_f              the shared angular frequency 2 pi f, rad/s
     13 ox, 14 oy            toe-marker offset from the joints, board frame, m
+    15 omega_f'             rate of change of omega_f (the rider changing cadence), rad/s^2
 
 Process (MODEL.md section 1): ``x' = u (cos th - a sin th)``, ``y' = u (sin th + a cos th)``,
-``th' = b u``, ``m_eff u' = a F + b T - (M a a' + I b b') u``. Measurements: the positions of the
-three markers (centre; joint i plus the rotated offset) and F. Positions, not angles, are
-measured, so the no-slip relation is never inverted and rest (u = 0) is not singular: there the
-wheel angles are simply unobserved and their covariance stays at the prior.
+``th' = b u``, ``m_eff u' = a F + b T - (M a a' + I b b') u``, ``omega_f' = omega_f'`` (a
+constant-rate cadence model: a drift is followed without lag, a step re-locks through the rate).
+Measurements: the positions of the three markers (centre; joint i plus the rotated offset) and
+F. Positions, not angles, are measured, so the no-slip relation is never inverted and rest
+(u = 0) is not singular: there the wheel angles are simply unobserved.
+
+Adaptive process noise: the per-dof NIS of the fused markers and force is averaged over ``nis_time_constant_s``; when
+that average exceeds ``nis_threshold`` (the model no longer explains the markers, e.g. after a
+cadence step) the frequency and frequency-rate noise is scaled up by the excess, at most
+``nis_max_q_scale``.
+
+The filter math is written out here (filterpy's ExtendedKalmanFilter equations: predict
+``P = F P F' + Q``, update with the Joseph form) on preallocated arrays: filterpy's per-call
+overhead (argument checks, ``eye``/``dot`` re-allocations, a general inverse) was about a
+third of the per-frame cost.
 
 Because every input is an oscillator at the one tracked frequency, this filter is also the
 sinusoid fit: ``(a1, r1/omega_f)`` is ``A1 (sin th1, cos th1)`` and so on (see sinefit.py).
@@ -26,15 +38,16 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 
 from .caster import BoardParams
 from .errors import ParameterError
 from .params import spec
 
-N_STATE = 15
-IX, IY, ITH, IU, IA1, IR1, IA2, IR2, IF, IDF, IT, IDT, IW, IOX, IOY = range(N_STATE)
+N_STATE = 16
+(IX, IY, ITH, IU, IA1, IR1, IA2, IR2, IF, IDF, IT, IDT, IW, IOX, IOY,
+ IWD) = range(N_STATE)
 OSCILLATORS = ((IA1, IR1), (IA2, IR2), (IF, IDF), (IT, IDT))
+MAX_ROWS = 7   # 3 markers x 2 axes + force (or the same-phase pseudo-measurement)
 
 
 @dataclass(frozen=True)
@@ -49,6 +62,7 @@ class OnlineParams:
     initial_speed_sigma_mps: float = field(metadata=spec('m/s', 'positive'))
     initial_frequency_hz: float = field(metadata=spec('Hz', 'positive'))
     initial_frequency_sigma_hz: float = field(metadata=spec('Hz', 'positive'))
+    initial_frequency_rate_sigma_hz_per_s: float = field(metadata=spec('Hz/s', 'positive'))
     initial_wheel_angle_sigma_rad: float = field(metadata=spec('rad', 'positive'))
     initial_force_sigma_n: float = field(metadata=spec('N', 'positive'))
     initial_torque_sigma_nm: float = field(metadata=spec('N m', 'positive'))
@@ -59,8 +73,13 @@ class OnlineParams:
     q_force_n: float = field(metadata=spec('N/sqrt(s)', 'nonnegative'))
     q_torque_nm: float = field(metadata=spec('N m/sqrt(s)', 'nonnegative'))
     q_frequency_hz: float = field(metadata=spec('Hz/sqrt(s)', 'nonnegative'))
+    q_frequency_rate_hz_per_s: float = field(metadata=spec('Hz/s/sqrt(s)', 'nonnegative'))
     frequency_min_hz: float = field(metadata=spec('Hz', 'positive'))
     frequency_max_hz: float = field(metadata=spec('Hz', 'positive'))
+    frequency_rate_max_hz_per_s: float = field(metadata=spec('Hz/s', 'positive'))
+    nis_time_constant_s: float = field(metadata=spec('s', 'positive'))
+    nis_threshold: float = field(metadata=spec('', 'positive'))
+    nis_max_q_scale: float = field(metadata=spec('', 'positive'))
     same_phase_sigma: float = field(metadata=spec('', 'positive'))
     gate_chi2_marker: float = field(metadata=spec('', 'positive'))
     gate_chi2_force: float = field(metadata=spec('', 'positive'))
@@ -79,46 +98,68 @@ class OnlineParams:
         if not self.frequency_min_hz < self.initial_frequency_hz < self.frequency_max_hz:
             raise ParameterError(f'{where}: initial_frequency_hz must lie inside '
                                  f'(frequency_min_hz, frequency_max_hz)')
+        if self.nis_max_q_scale < 1.0:
+            raise ParameterError(f'{where}: nis_max_q_scale must be >= 1, got '
+                                 f'{self.nis_max_q_scale}')
 
 
-class _Filter(ExtendedKalmanFilter):
-    """filterpy's EKF with the nonlinear state propagation of the board (predict_x)."""
+@dataclass
+class FilterState:
+    """The posterior: ``x`` (16,) and ``P`` (16, 16) (read-only for users)."""
 
-    def __init__(self, owner: 'BoardEKF'):
-        super().__init__(dim_x=N_STATE, dim_z=7)
-        self.owner = owner
-        self.x = np.zeros(N_STATE)
-
-    def predict_x(self, u=0):
-        # x = x + RK4 step of f(x) over dt (F, the Jacobian, is set by the owner beforehand)
-        self.x = self.owner.propagate(self.x, self.owner.dt)
+    x: np.ndarray
+    P: np.ndarray
 
 
 class BoardEKF:
     """The board EKF (state layout in the module docstring).
 
     Attributes:
-        kf: the filterpy ExtendedKalmanFilter; ``kf.x`` (15,) and ``kf.P`` (15, 15) are the
-            current posterior (read-only for users).
+        kf: the posterior (``kf.x``, ``kf.P``).
         rejected: count of gated-out measurement groups since construction.
         consecutive_rejections: marker groups rejected in a row (reset by an accepted one).
+        nis_avg: running per-dof NIS of markers and force (expected 1 when the model fits).
+        q_scale: the current multiplier of the frequency and frequency-rate noise variance.
     """
 
     def __init__(self, board: BoardParams, params: OnlineParams):
         self.board, self.p = board, params
         self.d = board.half_wheelbase_m
         self.M, self.I = board.mass_kg, board.inertia_kgm2
-        self.kf = _Filter(self)
-        self.dt = 0.0
+        self.kf = FilterState(np.zeros(N_STATE), np.eye(N_STATE))
         self.rejected = 0
         self.consecutive_rejections = 0
         self.w_min = 2.0 * math.pi * params.frequency_min_hz
         self.w_max = 2.0 * math.pi * params.frequency_max_hz
+        self.wd_max = 2.0 * math.pi * params.frequency_rate_max_hz_per_s
+        self.nis_avg, self.q_scale = 1.0, 1.0
+        self._dt_last = params.max_step_s
+        self.r_marker = params.marker_noise_m ** 2
+        self.r_force = params.force_noise_n ** 2
+        # preallocated work arrays
+        self._eye = np.eye(N_STATE)
+        self._A = np.zeros((N_STATE, N_STATE))
+        for i, j in OSCILLATORS:
+            self._A[i, j] = 1.0                     # q' = r
+        self._A[IW, IWD] = 1.0                      # omega_f' = omega_f rate
+        self._H = np.zeros((MAX_ROWS, N_STATE))
+        self._H[0, IX] = self._H[1, IY] = 1.0
+        for r in (2, 4):
+            self._H[r, IX] = self._H[r + 1, IY] = 1.0
+        self._y = np.zeros(MAX_ROWS)
+        self._r = np.zeros(MAX_ROWS)
+        self._q = np.zeros(N_STATE)
 
     # ---- initialisation ------------------------------------------------------------------
     def initialise(self, centre: np.ndarray, front: np.ndarray, rear: np.ndarray,
                    force: float, speed: float = 0.0, speed_sigma: float | None = None) -> None:
-        """Start at the pose the markers show (all three finite), by default from rest."""
+        """Start at the pose the markers show (all three finite), by default from rest.
+
+        Args:
+            centre, front, rear: (2,) marker positions, m.
+            force: the F_N sample, N (NaN if missing).
+            speed: initial u, m/s; speed_sigma its 1-sigma (default initial_speed_sigma_mps).
+        """
         p = self.p
         ox, oy = p.toe_marker_offset_m
         axis = front - rear
@@ -142,58 +183,64 @@ class BoardEKF:
         sig[IDF] = p.initial_force_sigma_n * w
         sig[IT], sig[IDT] = p.initial_torque_sigma_nm, p.initial_torque_sigma_nm * w
         sig[IW] = 2.0 * math.pi * p.initial_frequency_sigma_hz
+        sig[IWD] = 2.0 * math.pi * p.initial_frequency_rate_sigma_hz_per_s
         sig[IOX] = sig[IOY] = p.toe_marker_offset_sigma_m
         self.kf.x = x
         self.kf.P = np.diag(sig ** 2)
         self.consecutive_rejections = 0
+        self.nis_avg, self.q_scale = 1.0, 1.0
 
     # ---- process model -------------------------------------------------------------------
-    def _udot(self, u, a1, r1, a2, r2, F, T):
+    def _f(self, s: list) -> list:
+        """Continuous-time derivative of the state ``s`` (a list of 16 floats)."""
+        th, u, a1, r1, a2, r2 = s[ITH], s[IU], s[IA1], s[IR1], s[IA2], s[IR2]
         t1, t2 = math.tan(a1), math.tan(a2)
         s1, s2 = 1.0 + t1 * t1, 1.0 + t2 * t2
-        a, b = 0.5 * (t1 + t2), (t1 - t2) / (2.0 * self.d)
-        da, db = 0.5 * (s1 * r1 + s2 * r2), (s1 * r1 - s2 * r2) / (2.0 * self.d)
-        # m_eff du/dt = a F_N + b T - (M a a' + I b b') u
-        return ((a * F + b * T - (self.M * a * da + self.I * b * db) * u)
+        d2 = 2.0 * self.d
+        a, b = 0.5 * (t1 + t2), (t1 - t2) / d2
+        da, db = 0.5 * (s1 * r1 + s2 * r2), (s1 * r1 - s2 * r2) / d2
+        c, sn = math.cos(th), math.sin(th)
+        w2 = s[IW] * s[IW]
+        # m_eff du/dt = a F_N + b T - (M a a' + I b b') u,  m_eff = M (1 + a^2) + I b^2
+        udot = ((a * s[IF] + b * s[IT] - (self.M * a * da + self.I * b * db) * u)
                 / (self.M * (1.0 + a * a) + self.I * b * b))
-
-    def f(self, x: np.ndarray) -> np.ndarray:
-        """Continuous-time state derivative."""
-        th, u, a1, a2 = x[ITH], x[IU], x[IA1], x[IA2]
-        t1, t2 = math.tan(a1), math.tan(a2)
-        a, b = 0.5 * (t1 + t2), (t1 - t2) / (2.0 * self.d)
-        c, s = math.cos(th), math.sin(th)
-        w2 = x[IW] * x[IW]
-        out = np.zeros(N_STATE)
-        out[IX] = u * (c - a * s)  # x' = u cos th - v sin th, v = a u
-        out[IY] = u * (s + a * c)  # y' = u sin th + v cos th
-        out[ITH] = b * u           # th' = omega = b u
-        out[IU] = self._udot(u, a1, x[IR1], a2, x[IR2], x[IF], x[IT])
-        for i, j in OSCILLATORS:
-            out[i] = x[j]          # q' = r
-            out[j] = -w2 * x[i]    # r' = -omega_f^2 q
-        return out
+        return [u * (c - a * sn),   # x' = u cos th - v sin th, v = a u
+                u * (sn + a * c),   # y' = u sin th + v cos th
+                b * u,              # th' = omega = b u
+                udot,
+                r1, -w2 * a1,       # q' = r, r' = -omega_f^2 q (each oscillator)
+                r2, -w2 * a2,
+                s[IDF], -w2 * s[IF],
+                s[IDT], -w2 * s[IT],
+                s[IWD],             # omega_f' = omega_f rate
+                0.0, 0.0, 0.0]
 
     def propagate(self, x: np.ndarray, dt: float) -> np.ndarray:
-        """One RK4 step of the process model (the board and the oscillators)."""
-        k1 = self.f(x)
-        k2 = self.f(x + 0.5 * dt * k1)
-        k3 = self.f(x + 0.5 * dt * k2)
-        k4 = self.f(x + dt * k3)
-        return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        """One RK4 step of the process model (the board, the oscillators, the cadence)."""
+        s = x.tolist()
+        h2 = 0.5 * dt
+        k1 = self._f(s)
+        k2 = self._f([v + h2 * k for v, k in zip(s, k1)])
+        k3 = self._f([v + h2 * k for v, k in zip(s, k2)])
+        k4 = self._f([v + dt * k for v, k in zip(s, k3)])
+        h6 = dt / 6.0
+        return np.array([v + h6 * (p + 2.0 * q + 2.0 * r + z)
+                         for v, p, q, r, z in zip(s, k1, k2, k3, k4)])
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        """A = df/dx, analytic except the speed row's wheel-angle columns (differenced)."""
-        th, u, a1, a2 = x[ITH], x[IU], x[IA1], x[IA2]
+        """A = df/dx, analytic (written into a preallocated array: do not keep it)."""
+        th, u, a1, r1, a2, r2, F, T, w = (x[ITH], x[IU], x[IA1], x[IR1], x[IA2], x[IR2],
+                                          x[IF], x[IT], x[IW])
         t1, t2 = math.tan(a1), math.tan(a2)
         s1, s2 = 1.0 + t1 * t1, 1.0 + t2 * t2
-        a, b = 0.5 * (t1 + t2), (t1 - t2) / (2.0 * self.d)
-        da = 0.5 * (s1 * x[IR1] + s2 * x[IR2])
-        db = (s1 * x[IR1] - s2 * x[IR2]) / (2.0 * self.d)
-        c, s = math.cos(th), math.sin(th)
         d, M, I = self.d, self.M, self.I
+        a, b = 0.5 * (t1 + t2), (t1 - t2) / (2.0 * d)
+        da = 0.5 * (s1 * r1 + s2 * r2)
+        db = (s1 * r1 - s2 * r2) / (2.0 * d)
+        c, s = math.cos(th), math.sin(th)
         m = M * (1.0 + a * a) + I * b * b
-        A = np.zeros((N_STATE, N_STATE))
+        udot = (a * F + b * T - (M * a * da + I * b * db) * u) / m
+        A = self._A
         A[IX, ITH], A[IX, IU] = u * (-s - a * c), c - a * s
         A[IX, IA1], A[IX, IA2] = -u * s * 0.5 * s1, -u * s * 0.5 * s2
         A[IY, ITH], A[IY, IU] = u * (c - a * s), s + a * c
@@ -203,63 +250,65 @@ class BoardEKF:
         A[IU, IR1] = -(M * a * 0.5 * s1 + I * b * s1 / (2 * d)) * u / m
         A[IU, IR2] = -(M * a * 0.5 * s2 - I * b * s2 / (2 * d)) * u / m
         A[IU, IF], A[IU, IT] = a / m, b / m
-        h = 1e-6
-        args = [u, a1, x[IR1], a2, x[IR2], x[IF], x[IT]]
-        for col, k in ((IA1, 1), (IA2, 3)):
-            hi, lo = list(args), list(args)
-            hi[k] += h
-            lo[k] -= h
-            A[IU, col] = (self._udot(*hi) - self._udot(*lo)) / (2 * h)
-        w = x[IW]
+        # d(udot)/d(alpha_k) = (dN/d alpha_k - udot dm/d alpha_k) / m, with N the numerator;
+        # d tan/d alpha = s, d s/d alpha = 2 t s
+        for col, ak, bk, dak, dbk in (
+                (IA1, 0.5 * s1, s1 / (2 * d), t1 * s1 * r1, t1 * s1 * r1 / d),
+                (IA2, 0.5 * s2, -s2 / (2 * d), t2 * s2 * r2, -t2 * s2 * r2 / d)):
+            dN = F * ak + T * bk - u * (M * (ak * da + a * dak) + I * (bk * db + b * dbk))
+            dm = 2.0 * M * a * ak + 2.0 * I * b * bk
+            A[IU, col] = (dN - udot * dm) / m
         for i, j in OSCILLATORS:
-            A[i, j] = 1.0
-            A[j, i] = -w * w
+            A[j, i] = -w * w              # r' = -w^2 q
             A[j, IW] = -2.0 * w * x[i]
         return A
 
-    def process_noise(self, x: np.ndarray, dt: float) -> np.ndarray:
-        """Q = diag(q^2) dt; each oscillator's amplitude diffuses alike in (q, r/omega_f)."""
-        p, w = self.p, x[IW]
-        q = np.zeros(N_STATE)
-        q[IX] = q[IY] = p.q_position_m
-        q[ITH], q[IU] = p.q_heading_rad, p.q_speed_mps
-        for (i, j), qi in zip(OSCILLATORS, (p.q_wheel_angle_rad, p.q_wheel_angle_rad,
-                                            p.q_force_n, p.q_torque_nm)):
-            q[i], q[j] = qi, qi * w
-        q[IW] = 2.0 * math.pi * p.q_frequency_hz
-        return np.diag(q * q * dt)
-
     def predict(self, dt: float) -> None:
         """Propagate the posterior by ``dt`` (split into steps no longer than max_step_s)."""
-        steps = max(1, math.ceil(dt / self.p.max_step_s - 1e-9))
+        p, kf = self.p, self.kf
+        steps = max(1, math.ceil(dt / p.max_step_s - 1e-9))
         h = dt / steps
+        self._dt_last = dt
+        q = self._q
+        qs = self.q_scale
         for _ in range(steps):
-            self.dt = h
-            A = self.jacobian(self.kf.x)
-            Ah = A * h
-            self.kf.F = np.eye(N_STATE) + Ah + 0.5 * Ah @ Ah  # F = exp(A dt), 2nd order
-            self.kf.Q = self.process_noise(self.kf.x, h)
-            self.kf.predict()                                  # x = f(x); P = FPF' + Q
-            self.kf.x[IW] = min(max(self.kf.x[IW], self.w_min), self.w_max)
+            Ah = self.jacobian(kf.x) * h
+            F = self._eye + Ah + 0.5 * (Ah @ Ah)                 # F = exp(A dt), 2nd order
+            kf.x = self.propagate(kf.x, h)                      # x = f(x)
+            w = kf.x[IW]
+            # Q = diag(q^2) dt; each oscillator's amplitude diffuses alike in (q, r/omega_f)
+            q[IX] = q[IY] = p.q_position_m ** 2
+            q[ITH], q[IU] = p.q_heading_rad ** 2, p.q_speed_mps ** 2
+            for (i, j), qi in zip(OSCILLATORS, (p.q_wheel_angle_rad, p.q_wheel_angle_rad,
+                                                p.q_force_n, p.q_torque_nm)):
+                q[i], q[j] = qi * qi, (qi * w) ** 2
+            q[IW] = qs * (2.0 * math.pi * p.q_frequency_hz) ** 2
+            q[IWD] = qs * (2.0 * math.pi * p.q_frequency_rate_hz_per_s) ** 2
+            P = F @ kf.P @ F.T                                  # P = F P F' + Q
+            P.flat[::N_STATE + 1] += q * h
+            kf.P = P
+            self._clamp()
+
+    def _clamp(self) -> None:
+        x = self.kf.x
+        x[IW] = min(max(x[IW], self.w_min), self.w_max)
+        x[IWD] = min(max(x[IWD], -self.wd_max), self.wd_max)
 
     # ---- measurement model ---------------------------------------------------------------
     def marker_model(self, x: np.ndarray):
-        """Predicted (3, 2) marker positions and their (6, 15) Jacobian."""
-        c, s = math.cos(x[ITH]), math.sin(x[ITH])
-        ox, oy = x[IOX], x[IOY]
-        z = np.empty((3, 2))
-        H = np.zeros((6, N_STATE))
-        z[0] = x[IX], x[IY]
-        H[0, IX] = H[1, IY] = 1.0
-        for k, sign in ((1, 1.0), (2, -1.0)):
+        """Predicted (3, 2) marker positions and their (6, 16) Jacobian (a view of a
+        preallocated array)."""
+        th, ox, oy, px, py = x[ITH], x[IOX], x[IOY], x[IX], x[IY]
+        c, s = math.cos(th), math.sin(th)
+        H = self._H
+        z = [px, py, 0.0, 0.0, 0.0, 0.0]
+        for r, sign in ((2, 1.0), (4, -1.0)):
             bx = sign * self.d + ox
-            z[k] = x[IX] + c * bx - s * oy, x[IY] + s * bx + c * oy
-            r = 2 * k
-            H[r, IX] = H[r + 1, IY] = 1.0
+            z[r], z[r + 1] = px + c * bx - s * oy, py + s * bx + c * oy
             H[r, ITH], H[r + 1, ITH] = -s * bx - c * oy, c * bx - s * oy
             H[r, IOX], H[r, IOY] = c, -s
             H[r + 1, IOX], H[r + 1, IOY] = s, c
-        return z, H
+        return np.array(z).reshape(3, 2), H[:6]
 
     def update(self, markers: np.ndarray, force: float, same_phase: bool) -> dict:
         """Gate and fuse one frame.
@@ -270,23 +319,26 @@ class BoardEKF:
             same_phase: add the paper's F_N / T same-phase pseudo-measurement.
 
         Returns:
-            counts of the groups used and rejected in this frame.
+            counts of the groups used and rejected in this frame, and the per-dof NIS.
         """
         kf, p = self.kf, self.p
         x, P = kf.x, kf.P
-        zhat, Hm = self.marker_model(x)
-        rows, zs, hs, rs = [], [], [], []
-        used = rejected = 0
-        nis = 0.0
-        r_m = p.marker_noise_m ** 2
-        S_all = Hm @ P @ Hm.T                               # S = HPH' + R, all markers
+        zhat, _ = self.marker_model(x)
+        H, yv, rv = self._H, self._y, self._r
+        PHt = P @ H[:6].T                                   # P H' (markers)
+        S_m = H[:6] @ PHt                                   # H P H'
+        rows: list[int] = []
+        used = rejected = dof = 0
+        nis = nis_all = 0.0
+        r_m = self.r_marker
+        ml = markers.tolist()
         for k in range(3):
-            mx, my = markers[k]
+            mx, my = ml[k]
             if not (math.isfinite(mx) and math.isfinite(my)):
                 continue
             r = 2 * k
             yx, yy = mx - zhat[k, 0], my - zhat[k, 1]
-            sxx, sxy, syy = S_all[r, r] + r_m, S_all[r, r + 1], S_all[r + 1, r + 1] + r_m
+            sxx, sxy, syy = S_m[r, r] + r_m, S_m[r, r + 1], S_m[r + 1, r + 1] + r_m
             # d^2 = y' S^-1 y with the 2x2 inverse written out
             d2 = (syy * yx * yx - 2.0 * sxy * yx * yy + sxx * yy * yy) / (sxx * syy - sxy * sxy)
             if not d2 <= p.gate_chi2_marker:
@@ -294,59 +346,75 @@ class BoardEKF:
                 continue
             used += 1
             nis += d2
-            rows.append(Hm[r:r + 2])
-            zs.append(markers[k])
-            hs.append(zhat[k])
-            rs += [r_m, r_m]
+            rows += [r, r + 1]
+            yv[r], yv[r + 1] = yx, yy
+            rv[r] = rv[r + 1] = r_m
+        H[6] = 0.0
         if math.isfinite(force):
-            Hf = np.zeros((1, N_STATE))
-            Hf[0, IF] = 1.0
             y = force - x[IF]
-            S = P[IF, IF] + p.force_noise_n ** 2
+            S = P[IF, IF] + self.r_force
             if y * y / S > p.gate_chi2_force:
                 rejected += 1
             else:
-                rows.append(Hf)
-                zs.append([force])
-                hs.append([x[IF]])
-                rs.append(p.force_noise_n ** 2)
+                nis_all += y * y / S
+                dof += 1
+                H[6, IF] = 1.0
+                yv[6], rv[6] = y, self.r_force
+                rows.append(6)
         elif same_phase:
-            Hs, hval, sigma = self._same_phase(x)
-            rows.append(Hs)
-            zs.append([0.0])
-            hs.append([hval])
-            rs.append(sigma ** 2)
+            hval, sigma = self._same_phase(x, H[6])
+            yv[6], rv[6] = -hval, sigma ** 2                # z = 0
+            rows.append(6)
         self.rejected += rejected
+        nis_all += nis
+        dof += 2 * used
+        if dof:
+            self._adapt(nis_all / dof)
         if used:
             self.consecutive_rejections = 0
         elif rejected:
             self.consecutive_rejections += rejected
         if rows:
-            H = np.vstack(rows)
-            z = np.concatenate([np.ravel(v) for v in zs])
-            hx = np.concatenate([np.ravel(v) for v in hs])
-            # K = PH'(HPH' + R)^-1; x = x + K(z - h(x)); P = (I-KH)P(I-KH)' + KRK'
-            kf.update(z, lambda _x: H, lambda _x: hx, R=np.diag(rs))
-            kf.x[IW] = min(max(kf.x[IW], self.w_min), self.w_max)
+            # one batch update; numpy calls, not flops, dominate at this size (symmetric form
+            # P - K S K', cheaper than Joseph's three products; P is re-symmetrised)
+            Hs = H[rows]
+            PHs = P @ Hs.T                                  # P H'
+            S = Hs @ PHs                                    # S = H P H' + R
+            S.flat[::len(rows) + 1] += rv[rows]
+            K = PHs @ np.linalg.inv(S)                      # K = P H' S^-1
+            kf.x = x + K @ yv[rows]                         # x = x + K (z - h(x))
+            P = P - K @ PHs.T                               # P = P - K H P  (= P - K S K')
+            kf.P = 0.5 * (P + P.T)
+            self._clamp()
         return {'markers_used': used, 'rejected': rejected,
                 'nis': nis / (2 * used) if used else float('nan')}
 
-    def _same_phase(self, x: np.ndarray):
+    def _adapt(self, nis_dof: float) -> None:
+        """Running per-dof NIS of markers and force (first-order filter with time constant
+        nis_time_constant_s) and the frequency-noise scale it implies: 1 while the average is
+        below nis_threshold, (average / threshold)^2 above, at most nis_max_q_scale."""
+        p = self.p
+        gain = min(1.0, self._dt_last / p.nis_time_constant_s)
+        self.nis_avg += gain * (nis_dof - self.nis_avg)
+        excess = self.nis_avg / p.nis_threshold
+        self.q_scale = min(max(excess * excess, 1.0), p.nis_max_q_scale) if excess > 1.0 \
+            else 1.0
+
+    def _same_phase(self, x: np.ndarray, Hrow: np.ndarray):
         """h = (F dT/w - dF/w T) / A_F = A_T sin(phase_T - phase_F), wanted 0; H; sigma.
 
         Divided by A_F (held constant in H) so that shrinking F_N's amplitude cannot satisfy
-        it; only T's phase is pulled onto F_N's.
+        it; only T's phase is pulled onto F_N's. Writes H into ``Hrow``.
         """
         w = x[IW]
         F, dF, T, dT = x[IF], x[IDF], x[IT], x[IDT]
         amp_f = max(math.hypot(F, dF / w), self.p.force_noise_n)
         h = (F * dT - dF * T) / (w * amp_f)
-        H = np.zeros((1, N_STATE))
-        H[0, IF], H[0, IDT], H[0, IDF], H[0, IT] = dT, F, -T, -dF
-        H /= w * amp_f
-        H[0, IW] = -h / w
+        g = 1.0 / (w * amp_f)
+        Hrow[IF], Hrow[IDT], Hrow[IDF], Hrow[IT] = dT * g, F * g, -T * g, -dF * g
+        Hrow[IW] = -h / w
         amp_t = max(math.hypot(T, dT / w), 0.1 * self.p.initial_torque_sigma_nm)
-        return H, h, self.p.same_phase_sigma * amp_t
+        return h, self.p.same_phase_sigma * amp_t
 
     # ---- outputs ---------------------------------------------------------------------------
     def board_state(self):
@@ -358,8 +426,12 @@ class BoardEKF:
         a, b = 0.5 * (t1 + t2), (t1 - t2) / (2.0 * self.d)
         th = math.atan2(math.sin(x[ITH]), math.cos(x[ITH]))
         state = np.array([x[IX], x[IY], th, u, a * u, b * u])
-        J = np.zeros((6, N_STATE))
-        J[0, IX] = J[1, IY] = J[2, ITH] = J[3, IU] = 1.0
-        J[4, IU], J[4, IA1], J[4, IA2] = a, 0.5 * s1 * u, 0.5 * s2 * u   # v = a u
-        J[5, IU], J[5, IA1], J[5, IA2] = b, s1 * u / (2 * self.d), -s2 * u / (2 * self.d)
-        return state, J @ self.kf.P @ J.T
+        J = np.zeros((6, 6))        # columns: x, y, theta, u, alpha_1, alpha_2
+        J[0, 0] = J[1, 1] = J[2, 2] = J[3, 3] = 1.0
+        J[4, 3], J[4, 4], J[4, 5] = a, 0.5 * s1 * u, 0.5 * s2 * u              # v = a u
+        J[5, 3], J[5, 4], J[5, 5] = b, s1 * u / (2 * self.d), -s2 * u / (2 * self.d)
+        sub = self.kf.P[_BOARD_SUB]
+        return state, J @ sub @ J.T
+
+
+_BOARD_SUB = np.ix_([IX, IY, ITH, IU, IA1, IA2], [IX, IY, ITH, IU, IA1, IA2])

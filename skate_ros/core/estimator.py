@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .caster import BoardParams
-from .ekf import (IA1, IDT, IF, IOX, IOY, IR1, IW, N_STATE, BoardEKF, OnlineParams)
+from .ekf import (IA1, IDT, IF, IOX, IOY, IR1, IW, IWD, N_STATE, BoardEKF, OnlineParams)
 from .errors import ParameterError
 from .interfaces import BoardEstimate, MarkerFrame
 from .params import from_mapping, load_ros_parameters
@@ -23,6 +23,7 @@ from .sinefit import row_from_oscillators
 
 ESTIMATOR_CONFIG = 'estimator.yaml'
 FIT_STATES = list(range(IA1, IDT + 1)) + [IW]   # a1 r1 a2 r2 F dF T dT omega_f
+_FIT_SUB = np.ix_(FIT_STATES, FIT_STATES)
 
 
 class OnlineEstimator:
@@ -61,16 +62,25 @@ class OnlineEstimator:
         self.last_fix: float | None = None    # stamp of the last frame with a usable marker
         self._pending = None                  # first complete frame of a (re)start
         self._restarted = False
+        self._labels_seen = None
+        self._rows: list[int] = []
 
     # ---- frame screening ---------------------------------------------------------------------
     def _markers(self, frame: MarkerFrame) -> np.ndarray:
+        """(3, 2) centre, front, rear positions; a row of NaN if absent or not finite."""
+        labels = frame.labels
+        if labels is not self._labels_seen:            # the role -> row map, once per labels
+            self._labels_seen = labels
+            self._rows = [labels.index(r) if r in labels else -1 for r in self.roles]
         out = np.full((3, 2), np.nan)
         pos = np.asarray(frame.positions, dtype=float)
-        for k, role in enumerate(self.roles):
-            if role in frame.labels:
-                row = pos[frame.labels.index(role)]
-                if row.shape[0] >= 2 and np.all(np.isfinite(row[:3] if row.shape[0] >= 3
-                                                            else row)):
+        if pos.ndim != 2 or pos.shape[1] < 2:
+            return out
+        cols = min(pos.shape[1], 3)
+        for k, i in enumerate(self._rows):
+            if 0 <= i < pos.shape[0]:
+                row = pos[i].tolist()
+                if math.isfinite(sum(row[:cols])):
                     out[k] = row[:2]
         return out
 
@@ -149,7 +159,7 @@ class OnlineEstimator:
                   coasting: bool) -> BoardEstimate:
         ekf, p = self.ekf, self.params
         x, P = ekf.kf.x, ekf.kf.P
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
+        if not math.isfinite(float(x.sum()) + float(P.sum())):   # any NaN/inf in x or P
             # numerical failure: fall back to the last finite posterior and restart from the
             # next complete frame; never emit NaN
             ekf.kf.x, ekf.kf.P = self._good[0].copy(), self._good[1].copy()
@@ -161,9 +171,8 @@ class OnlineEstimator:
             self._good = (x.copy(), P.copy())
             status_override = None
         state, state_cov = ekf.board_state()
-        sub = np.ix_(FIT_STATES, FIT_STATES)
         t = float(frame.stamp_s) - float(self.t0)
-        fit, fit_sigma = row_from_oscillators(x[FIT_STATES], P[sub], t)
+        fit, fit_sigma = row_from_oscillators(x[FIT_STATES], P[_FIT_SUB], t)
         sd = np.sqrt(np.maximum(np.diag(P), 0.0))
         valid = (float(frame.stamp_s) - float(self.started_at)) >= p.fit_window_s
         if status_override or self._restarted:
@@ -175,7 +184,9 @@ class OnlineEstimator:
         diagnostics = {**self.counts, 'markers_used': info['markers_used'], 'nis': info.get('nis', float('nan')),
                        'rejected_this_frame': info['rejected'],
                        'toe_offset_x_m': float(x[IOX]), 'toe_offset_y_m': float(x[IOY]),
-                       'frequency_hz': float(x[IW] / (2 * math.pi))}
+                       'frequency_hz': float(x[IW] / (2 * math.pi)),
+                       'frequency_rate_hz_per_s': float(x[IWD] / (2 * math.pi)),
+                       'nis_average': float(ekf.nis_avg), 'q_scale': float(ekf.q_scale)}
         return BoardEstimate(
             stamp_s=float(frame.stamp_s), frame_number=int(frame.frame_number),
             state=state, state_cov=state_cov,

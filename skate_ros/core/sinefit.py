@@ -28,6 +28,11 @@ def wrap(angle):
     return -((-np.asarray(angle) + math.pi) % TWO_PI - math.pi)
 
 
+def _wrap1(angle: float) -> float:
+    """One angle wrapped to (-pi, pi] (scalar :func:`wrap`, without numpy's overhead)."""
+    return -((-angle + math.pi) % TWO_PI - math.pi)
+
+
 def canonical_row(row: np.ndarray) -> np.ndarray:
     """The Table 1 form of a row (see module docstring); ``row`` in SINE_FIT_KEYS order, SI."""
     f, p1, p2, pf, a1, a2, fa, ta = (float(v) for v in row)
@@ -35,10 +40,10 @@ def canonical_row(row: np.ndarray) -> np.ndarray:
         a1, p1 = -a1, p1 + math.pi
     if a2 < 0:
         a2, p2 = -a2, p2 + math.pi
-    p1, p2 = float(wrap(p1)), float(wrap(p2))
-    rel = float(wrap(pf - p1))
+    p1, p2 = _wrap1(p1), _wrap1(p2)
+    rel = _wrap1(pf - p1)
     if abs(rel) > 0.5 * math.pi:
-        rel, fa, ta = float(wrap(rel + math.pi)), -fa, -ta
+        rel, fa, ta = _wrap1(rel + math.pi), -fa, -ta
     return np.array([f, p1, p2, p1 + rel, a1, a2, fa, ta])
 
 
@@ -81,28 +86,31 @@ def row_from_oscillators(z: np.ndarray, cov: np.ndarray, t: float):
         (row, sigma): canonical row (8,) and 1-sigma (8,), first-order (analytic Jacobian)
         propagation. A phase referred to t = 0 carries ``t`` times the frequency uncertainty.
     """
-    a1, r1, a2, r2, F, dF, T, dT, w = (float(v) for v in z)
-    J = np.zeros((8, 9))
-    row = np.empty(8)
-    row[0], J[0, 8] = w / TWO_PI, 1.0 / TWO_PI
+    z = z.tolist() if isinstance(z, np.ndarray) else [float(v) for v in z]
+    a1, r1, a2, r2, F, dF, T, dT, w = z
+    J = [[0.0] * 9 for _ in range(8)]           # built as lists: one array at the end
+    row = [0.0] * 8
+    row[0], J[0][8] = w / TWO_PI, 1.0 / TWO_PI
     # (value col, rate col, sign, phase row, amplitude row): alpha_2 enters with a minus sign
     for qc, rc, sign, pr, ar in ((0, 1, 1.0, 1, 4), (2, 3, -1.0, 2, 5), (4, 5, 1.0, 3, 6)):
         q, c = sign * z[qc], sign * z[rc] / w   # q = A sin th, c = A cos th
         th, amp, dth, damp = _channel(q, c)
         row[pr], row[ar] = th - w * t, amp       # phi = th - w t
         for r_, d in ((pr, dth), (ar, damp)):
-            J[r_, qc] = sign * d[0]
-            J[r_, rc] = sign * d[1] / w
-            J[r_, 8] = -d[1] * c / w
-        J[pr, 8] -= t
+            Jr = J[r_]
+            Jr[qc] = sign * d[0]
+            Jr[rc] = sign * d[1] / w
+            Jr[8] = -d[1] * c / w
+        J[pr][8] -= t
     thf = row[3] + w * t
     sf, cf = math.sin(thf), math.cos(thf)
     row[7] = T * sf + (dT / w) * cf              # T's component in phase with F_N
     dta_dth = T * cf - (dT / w) * sf
-    J[7, 6], J[7, 7] = sf, cf / w
-    J[7, 8] = -(dT / (w * w)) * cf + dta_dth * (J[3, 8] + t)
-    J[7, 4], J[7, 5] = dta_dth * J[3, 4], dta_dth * J[3, 5]
-    var = np.einsum('ij,jk,ik->i', J, cov, J)
+    J[7][6], J[7][7] = sf, cf / w
+    J[7][8] = -(dT / (w * w)) * cf + dta_dth * (J[3][8] + t)
+    J[7][4], J[7][5] = dta_dth * J[3][4], dta_dth * J[3][5]
+    Ja = np.array(J)
+    var = ((Ja @ cov) * Ja).sum(axis=1)         # diag(J C J')
     return canonical_row(row), np.sqrt(np.maximum(var, 0.0))
 
 

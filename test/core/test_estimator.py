@@ -63,18 +63,35 @@ def test_long_gap_restarts_cleanly():
     assert all(_finite(o) for o in outs)
 
 
-def test_frequency_drift_is_followed_with_bounded_lag():
+def test_frequency_drift_is_followed_without_lag():
     base = SineInputs.from_trial(5)
     inputs = ChirpInputs(base, drift_hz_per_s=0.05)
     sim = simulate_session(RiderParams.from_config(duration_s=8.0), inputs=inputs)
     _, outs = _run(sim)
     t = sim.session.t
-    lag_hz = np.array([inputs.frequency(tt) - o.fit[0] for o, tt in zip(outs, t)
-                       if tt > 4.0])
-    # budget: a 0.8 s delay at 0.05 Hz/s (the drift) = 0.04 Hz; the random-walk
-    # frequency model lags a ramp by ~0.6 s with q_frequency_hz = 0.02 (measured 0.031 Hz)
-    assert np.abs(lag_hz).max() < 0.04
-    assert np.mean(lag_hz) > 0  # it lags (the frequency rises), it does not lead
+    late = [(inputs.frequency(tt) - o.fit[0], o.fit_sigma[0]) for o, tt in zip(outs, t)
+            if tt > 4.0]
+    lag_hz, sigma = np.array(late).T
+    # every sample within 3 of the filter's own 1-sigma
+    assert np.all(np.abs(lag_hz) < 3 * sigma)
+    # the frequency-rate state follows a ramp without a steady lag: mean lag below 5 mHz,
+    # i.e. 0.1 s of this drift (the random-walk model it replaces lagged 0.6 s = 31 mHz)
+    assert abs(np.mean(lag_hz)) < 0.005
+
+
+@pytest.mark.parametrize('trial', [1, 4, 5])
+def test_frequency_step_relocks_within_two_seconds(trial):
+    step_t, step_hz = 4.0, 0.3
+    inputs = ChirpInputs(SineInputs.from_trial(trial), step_time_s=step_t, step_hz=step_hz)
+    sim = simulate_session(RiderParams.from_config(trial=trial, duration_s=8.0), inputs=inputs)
+    _, outs = _run(sim)
+    after = [(tt, inputs.frequency(tt) - o.fit[0], o.fit_sigma[0])
+             for o, tt in zip(outs, sim.session.t) if tt >= step_t]
+    t, err, sigma = np.array(after).T
+    # the target: re-locked (within 3 of its own sigma, and staying there) 2 s after
+    assert np.all(np.abs(err[t >= step_t + 2.0]) < 3 * sigma[t >= step_t + 2.0])
+    # and the step was seen at all: right after it the error is most of the step
+    assert abs(err[0]) > 0.5 * step_hz
 
 
 def _no_force_run():
