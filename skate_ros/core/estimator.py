@@ -64,6 +64,7 @@ class OnlineEstimator:
         self._restarted = False
         self._labels_seen = None
         self._rows: list[int] = []
+        self.last_force: float | None = None  # stamp of the last finite F_N sample
 
     # ---- frame screening ---------------------------------------------------------------------
     def _markers(self, frame: MarkerFrame) -> np.ndarray:
@@ -118,6 +119,8 @@ class OnlineEstimator:
         markers = self._markers(frame)
         force = float(frame.force_n)
         force = force if math.isfinite(force) else float('nan')
+        if math.isfinite(force):
+            self.last_force = stamp
         if self.started_at is not None and self.last_fix is not None \
                 and stamp - self.last_fix > p.restart_gap_s \
                 and np.isfinite(markers).all():
@@ -174,6 +177,18 @@ class OnlineEstimator:
         t = float(frame.stamp_s) - float(self.t0)
         fit, fit_sigma = row_from_oscillators(x[FIT_STATES], P[_FIT_SUB], t)
         sd = np.sqrt(np.maximum(np.diag(P), 0.0))
+        force_sigma, torque_sigma = float(sd[IF]), float(sd[IF + 2])
+        # Without F_N for a whole fit window, F_A (and with it T_A) is not observed: the same-
+        # phase model leaves a F_N + b T with little to separate them (its CRB from the markers
+        # alone is tens of N, benchmarks/accuracy.py 'CRB noF'), and the EKF's linearised
+        # sigma then claims far more than it knows. Report the prior sigma instead.
+        force_observed = (self.last_force is not None
+                          and float(frame.stamp_s) - self.last_force <= p.fit_window_s)
+        if not force_observed:
+            fit_sigma[6] = max(fit_sigma[6], p.initial_force_sigma_n)
+            fit_sigma[7] = max(fit_sigma[7], p.initial_torque_sigma_nm)
+            force_sigma = max(force_sigma, p.initial_force_sigma_n)
+            torque_sigma = max(torque_sigma, p.initial_torque_sigma_nm)
         valid = (float(frame.stamp_s) - float(self.started_at)) >= p.fit_window_s
         if status_override or self._restarted:
             status, self._restarted = 'restarted', False
@@ -186,16 +201,17 @@ class OnlineEstimator:
                        'toe_offset_x_m': float(x[IOX]), 'toe_offset_y_m': float(x[IOY]),
                        'frequency_hz': float(x[IW] / (2 * math.pi)),
                        'frequency_rate_hz_per_s': float(x[IWD] / (2 * math.pi)),
-                       'nis_average': float(ekf.nis_avg), 'q_scale': float(ekf.q_scale)}
+                       'nis_average': float(ekf.nis_avg), 'q_scale': float(ekf.q_scale),
+                       'force_observed': bool(force_observed)}
         return BoardEstimate(
             stamp_s=float(frame.stamp_s), frame_number=int(frame.frame_number),
             state=state, state_cov=state_cov,
             wheel_angles=np.array([x[IA1], x[IA1 + 2]]),
             wheel_rates=np.array([x[IR1], x[IR1 + 2]]),
             wheel_angle_sigma=np.array([sd[IA1], sd[IA1 + 2]]),
-            force_n=float(x[IF]), force_sigma_n=float(sd[IF]),
+            force_n=float(x[IF]), force_sigma_n=force_sigma,
             force_measured=math.isfinite(force),
-            torque_nm=float(x[IF + 2]), torque_sigma_nm=float(sd[IF + 2]),
+            torque_nm=float(x[IF + 2]), torque_sigma_nm=torque_sigma,
             fit=fit, fit_sigma=fit_sigma, fit_valid=bool(valid), status=status,
             diagnostics=diagnostics)
 

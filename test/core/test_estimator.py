@@ -111,12 +111,38 @@ def test_missing_force_channel_keeps_the_rest_working():
     assert abs(last.wheel_angles[0] - sim.truth.inputs.alpha1[-1]) < math.radians(0.5)
 
 
-@pytest.mark.xfail(strict=True, reason='known miss: without the force channel the EKF does not '
-                   'separate a F_N from b T; F_A collapses towards 0 (docs/ESTIMATION.md)')
-def test_missing_force_amplitude_is_recovered():
-    sim, outs = _no_force_run()
-    err = row_error(outs[-1].fit, _truth_row(sim.inputs))
-    assert abs(err[6]) < 3 * outs[-1].fit_sigma[6]
+@pytest.mark.parametrize('trial', [1, 3, 5])
+def test_missing_force_reports_the_force_amplitude_as_unobserved(trial):
+    """Honest, not recovered: without F_N, F_A and T_A carry their prior sigma, which covers
+    the error (the old EKF sigma claimed 5-10 N while F_A collapsed by 35-50 N)."""
+    sim = simulate_session(RiderParams.from_config(trial=trial, duration_s=6.0))
+    sim.session.force_n[:] = np.nan
+    est, outs = _run(sim)
+    p = est.params
+    last = outs[-1]
+    err = row_error(last.fit, _truth_row(sim.inputs))
+    assert last.diagnostics['force_observed'] is False
+    assert last.fit_sigma[6] >= p.initial_force_sigma_n
+    assert last.fit_sigma[7] >= p.initial_torque_sigma_nm
+    assert last.force_sigma_n >= p.initial_force_sigma_n
+    # the prior 1-sigma is the claim; 3 sigma covers the error (F_A up to 105 N in trial 1)
+    assert abs(err[6]) < 3 * last.fit_sigma[6] and abs(err[7]) < 3 * last.fit_sigma[7]
+
+
+def test_force_dropout_longer_than_a_window_turns_the_claim_off_and_back_on():
+    sim = simulate_session(RiderParams.from_config(duration_s=8.0))
+    t = sim.session.t
+    sim.session.force_n[(t >= 3.0) & (t < 6.0)] = np.nan
+    est, outs = _run(sim)
+    p = est.params
+    by_t = dict(zip(t, outs))
+    # within fit_window_s of the last sample the measured-force sigma stands
+    assert by_t[t[np.searchsorted(t, 4.0)]].diagnostics['force_observed']
+    assert by_t[t[np.searchsorted(t, 5.5)]].fit_sigma[6] >= p.initial_force_sigma_n
+    back = outs[-1]
+    assert back.diagnostics['force_observed'] and back.fit_sigma[6] < p.initial_force_sigma_n
+    err = row_error(back.fit, _truth_row(sim.inputs))
+    assert abs(err[6]) < 3 * back.fit_sigma[6]
 
 
 def test_out_of_order_duplicate_and_backwards_frames():

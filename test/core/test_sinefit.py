@@ -91,3 +91,31 @@ def test_row_from_oscillators_reads_the_signals_and_its_jacobian_is_right():
         J[:, k] = d / (2 * h)
     # identity covariance: sigma is the row norm of J; differencing error ~1e-8 relative
     np.testing.assert_allclose(sigma, np.sqrt((J ** 2).sum(1)), rtol=1e-5)
+
+
+def test_closed_form_bounds_equal_the_numerical_fisher_matrix():
+    """REFERENCE.md's closed forms against (J'WJ)^-1 of the fit's own measurement model."""
+    from skate_ros.core.sinefit import _jacobian, fisher_crb
+    n = 240
+    t = np.arange(n) / FS
+    truth = _params()
+    sig = np.array([math.radians(0.81), math.radians(0.81), 1.0])
+    J = _jacobian(truth, t, SIGNS)                        # (K, N, 1 + 2K)
+    w = np.repeat(sig, n)
+    cov = fisher_crb(J.reshape(3 * n, -1), w)
+    eta = [(a / s) ** 2 / 2 for a, s in zip(truth[4:], sig)]
+    closed = sinusoid_crb(truth[4], sig[0], n, FS, channels_eta=sum(eta))
+    # K channels sharing f: their etas add (exact up to the O(1/N) terms of the closed form)
+    assert math.sqrt(cov[0, 0]) == pytest.approx(closed['f_hz'], rel=0.02)
+    assert math.sqrt(cov[4, 4]) == pytest.approx(closed['amplitude'], rel=0.02)
+    # one channel alone: the phase at the newest sample, phi_N = phi + 2 pi f t_N
+    J1 = _jacobian(truth[[0, 1, 4]], t, SIGNS[:1]).reshape(n, -1)
+    c1 = fisher_crb(J1, np.full(n, sig[0]))
+    g = np.array([2 * math.pi * t[-1], 1.0, 0.0])
+    one = sinusoid_crb(truth[4], sig[0], n, FS)
+    # a real sinusoid: the closed form drops the double-frequency terms, which depend on the
+    # phase and are a few % over 6 cycles (measured 0.97-1.01 for phases in [-pi, pi])
+    assert math.sqrt(g @ c1 @ g) == pytest.approx(one['phase_rad'], rel=0.05)
+    # at the window centre it is about 2x smaller (4x in variance)
+    gc = np.array([2 * math.pi * t[n // 2], 1.0, 0.0])
+    assert math.sqrt(g @ c1 @ g) / math.sqrt(gc @ c1 @ gc) == pytest.approx(2.0, rel=0.05)
