@@ -1,9 +1,13 @@
 """Accuracy of the online estimator and of Ito's method on simulated sessions (all 5 trials).
 
-Prints, per parameter: RMS error over seeds for both methods, the online RMS over the Cramer-
-Rao bound of the last ``fit_window_s`` window (full information: the three markers at 0.5 mm
-and F_N at 1 N, nuisance = the board state at the window start), convergence times from cold
-start and after a 0.3 Hz step, and the frequency lag under a 0.05 Hz/s drift.
+Prints, per parameter: RMS error over seeds for both methods, their ratio to the Cramer-Rao
+bound, convergence times from cold start and after a 0.3 Hz step, and the frequency lag under a
+0.05 Hz/s drift. Phases are compared at the NEWEST sample (phi + 2 pi f t_N), where the online
+estimate is made; the bound is the numerical Fisher matrix of the estimator's own measurement
+model (the three markers at 0.5 mm and F_N at 1 N) over the WHOLE session it has seen, with
+the initial board state as nuisance (the previous bound used only the last 2 s, less data
+than the estimator had, so ratios fell below 1). The bound without the force channel is
+printed for F_A and T_A too (the same-phase model: is F_A observable from the markers alone?).
 Usage: python benchmarks/accuracy.py [--short] [--seeds N] [--duration S]
 """
 from __future__ import annotations
@@ -20,7 +24,7 @@ from skate_ros.core.estimator import OnlineEstimator
 from skate_ros.core.interfaces import SINE_FIT_KEYS
 from skate_ros.core.paper_fit import paper_fit
 from skate_ros.core.rider import RiderParams, joint_positions, simulate_session
-from skate_ros.core.sinefit import fisher_crb, row_error
+from skate_ros.core.sinefit import fisher_crb, row_error, wrap
 
 SCALE = np.array([1, *(180 / math.pi,) * 5, 1, 1])   # SI -> Table 1 units
 NAMES = ('f_hz', 'phi1_deg', 'phi2_deg', 'phiF_deg', 'A1_deg', 'A2_deg', 'FA_N', 'TA_Nm')
@@ -33,31 +37,55 @@ def truth_row(inputs: SineInputs) -> np.ndarray:
     return np.array([getattr(inputs, k) for k in SINE_FIT_KEYS])
 
 
-def window_crb(sim, window_s: float) -> np.ndarray:
-    """1-sigma CRB (SI) of the Table 1 row from the markers and F_N of the last window."""
+def session_crb(sim, window_s: float) -> dict[str, np.ndarray]:
+    """Cramer-Rao covariances (SI) of the Table 1 row, phases at the newest sample.
+
+    Keys: 'session' (all frames, markers and F_N), 'window' (the last ``window_s``),
+    'session_noF' and 'window_noF' (markers only). One Jacobian serves all four: the
+    window's nuisance (the board state at its start) is a smooth invertible function of the
+    session's initial state given the row, so selecting rows is the same bound.
+    """
     board = sim.board
     model = CasterBoard(board)
     rp = sim.params
     dt = 1.0 / rp.rate_hz
-    n = int(round(window_s * rp.rate_hz))
-    i0 = len(sim.truth.t) - 1 - n
-    t0 = sim.truth.t[i0]
     tr = sim.truth
-    p0 = np.r_[truth_row(sim.inputs), tr.x[i0], tr.y[i0], tr.theta[i0], tr.u[i0]]
+    n = len(tr.t) - 1
+    p0 = np.r_[truth_row(sim.inputs), tr.x[0], tr.y[0], tr.theta[0], tr.u[0]]
 
     def measure(p):
         row = SineInputs(*p[:8])
-        traj = model.simulate(lambda tau: row(t0 + tau), n * dt, dt, p[8:])
+        traj = model.simulate(row, n * dt, dt, p[8:])
         front, rear = joint_positions(traj.x, traj.y, traj.theta, board.half_wheelbase_m)
         return np.concatenate([traj.x, traj.y, front.ravel(), rear.ravel(),
                                np.asarray(traj.inputs.force)])
 
-    steps = np.array([1e-5, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5, 1e-4, 1e-4, 1e-6, 1e-6, 1e-6, 1e-6])
+    # central differences; steps ~1e-6 of each parameter's scale (round-off ~1e-10 relative)
+    steps = np.array([1e-6, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5, 1e-4, 1e-5, 1e-6, 1e-6, 1e-6, 1e-6])
     J = np.stack([(measure(p0 + h * e) - measure(p0 - h * e)) / (2 * h)
                   for h, e in zip(steps, np.eye(len(p0)))], axis=1)
     m = n + 1
     sig = np.r_[np.full(6 * m, rp.marker_noise_m), np.full(m, rp.force_noise_n)]
-    return np.sqrt(np.diag(fisher_crb(J, sig))[:8])
+    g = np.eye(8)
+    g[1:4, 0] = 2 * math.pi * tr.t[-1]      # phi_N = phi + 2 pi f t_N
+    k = np.arange(m)
+    last = k >= m - 1 - int(round(window_s * rp.rate_hz))
+    # measurement layout: x (m), y (m), front (m x 2), rear (m x 2), force (m)
+    sample = np.r_[k, k, np.repeat(k, 2), np.repeat(k, 2), k]
+    channel_is_force = np.r_[np.zeros(6 * m, bool), np.ones(m, bool)]
+    out = {}
+    for name, sel in (('session', np.ones(7 * m, bool)), ('window', last[sample])):
+        for suffix, use in (('', sel), ('_noF', sel & ~channel_is_force)):
+            cov = fisher_crb(J[use], sig[use])[:8, :8]
+            out[name + suffix] = g @ cov @ g.T
+    return out
+
+
+def newest_error(estimate: np.ndarray, truth: np.ndarray, t_n: float) -> np.ndarray:
+    """row_error with the phases referred to the newest sample t_n (SI)."""
+    err = row_error(estimate, truth)
+    err[1:4] = wrap(err[1:4] + 2 * math.pi * t_n * err[0])
+    return err
 
 
 def run_online(session, truth_fn=None):
@@ -85,25 +113,30 @@ def main(argv=None) -> int:
     seeds = 1 if args.short else args.seeds
     window = OnlineEstimator.from_config().params.fit_window_s
     print(f'# accuracy: 5 trials x {seeds} seed(s), {args.duration:.0f} s sessions, '
-          f'0.5 mm markers, 1 N force; CRB of the last {window:.0f} s window')
-    summary = []
+          f'0.5 mm markers, 1 N force; phases at the newest sample; CRB of the last '
+          f'{window:.0f} s and of the session')
+    summary, table = [], []
     for trial in range(1, 6):
         base = SineInputs.from_trial(trial)
         truth = truth_row(base)
-        e_on, e_pa = [], []
+        e_on, e_pa, s_on = [], [], []
         conv0 = []
         for seed in range(1, seeds + 1):
             rp = RiderParams.from_config(trial=trial, seed=seed, duration_s=args.duration)
             sim = simulate_session(rp)
+            t_n = float(sim.session.t[-1])
             outs = run_online(sim.session)
             times = np.array([t for t, _ in outs])
             errs = np.array([row_error(o.fit, truth) for _, o in outs]) * SCALE
-            e_on.append(errs[-1])
+            e_on.append(newest_error(outs[-1][1].fit, truth, t_n) * SCALE)
+            s_on.append(outs[-1][1].fit_sigma * SCALE)
             conv0.append(converged_after(times, errs, 0.0, times[-1] + 1, [0, 4, 5, 6, 7]))
-            e_pa.append(row_error(paper_fit(sim.session).row, truth) * SCALE)
-        crb = window_crb(sim, window) * SCALE
+            e_pa.append(newest_error(paper_fit(sim.session).row, truth, t_n) * SCALE)
+        crbs = {k: np.sqrt(np.diag(v)) * SCALE for k, v in session_crb(sim, window).items()}
+        crb, crb_s = crbs['window'], crbs['session']
         rms_on = np.sqrt(np.mean(np.square(e_on), axis=0))
         rms_pa = np.sqrt(np.mean(np.square(e_pa), axis=0))
+        sig_on = np.sqrt(np.mean(np.square(s_on), axis=0))
         # step and drift (seed 1)
         rp = RiderParams.from_config(trial=trial, seed=1, duration_s=args.duration)
         step_t = 0.5 * args.duration
@@ -112,25 +145,37 @@ def main(argv=None) -> int:
         times = np.array([t for t, _ in outs])
         errs = np.array([row_error(o.fit, stepped.row_at(t)) for t, o in outs]) * SCALE
         conv_step = converged_after(times, errs, step_t, times[-1] + 1, [0, 4, 5, 6, 7])
+        conv_f = converged_after(times, errs, step_t, times[-1] + 1, [0])
         drift = ChirpInputs(base, drift_hz_per_s=0.05)
         outs = run_online(simulate_session(rp, inputs=drift).session)
-        lag = np.mean([drift.frequency(t) - o.fit[0] for t, o in outs if t > 0.5 * args.duration])
+        lags = np.array([drift.frequency(t) - o.fit[0] for t, o in outs
+                         if t > 0.5 * args.duration])
         print(f'\n## trial {trial}: cold-start convergence {np.nanmax(conv0):.2f} s (worst seed), '
-              f'after +0.3 Hz step {conv_step:.2f} s, drift lag {lag * 1e3:.1f} mHz '
-              f'({lag / 0.05:.2f} s)')
-        print(f"{'param':9s} {'truth':>9s} {'online':>9s} {'paper':>9s} {'CRB':>9s} "
-              f"{'on/CRB':>7s} {'on<=pa':>6s}")
+              f'after +0.3 Hz step {conv_step:.2f} s (f alone {conv_f:.2f} s), drift lag mean '
+              f'{lags.mean() * 1e3:.1f} mHz, max |lag| {np.abs(lags).max() * 1e3:.1f} mHz')
+        print(f"{'param':9s} {'truth':>9s} {'online':>9s} {'sigma':>9s} {'paper':>9s} "
+              f"{'CRBwin':>9s} {'on/win':>7s} {'pa/win':>7s} {'CRBses':>9s} {'on/ses':>7s} "
+              f"{'win noF':>9s} {'ses noF':>9s}")
         for k, name in enumerate(NAMES):
-            ok = 'yes' if rms_on[k] <= rms_pa[k] else 'NO'
-            ratio = rms_on[k] / crb[k] if k < 6 else float('nan')
-            print(f'{name:9s} {truth[k] * SCALE[k]:9.3f} {rms_on[k]:9.3f} {rms_pa[k]:9.3f} '
-                  f'{crb[k]:9.4f} {ratio:7.2f} {ok:>6s}')
-        ta_rel = rms_on[7] / abs(truth[7])
-        summary.append((trial, ta_rel, rms_pa[7] / abs(truth[7]), np.nanmax(conv0), conv_step))
-    print('\n## T_A relative error (online, paper) and convergence (cold, step), s')
-    for trial, on, pa, c0, cs in summary:
+            print(f'{name:9s} {truth[k] * SCALE[k]:9.3f} {rms_on[k]:9.4f} {sig_on[k]:9.4f} '
+                  f'{rms_pa[k]:9.3f} {crb[k]:9.3g} {rms_on[k] / crb[k]:7.2f} '
+                  f'{rms_pa[k] / crb[k]:7.1f} {crb_s[k]:9.3g} {rms_on[k] / crb_s[k]:7.0f} '
+                  f"{crbs['window_noF'][k]:9.3g} {crbs['session_noF'][k]:9.3g}")
+        table.append((trial, rms_on, rms_pa, rms_on / crb))
+        summary.append((trial, rms_on[7] / abs(truth[7]), rms_pa[7] / abs(truth[7]),
+                        np.nanmax(conv0), conv_step, lags.mean(), np.abs(lags).max()))
+    print('\n## T_A relative error (online, paper), convergence (cold, step) s, drift lag mHz')
+    for trial, on, pa, c0, cs, lm, lx in summary:
         print(f'trial {trial}: T_A {on * 100:5.1f} % {pa * 100:5.1f} %   converge {c0:.2f} '
-              f'{cs:.2f}')
+              f'{cs:.2f}   lag {lm * 1e3:.1f} (max {lx * 1e3:.1f})')
+    print(f'\n## markdown: RMS online / paper (newest-sample phases), then online / CRB of the '
+          f'last {window:.0f} s')
+    print('| trial | ' + ' | '.join(NAMES) + ' |')
+    print('|---' * (len(NAMES) + 1) + '|')
+    for trial, on, pa, ratio in table:
+        print(f'| {trial} | ' + ' | '.join(f'{a:.3g}/{b:.3g}' for a, b in zip(on, pa)) + ' |')
+    for trial, on, pa, ratio in table:
+        print(f'| {trial} CRB ratio | ' + ' | '.join(f'{r:.2f}' for r in ratio) + ' |')
     return 0
 
 

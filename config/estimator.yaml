@@ -28,7 +28,8 @@
       q_torque_nm: 1.0                     # N m/sqrt(s): of T
       # Cadence: f' = fdot, fdot a random walk. Physics, not the test cases: a rider changes
       # cadence by a few tenths of a Hz within about a second (Ito's riders: 2.5-3.1 Hz), so
-      # the rate wanders by ~0.1 Hz/s per sqrt(s) (a 0.3 Hz change builds up over ~2 s); |fdot| is capped at 2 Hz/s.
+      # the rate wanders by ~0.1 Hz/s per sqrt(s) (a 0.3 Hz change builds up over ~2 s);
+      # |fdot| is capped at 2 Hz/s.
       q_frequency_hz: 0.02                 # Hz/sqrt(s): frequency random walk (steps)
       q_frequency_rate_hz_per_s: 0.1       # Hz/s/sqrt(s): random walk of the cadence rate
       frequency_min_hz: 0.5                # the tracked frequency is kept inside these bounds

@@ -19,15 +19,19 @@ Measurements: the positions of the three markers (centre; joint i plus the rotat
 F. Positions, not angles, are measured, so the no-slip relation is never inverted and rest
 (u = 0) is not singular: there the wheel angles are simply unobserved.
 
-Adaptive process noise: the per-dof NIS of the fused markers and force is averaged over ``nis_time_constant_s``; when
-that average exceeds ``nis_threshold`` (the model no longer explains the markers, e.g. after a
-cadence step) the frequency and frequency-rate noise is scaled up by the excess, at most
-``nis_max_q_scale``.
+Adaptive process noise: the per-dof NIS of the fused markers and force is averaged over
+``nis_time_constant_s``; when that average exceeds ``nis_threshold`` (the model no longer
+explains the measurements) the frequency and frequency-rate noise variances are scaled up by
+(average / threshold)^2, at most ``nis_max_q_scale``. Measured: it does not fire on a 0.3 Hz
+step (the oscillators absorb the phase error frame by frame, so the per-frame innovations stay
+white; the rate state does the re-locking); it is a guard against gross mismatch.
 
-The filter math is written out here (filterpy's ExtendedKalmanFilter equations: predict
-``P = F P F' + Q``, update with the Joseph form) on preallocated arrays: filterpy's per-call
-overhead (argument checks, ``eye``/``dot`` re-allocations, a general inverse) was about a
-third of the per-frame cost.
+The filter math is written out here, filterpy's ExtendedKalmanFilter no longer being called
+(its per-call overhead, argument handling, ``eye``/``diag`` re-allocations and Joseph-form
+products, was about a third of the per-frame cost; on this machine every small numpy call
+costs 1-3 us, so calls, not flops, set the cost): predict ``P = F P F' + Q``; one batch update
+``K = P H' S^-1``, ``P = P - K H P`` re-symmetrised (the Joseph form's two extra 16x16
+products dropped); work arrays preallocated; analytic Jacobian.
 
 Because every input is an oscillator at the one tracked frequency, this filter is also the
 sinusoid fit: ``(a1, r1/omega_f)`` is ``A1 (sin th1, cos th1)`` and so on (see sinefit.py).

@@ -196,7 +196,8 @@ class OnlineEstimator:
             status = 'coasting'
         else:
             status = 'ok' if valid else 'converging'
-        diagnostics = {**self.counts, 'markers_used': info['markers_used'], 'nis': info.get('nis', float('nan')),
+        diagnostics = {**self.counts, 'markers_used': info['markers_used'],
+                       'nis': info.get('nis', float('nan')),
                        'rejected_this_frame': info['rejected'],
                        'toe_offset_x_m': float(x[IOX]), 'toe_offset_y_m': float(x[IOY]),
                        'frequency_hz': float(x[IW] / (2 * math.pi)),

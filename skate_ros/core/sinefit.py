@@ -217,7 +217,12 @@ def fisher_crb(jacobian: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
         sigmas: (N_meas,) measurement noise 1-sigma.
     """
     Jw = jacobian / np.asarray(sigmas, float)[:, None]
-    return np.linalg.pinv(Jw.T @ Jw)
+    # equilibrate the columns first: parameters span many decades of information (f through
+    # integrated positions vs. an amplitude), and an unscaled inverse loses the weak ones
+    scale = np.linalg.norm(Jw, axis=0)
+    scale[scale == 0] = 1.0
+    Js = Jw / scale
+    return np.linalg.pinv(Js.T @ Js) / np.outer(scale, scale)
 
 
 __all__ = ['SINE_FIT_KEYS', 'wrap', 'canonical_row', 'row_error', 'row_from_oscillators',
