@@ -20,7 +20,7 @@ setup(
     maintainer_email='skate_ros@example.org',
     description='Real-time estimation on a caster board, with a speed-wobble warning monitor.',
     license='Apache-2.0',
-    tests_require=['pytest'],
+    extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
             'skate-ros = skate_ros.cli.main:main',
