@@ -152,7 +152,7 @@ class BoardEKF:
             self._H[r, IX] = self._H[r + 1, IY] = 1.0
         self._y = np.zeros(MAX_ROWS)
         self._r = np.zeros(MAX_ROWS)
-        self._q = np.zeros(N_STATE)
+        self._qp = None
 
     # ---- initialisation ------------------------------------------------------------------
     def initialise(self, centre: np.ndarray, front: np.ndarray, rear: np.ndarray,
@@ -273,7 +273,7 @@ class BoardEKF:
         steps = max(1, math.ceil(dt / p.max_step_s - 1e-9))
         h = dt / steps
         self._dt_last = dt
-        q = self._q
+        q_const, q_w2 = self._q_parts()
         qs = self.q_scale
         for _ in range(steps):
             Ah = self.jacobian(kf.x) * h
@@ -281,17 +281,29 @@ class BoardEKF:
             kf.x = self.propagate(kf.x, h)                      # x = f(x)
             w = kf.x[IW]
             # Q = diag(q^2) dt; each oscillator's amplitude diffuses alike in (q, r/omega_f)
-            q[IX] = q[IY] = p.q_position_m ** 2
-            q[ITH], q[IU] = p.q_heading_rad ** 2, p.q_speed_mps ** 2
-            for (i, j), qi in zip(OSCILLATORS, (p.q_wheel_angle_rad, p.q_wheel_angle_rad,
-                                                p.q_force_n, p.q_torque_nm)):
-                q[i], q[j] = qi * qi, (qi * w) ** 2
-            q[IW] = qs * (2.0 * math.pi * p.q_frequency_hz) ** 2
-            q[IWD] = qs * (2.0 * math.pi * p.q_frequency_rate_hz_per_s) ** 2
+            q = q_const + (w * w) * q_w2
+            if qs != 1.0:
+                q[IW] *= qs
+                q[IWD] *= qs
             P = F @ kf.P @ F.T                                  # P = F P F' + Q
             P.flat[::N_STATE + 1] += q * h
             kf.P = P
             self._clamp()
+
+    def _q_parts(self):
+        """Process-noise densities q^2 = q_const + omega_f^2 q_w2 (per state, cached)."""
+        if self._qp is None:
+            p = self.p
+            qc, qw = np.zeros(N_STATE), np.zeros(N_STATE)
+            qc[IX] = qc[IY] = p.q_position_m ** 2
+            qc[ITH], qc[IU] = p.q_heading_rad ** 2, p.q_speed_mps ** 2
+            for (i, j), qi in zip(OSCILLATORS, (p.q_wheel_angle_rad, p.q_wheel_angle_rad,
+                                                p.q_force_n, p.q_torque_nm)):
+                qc[i], qw[j] = qi * qi, qi * qi      # rate: (q omega_f)^2
+            qc[IW] = (2.0 * math.pi * p.q_frequency_hz) ** 2
+            qc[IWD] = (2.0 * math.pi * p.q_frequency_rate_hz_per_s) ** 2
+            self._qp = (qc, qw)
+        return self._qp
 
     def _clamp(self) -> None:
         x = self.kf.x
@@ -329,8 +341,16 @@ class BoardEKF:
         x, P = kf.x, kf.P
         zhat, _ = self.marker_model(x)
         H, yv, rv = self._H, self._y, self._r
-        PHt = P @ H[:6].T                                   # P H' (markers)
-        S_m = H[:6] @ PHt                                   # H P H'
+        H[6] = 0.0
+        hval = sigma = 0.0
+        if not math.isfinite(force) and same_phase:
+            hval, sigma = self._same_phase(x, H[6])
+        else:
+            H[6, IF] = 1.0
+        PHt = P @ H.T                                       # P H' (all 7 rows, once)
+        S_all = H @ PHt                                     # H P H'
+        S_m = S_all.tolist()
+        zl = zhat.ravel().tolist()
         rows: list[int] = []
         used = rejected = dof = 0
         nis = nis_all = 0.0
@@ -341,8 +361,8 @@ class BoardEKF:
             if not (math.isfinite(mx) and math.isfinite(my)):
                 continue
             r = 2 * k
-            yx, yy = mx - zhat[k, 0], my - zhat[k, 1]
-            sxx, sxy, syy = S_m[r, r] + r_m, S_m[r, r + 1], S_m[r + 1, r + 1] + r_m
+            yx, yy = mx - zl[r], my - zl[r + 1]
+            sxx, sxy, syy = S_m[r][r] + r_m, S_m[r][r + 1], S_m[r + 1][r + 1] + r_m
             # d^2 = y' S^-1 y with the 2x2 inverse written out
             d2 = (syy * yx * yx - 2.0 * sxy * yx * yy + sxx * yy * yy) / (sxx * syy - sxy * sxy)
             if not d2 <= p.gate_chi2_marker:
@@ -353,20 +373,17 @@ class BoardEKF:
             rows += [r, r + 1]
             yv[r], yv[r + 1] = yx, yy
             rv[r] = rv[r + 1] = r_m
-        H[6] = 0.0
         if math.isfinite(force):
             y = force - x[IF]
-            S = P[IF, IF] + self.r_force
+            S = S_m[6][6] + self.r_force
             if y * y / S > p.gate_chi2_force:
                 rejected += 1
             else:
                 nis_all += y * y / S
                 dof += 1
-                H[6, IF] = 1.0
                 yv[6], rv[6] = y, self.r_force
                 rows.append(6)
         elif same_phase:
-            hval, sigma = self._same_phase(x, H[6])
             yv[6], rv[6] = -hval, sigma ** 2                # z = 0
             rows.append(6)
         self.rejected += rejected
@@ -381,10 +398,9 @@ class BoardEKF:
         if rows:
             # one batch update; numpy calls, not flops, dominate at this size (symmetric form
             # P - K S K', cheaper than Joseph's three products; P is re-symmetrised)
-            Hs = H[rows]
-            PHs = P @ Hs.T                                  # P H'
-            S = Hs @ PHs                                    # S = H P H' + R
-            S.flat[::len(rows) + 1] += rv[rows]
+            PHs = PHt if len(rows) == MAX_ROWS else PHt[:, rows]     # P H'
+            S = S_all if len(rows) == MAX_ROWS else S_all[rows][:, rows]
+            S.flat[::len(rows) + 1] += rv[rows]             # S = H P H' + R
             K = PHs @ np.linalg.inv(S)                      # K = P H' S^-1
             kf.x = x + K @ yv[rows]                         # x = x + K (z - h(x))
             P = P - K @ PHs.T                               # P = P - K H P  (= P - K S K')

@@ -73,17 +73,18 @@ class OnlineEstimator:
         if labels is not self._labels_seen:            # the role -> row map, once per labels
             self._labels_seen = labels
             self._rows = [labels.index(r) if r in labels else -1 for r in self.roles]
-        out = np.full((3, 2), np.nan)
         pos = np.asarray(frame.positions, dtype=float)
+        nan2 = [math.nan, math.nan]
         if pos.ndim != 2 or pos.shape[1] < 2:
-            return out
+            return np.array([nan2] * 3)
         cols = min(pos.shape[1], 3)
-        for k, i in enumerate(self._rows):
-            if 0 <= i < pos.shape[0]:
-                row = pos[i].tolist()
-                if math.isfinite(sum(row[:cols])):
-                    out[k] = row[:2]
-        return out
+        allrows = pos.tolist()
+        out = []
+        for i in self._rows:
+            row = allrows[i] if 0 <= i < len(allrows) else None
+            out.append(row[:2] if row is not None and math.isfinite(sum(row[:cols]))
+                       else nan2)
+        return np.array(out)
 
     def _restart(self, stamp: float, new_session: bool) -> None:
         if new_session:

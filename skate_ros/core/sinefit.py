@@ -88,7 +88,7 @@ def row_from_oscillators(z: np.ndarray, cov: np.ndarray, t: float):
     """
     z = z.tolist() if isinstance(z, np.ndarray) else [float(v) for v in z]
     a1, r1, a2, r2, F, dF, T, dT, w = z
-    J = [[0.0] * 9 for _ in range(8)]           # built as lists: one array at the end
+    J = [[0.0] * 9 for _ in range(8)]           # built as lists: one flat array at the end
     row = [0.0] * 8
     row[0], J[0][8] = w / TWO_PI, 1.0 / TWO_PI
     # (value col, rate col, sign, phase row, amplitude row): alpha_2 enters with a minus sign
@@ -109,7 +109,7 @@ def row_from_oscillators(z: np.ndarray, cov: np.ndarray, t: float):
     J[7][6], J[7][7] = sf, cf / w
     J[7][8] = -(dT / (w * w)) * cf + dta_dth * (J[3][8] + t)
     J[7][4], J[7][5] = dta_dth * J[3][4], dta_dth * J[3][5]
-    Ja = np.array(J)
+    Ja = np.array(J[0] + J[1] + J[2] + J[3] + J[4] + J[5] + J[6] + J[7]).reshape(8, 9)
     var = ((Ja @ cov) * Ja).sum(axis=1)         # diag(J C J')
     return canonical_row(row), np.sqrt(np.maximum(var, 0.0))
 
