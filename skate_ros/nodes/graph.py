@@ -177,12 +177,13 @@ def compare_with_truth(obs: Observer, truth: dict) -> dict[str, Any]:
     if odom.size:
         t = odom[:, 0] - t0
         keep = (t >= settled) & (t <= t_truth[-1])
-        u_true = np.interp(t[keep], t_truth, traj['u_mps'])
-        out['speed_rms_error_mps'] = float(np.sqrt(np.mean((odom[keep, 1] - u_true) ** 2)))
         out['final_speed_mps'] = float(odom[-1, 1])
-    if wrench.size:
-        t = wrench[:, 0] - t0
-        keep = (t >= settled) & (t <= t_truth[-1])
+        if keep.any():
+            u_true = np.interp(t[keep], t_truth, traj['u_mps'])
+            out['speed_rms_error_mps'] = float(np.sqrt(np.mean((odom[keep, 1] - u_true) ** 2)))
+    t = wrench[:, 0] - t0 if wrench.size else np.empty(0)
+    keep = (t >= settled) & (t <= t_truth[-1])
+    if keep.any():
         torque_true = np.interp(t[keep], t_truth, traj['T_Nm'])
         out['torque_rms_error_nm'] = float(np.sqrt(np.mean((wrench[keep, 2] - torque_true) ** 2)))
         out['torque_rms_true_nm'] = float(np.sqrt(np.mean(torque_true ** 2)))

@@ -1,0 +1,97 @@
+"""skate-ros replay: a recorded bag through the estimator and the wobble monitor, into a new bag.
+
+The player republishes the bag's mocap topics (markers, labels, F_N) with /clock; the estimator
+and monitor run as live; the recorder writes everything to a new bag. If ``<bag>.truth.json``
+lies beside the bag (simulated sessions), the estimates are compared with it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+HELP = 'replay a bag through the estimator and wobble monitor into a new bag'
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument('bag', help='bag directory or .mcap file (e.g. one `skate-ros demo` wrote)')
+    p.add_argument('--out', help='new bag directory (default bags/replay_<UTC time>)')
+    p.add_argument('--rate', type=float, default=1.0,
+                   help='1 = real time (default), 2 = twice as fast, 0 = as fast as possible')
+    p.add_argument('--somatosensory-weight', type=float,
+                   help="the rider's W_s for Model 2 (default: config/wobble_monitor.yaml)")
+    p.add_argument('--json', action='store_true', help='print the summary as JSON')
+
+
+def truth_beside(bag: Path) -> dict | None:
+    stem = bag.name[:-len(bag.suffix)] if bag.suffix == '.mcap' else bag.name
+    path = bag.with_name(stem + '.truth.json')
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def run(args: argparse.Namespace) -> int:
+    import rclpy
+
+    from ..core.errors import FormatError
+    from ..formats import BagReader
+    from ..nodes.estimator import Estimator
+    from ..nodes.graph import compare_with_truth, fit_row_degrees, run_graph
+    from ..nodes.node_params import config_defaults
+    from ..nodes.player import Player
+    from ..nodes.recorder import Recorder
+    from ..nodes.wobble_monitor import WobbleMonitor
+
+    bag = Path(args.bag)
+    reader = BagReader(bag)  # FormatError (-> "ERROR: ...") if it is not a bag at all
+    topics = {k.split('.', 1)[1]: v for k, v in config_defaults(None, None).items()
+              if k.startswith('topics.')}
+    inputs = [topics[k] for k in ('markers', 'marker_labels', 'force') if topics[k] in
+              reader.topics]
+    if topics['markers'] not in reader.topics:
+        raise FormatError(f'{bag}: no {topics["markers"]} topic (has {sorted(reader.topics)})')
+    if reader.damage:
+        print(f'WARNING: {bag} is damaged, replaying up to the damage: {reader.damage}',
+              file=sys.stderr)
+    n_frames = reader.topics[topics['markers']].message_count
+    out = Path(args.out) if args.out else Path('bags') / datetime.now(timezone.utc).strftime(
+        'replay_%Y%m%dT%H%M%SZ')
+    out.parent.mkdir(parents=True, exist_ok=True)
+    monitor = {} if args.somatosensory_weight is None else {
+        'somatosensory_weight': args.somatosensory_weight}
+    log = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr))
+    log(f'replay: {bag} ({n_frames} frames) at rate {args.rate:g} -> {out}')
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        result = run_graph(context, [
+            (Recorder, {'output_dir': str(out.parent), 'bag_name': out.name}),
+            (Estimator, {}), (WobbleMonitor, monitor),
+            (Player, {'bag': str(bag), 'rate': args.rate, 'only_topics': inputs}),
+        ], topics, done=lambda nodes: nodes[-1].done.is_set(),
+            timeout_s=3600.0, progress=lambda t: log(f'  {t:4.0f} s'))
+    finally:
+        context.try_shutdown()
+    obs = result.observer
+    summary = {'bag_in': str(bag), 'bag_out': result.bag_path, 'frames_in_bag': n_frames,
+               'frames_replayed': obs.frames, 'estimates': len(obs.odometry),
+               'warnings': {lvl: sum(1 for w in obs.warnings if w['level'] == k)
+                            for k, lvl in enumerate(('OK', 'WARN', 'ERROR'))},
+               'damage': reader.damage}
+    if obs.fit:
+        row, sigma = fit_row_degrees(obs.fit[-1][1])
+        summary['fit'] = row
+        summary['sigma'] = sigma
+    truth = truth_beside(bag)
+    if truth is not None:
+        summary['estimates_vs_truth'] = compare_with_truth(obs, truth)
+    if obs.frames < n_frames:
+        print(f'WARNING: {n_frames - obs.frames} of {n_frames} frames were not delivered at rate '
+              f'{args.rate:g}: replay slower (--rate 1 is real time)', file=sys.stderr)
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        for key, value in summary.items():
+            print(f'{key}: {value}')
+    return 0 if summary['estimates'] > 0 else 1

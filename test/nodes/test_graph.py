@@ -1,0 +1,94 @@
+"""The whole graph over real DDS: committed bags replayed through the real nodes, and the demo."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skate_ros.cli.main import main
+from skate_ros.formats import BagReader
+from skate_ros.nodes.estimator import Estimator
+from skate_ros.nodes.graph import compare_with_truth, fit_row_degrees, run_graph
+from skate_ros.nodes.node_params import config_defaults
+from skate_ros.nodes.player import Player
+from skate_ros.nodes.wobble_monitor import WobbleMonitor
+
+BAGS = Path(__file__).resolve().parents[2] / 'bags'
+TOPICS = {k.split('.', 1)[1]: v for k, v in config_defaults(None, None).items()
+          if k.startswith('topics.')}
+
+
+def replay(ros, bag: Path, monitor: dict, rate: float = 1.0):
+    inputs = ['/mocap/markers', '/mocap/marker_labels', '/mocap/force']
+    return run_graph(ros, [(Estimator, {}), (WobbleMonitor, monitor),
+                           (Player, {'bag': str(bag), 'rate': rate, 'only_topics': inputs})],
+                     TOPICS, done=lambda nodes: nodes[-1].done.is_set(), timeout_s=60.0)
+
+
+def test_committed_session_replays_through_the_nodes_and_matches_the_truth(ros):
+    bag = BAGS / 'session_trial5'
+    truth = json.loads((BAGS / 'session_trial5.truth.json').read_text())
+    n = BagReader(bag).topics['/mocap/markers'].message_count
+    # W_s = 0: a wobble speed of 4.73 m/s (docs/WOBBLE.md), inside this session's speeds
+    result = replay(ros, bag, {'somatosensory_weight': 0.0})
+    obs = result.observer
+    assert obs.frames == n == 721
+    assert len(obs.odometry) >= n - 2  # the estimator speaks from its second complete frame
+    for series in (obs.odometry, obs.wheels, obs.wrench):
+        assert np.all(np.isfinite(np.array(series)))
+    cmp = compare_with_truth(obs, truth)
+    # Speed from 0.5 mm markers at 120 Hz: the EKF's own 1-sigma is ~0.01 m/s; 3 sigma.
+    assert cmp['speed_rms_error_mps'] < 0.03
+    # The yaw moment is never measured: its RMS error must stay well below its size.
+    assert cmp['torque_rms_error_nm'] < 0.25 * cmp['torque_rms_true_nm']
+    row, sigma = fit_row_degrees(obs.fit[-1][1])
+    for key in ('f_hz', 'A1_deg', 'A2_deg', 'FA_N', 'TA_Nm'):
+        # within 3 of the estimator's own 1-sigma (its sigmas are conservative, ESTIMATION.md)
+        assert abs(row[key] - truth['table1_row'][key]) < 3 * sigma[key], key
+    # Every warning carries the stamp of the mocap frame behind it.
+    with obs.lock:
+        frame_stamps = {round(s, 6) for s, *_ in obs.odometry}
+    assert obs.warnings and all(round(w['stamp'], 6) in frame_stamps for w in obs.warnings)
+    levels = {w['level'] for w in obs.warnings}
+    assert levels >= {0, 1}  # it starts OK and warns as the speed nears the wobble speed
+
+
+def test_recorded_graph_bag_reads_everywhere_and_replays(tmp_path, capsys):
+    bag = BAGS / 'graph_trial5'
+    reader = BagReader(bag)
+    assert reader.damage is None
+    expected = {'/mocap/markers', '/mocap/force', '/board/odometry', '/board/wheel_angles',
+                '/board/wrench_estimate', '/board/sine_fit', '/wobble/margins',
+                '/rider/warning', '/diagnostics'}
+    assert expected <= set(reader.topics)
+    from rosbags.highlevel import AnyReader
+    with AnyReader([bag]) as any_reader:
+        counts = {}
+        for conn, _, raw in any_reader.messages():
+            any_reader.deserialize(raw, conn.msgtype)  # every message, every type
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+    assert counts['/mocap/markers'] == reader.topics['/mocap/markers'].message_count
+    from mcap.stream_reader import StreamReader
+    with open(bag / 'graph_trial5_0.mcap', 'rb') as f:
+        assert sum(1 for _ in StreamReader(f, validate_crcs=True).records) > 1000
+    out = tmp_path / 'again'
+    assert main(['replay', str(bag), '--out', str(out), '--json']) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary['frames_replayed'] == summary['frames_in_bag']
+    assert BagReader(out).topics['/board/odometry'].message_count >= summary['frames_in_bag'] - 2
+
+
+def test_the_demo_command_runs_the_graph_and_leaves_a_bag(tmp_path, capsys):
+    out = tmp_path / 'demo'
+    assert main(['demo', '--duration', '2', '--out', str(out), '--json']) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary['frames']['served'] == 241
+    assert summary['frames']['published_by_bridge'] == 241
+    assert summary['frames']['estimated'] >= 239
+    assert BagReader(out).topics['/rider/warning'].message_count > 0
+    assert (tmp_path / 'demo.truth.json').is_file()
+    lat = summary['latency']['mocap_frame_to_warning']
+    assert lat['n'] > 0 and math.isfinite(lat['p99_ms'])
