@@ -24,6 +24,7 @@ from .sinefit import row_from_oscillators
 ESTIMATOR_CONFIG = 'estimator.yaml'
 FIT_STATES = list(range(IA1, IDT + 1)) + [IW]   # a1 r1 a2 r2 F dF T dT omega_f
 _FIT_SUB = np.ix_(FIT_STATES, FIT_STATES)
+UNIFORM_PHASE_SIGMA = math.pi / math.sqrt(3.0)   # sd of a phase uniform on (-pi, pi]
 
 
 class OnlineEstimator:
@@ -186,6 +187,7 @@ class OnlineEstimator:
         force_observed = (self.last_force is not None
                           and float(frame.stamp_s) - self.last_force <= p.fit_window_s)
         if not force_observed:
+            fit_sigma[3] = max(fit_sigma[3], UNIFORM_PHASE_SIGMA)   # phi_F: unknown too
             fit_sigma[6] = max(fit_sigma[6], p.initial_force_sigma_n)
             fit_sigma[7] = max(fit_sigma[7], p.initial_torque_sigma_nm)
             force_sigma = max(force_sigma, p.initial_force_sigma_n)

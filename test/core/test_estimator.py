@@ -124,6 +124,7 @@ def test_missing_force_reports_the_force_amplitude_as_unobserved(trial):
     assert last.diagnostics['force_observed'] is False
     assert last.fit_sigma[6] >= p.initial_force_sigma_n
     assert last.fit_sigma[7] >= p.initial_torque_sigma_nm
+    assert last.fit_sigma[3] >= math.pi / math.sqrt(3)   # phi_F: a uniform phase's sd
     assert last.force_sigma_n >= p.initial_force_sigma_n
     # the prior 1-sigma is the claim; 3 sigma covers the error (F_A up to 105 N in trial 1)
     assert abs(err[6]) < 3 * last.fit_sigma[6] and abs(err[7]) < 3 * last.fit_sigma[7]
