@@ -81,7 +81,7 @@ class MocapBridge(Node):
             return
         stamp = self.clock_map.map(frame.stamp_s, receive_s, frame.transmit_s)
         if verdict == RESTART:
-            self.get_logger().warn(f'stream restarted at frame {frame.frame_number} '
+            self.get_logger().warning(f'stream restarted at frame {frame.frame_number} '
                                    '(time went backwards)')
         self.latency.add(receive_s - stamp)  # mid-exposure to here, on the ROS clock
         # Force first: the estimator pairs it with the markers of the same stamp.

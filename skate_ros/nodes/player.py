@@ -21,7 +21,7 @@ class Player(Node):
         p = self.p = declare_from_config(self, 'player.yaml')
         self.reader = BagReader(p['bag'])
         if self.reader.damage:
-            self.get_logger().warn(f'bag is damaged, playing up to the damage: '
+            self.get_logger().warning(f'bag is damaged, playing up to the damage: '
                                    f'{self.reader.damage}')
         wanted = set(p['only_topics'] or self.reader.topics)
         self.publishers_by_topic = {}

@@ -66,7 +66,7 @@ class Recorder(Node):
         try:
             cls = message_class(msg_type)
         except (ImportError, AttributeError, ValueError):
-            self.get_logger().warn(f'cannot record {topic}: unknown type {msg_type}')
+            self.get_logger().warning(f'cannot record {topic}: unknown type {msg_type}')
             self.subscribed[topic] = msg_type
             return
         self.writer.add_topic(topic, msg_type, qos_profile_yaml(

@@ -1,0 +1,149 @@
+"""Bad input over real DDS and real UDP: a diagnostic, never a crash, a hang or a NaN on a topic."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from rclpy.parameter import Parameter
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64MultiArray
+
+from skate_ros.cli.main import main
+from skate_ros.core.interfaces import MarkerFrame
+from skate_ros.core.rider import RiderParams, simulate_session
+from skate_ros.formats import write_session
+from skate_ros.natnet.server import FaultParams, NatNetServer
+from skate_ros.nodes import convert
+from skate_ros.nodes.estimator import Estimator
+from skate_ros.nodes.mocap_bridge import MocapBridge
+from skate_ros.nodes.runner import SpinningGraph
+from skate_ros.nodes.wobble_monitor import WobbleMonitor
+
+from ros_helpers import Collector, wait_for
+
+LABELS = ('board', 'front', 'rear')
+OUTPUTS = {'/board/odometry': Odometry, '/board/wheel_angles': JointState,
+           '/board/sine_fit': Float64MultiArray, '/wobble/margins': Float64MultiArray,
+           '/rider/warning': DiagnosticArray, '/diagnostics': DiagnosticArray,
+           '/mocap/markers': PointCloud2}
+
+
+def all_finite(sink) -> bool:
+    """No NaN/inf anywhere in the estimator's and monitor's numeric outputs."""
+    values = []
+    for m in sink.messages['/board/odometry']:
+        values += [m.twist.twist.linear.x, m.pose.pose.position.x, *m.pose.covariance]
+    for m in sink.messages['/board/wheel_angles']:
+        values += [*m.position, *m.velocity]
+    for name in ('/board/sine_fit', '/wobble/margins'):
+        for m in sink.messages[name]:
+            values += list(m.data)
+    return bool(np.all(np.isfinite(values)))
+
+
+def diag_values(sink, name):
+    for msg in reversed(sink.messages['/diagnostics']):
+        for status in msg.status:
+            if status.name == name:
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
+def test_malformed_truncated_and_oversized_packets_are_counted_not_fatal(ros):
+    sim = simulate_session(RiderParams.from_config(duration_s=1.5))
+    faults = FaultParams(seed=0, drop_probability=0.0, skip_frames=(), occlusion_probability=0.2,
+                         truncate_frames=(20, 21), bad_count_frames=(40,),
+                         garbage_frames=(60, 61, 62))
+    server = NatNetServer(sim.session.frames(), LABELS, rate_hz=120.0, host='127.0.0.1',
+                          command_port=0, data_port=0, faults=faults).start()
+    try:
+        with SpinningGraph(ros) as graph:
+            sink = graph.add(Collector(ros, OUTPUTS))
+            graph.add(Estimator(context=ros))
+            graph.add(WobbleMonitor(context=ros))
+            graph.add(MocapBridge(context=ros, parameter_overrides=[
+                Parameter('source', value='natnet'),
+                Parameter('natnet.command_port', value=server.ports[0])]))
+            assert wait_for(server.done.is_set, 15.0)
+            assert wait_for(lambda: diag_values(sink, 'skate_ros: mocap_bridge')
+                            .get('source_malformed') == '6', 3.0)
+    finally:
+        server.stop()
+    numbers = [convert.marker_frame_from_cloud(m, LABELS).frame_number
+               for m in sink.messages['/mocap/markers'] if m.width]
+    assert not {20, 21, 40, 60, 61, 62} & set(numbers)
+    assert len(sink.messages['/board/odometry']) > 150
+    assert all_finite(sink)
+
+
+def test_missing_label_in_the_stream_is_a_diagnostic(ros):
+    sim = simulate_session(RiderParams.from_config(duration_s=1.0))
+    two = [MarkerFrame(f.frame_number, f.stamp_s, LABELS[:2], f.positions[:2], f.force_n)
+           for f in sim.session.frames()]
+    server = NatNetServer(two, LABELS[:2], rate_hz=120.0, host='127.0.0.1', command_port=0,
+                          data_port=0).start()
+    try:
+        with SpinningGraph(ros) as graph:
+            sink = graph.add(Collector(ros, OUTPUTS))
+            graph.add(MocapBridge(context=ros, parameter_overrides=[
+                Parameter('source', value='natnet'),
+                Parameter('natnet.command_port', value=server.ports[0])]))
+            assert wait_for(lambda: 'rear' in diag_values(sink, 'skate_ros: mocap_bridge')
+                            .get('source_last_error', ''), 5.0)
+    finally:
+        server.stop()
+    assert sink.count('/mocap/markers') == 0
+
+
+def test_nan_markers_out_of_order_duplicates_and_a_looped_file(ros, tmp_path):
+    sim = simulate_session(RiderParams.from_config(duration_s=1.5, occlusions=['rear:0.5:0.3']))
+    s = sim.session
+    s.markers[30] = np.nan                    # a frame with every marker missing
+    s.markers[40, 1, 0] = np.nan              # a half-NaN row
+    order = list(range(len(s)))
+    order[50], order[51] = order[51], order[50]   # out of order
+    order.insert(70, 70)                          # duplicated
+    from skate_ros.core.interfaces import Session
+    shuffled = Session(s.rate_hz, s.labels, s.t[order], s.frame_numbers[order], s.markers[order],
+                       s.force_n[order])
+    path = tmp_path / 'messy.csv'  # CSV keeps the row order (a bag is read in time order)
+    write_session(shuffled, path)
+    with SpinningGraph(ros) as graph:
+        sink = graph.add(Collector(ros, OUTPUTS))
+        graph.add(Estimator(context=ros))
+        graph.add(WobbleMonitor(context=ros))
+        bridge = graph.add(MocapBridge(context=ros, parameter_overrides=[
+            Parameter('source', value='file'), Parameter('file', value=str(path)),
+            Parameter('loop', value=True), Parameter('start_delay_s', value=0.3)]))
+        # the file plays twice and starts a third time: time jumps back twice
+        assert wait_for(lambda: bridge.source.loops >= 2, 10.0)
+        assert wait_for(lambda: int(diag_values(sink, 'skate_ros: mocap_bridge')
+                                    .get('restarts', 0)) >= 2, 3.0)
+    gate = bridge.gate.stats
+    assert gate.duplicates >= 2 and gate.out_of_order >= 2 and gate.restarts >= 2
+    assert gate.nonfinite_markers >= 2  # the half-NaN row, once per pass
+    assert len(sink.messages['/board/odometry']) > 300
+    assert all_finite(sink)
+    for m in sink.messages['/mocap/markers']:
+        pts = np.frombuffer(bytes(m.data), dtype=np.float64).reshape(-1, 4)[:, :3] \
+            if m.width else np.empty((0, 3))
+        assert np.all(np.isfinite(pts))
+
+
+def test_truncated_and_corrupt_bags_give_clear_messages(tmp_path, capsys):
+    from skate_ros.formats import BagReader
+    src = tmp_path / 'ok'
+    assert main(['simulate', '--duration', '2', '--out', str(src)]) == 0
+    data = (src / 'ok_0.mcap').read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:len(data) // 2])
+    reader = BagReader(cut)
+    assert reader.damage and reader.message_count > 0
+    junk = tmp_path / 'junk.mcap'
+    junk.write_bytes(b'not an mcap file at all')
+    assert main(['replay', str(junk)]) == 2
+    assert 'ERROR:' in capsys.readouterr().err
+    assert math.isfinite(reader.message_count)
