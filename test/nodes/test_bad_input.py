@@ -124,7 +124,8 @@ def test_nan_markers_out_of_order_duplicates_and_a_looped_file(ros, tmp_path):
                                     .get('restarts', 0)) >= 2, 3.0)
     gate = bridge.gate.stats
     assert gate.duplicates >= 2 and gate.out_of_order >= 2 and gate.restarts >= 2
-    assert gate.nonfinite_markers >= 2  # the half-NaN row, once per pass
+    # the half-NaN row became an occluded marker already in the reader (any NaN coordinate)
+    assert gate.occlusions['front'] >= 2
     assert len(sink.messages['/board/odometry']) > 300
     assert all_finite(sink)
     for m in sink.messages['/mocap/markers']:
