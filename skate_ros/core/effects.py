@@ -139,3 +139,46 @@ def effect_from_dict(obj: Mapping[str, Any], where: str = 'effect') -> Effect:
 def find_effect(effects, kind: str):
     """The first effect of ``kind`` in ``effects``, or None."""
     return next((e for e in effects if e.kind == kind), None)
+
+
+# ---- effects added for the residual analysis of the MuJoCo board (docs/MODEL.md, last section) ----
+@dataclass(frozen=True)
+class WheelInertia(Effect):
+    """The wheels' spin inertia ``J / r^2 = m_w_kg`` per wheel, on the rolling speeds ``s_i``.
+
+    Spin energy ``E_w = m_w (s_1^2 + s_2^2) / 2`` with ``s_i = u / cos(alpha_i)``; its power
+    ``-m_w sum s_i ds_i/dt`` over ``u`` is the generalized force
+    ``Q = -m_w [du/dt (sec^2 a1 + sec^2 a2) + u (sec^2 a1 tan a1 da1/dt + sec^2 a2 tan a2 da2/dt)]``:
+    an added mass ``m_w sum sec^2 a_i`` plus a steering-rate term. It needs ``du/dt`` and the
+    steering rates, so ``kin`` must carry ``du``, ``dalpha1``, ``dalpha2`` (the residual analysis
+    passes them; a simulator treats the effect through :meth:`added_mass` and
+    :meth:`velocity_force`).
+    """
+
+    kind: ClassVar[str] = 'wheel_inertia'
+    m_w_kg: float = field(metadata=spec('kg', 'nonnegative'))
+
+    def energy(self, kin):
+        """Spin kinetic energy of both wheels, J."""
+        return 0.5 * self.m_w_kg * kin.u ** 2 * (1.0 / np.cos(kin.alpha1) ** 2
+                                                  + 1.0 / np.cos(kin.alpha2) ** 2)
+
+    def added_mass(self, kin):
+        """The part of ``-Q`` proportional to ``du/dt``: ``m_w (sec^2 a1 + sec^2 a2)``, kg."""
+        return self.m_w_kg * (1.0 / np.cos(kin.alpha1) ** 2 + 1.0 / np.cos(kin.alpha2) ** 2)
+
+    def velocity_force(self, kin, dalpha1, dalpha2):
+        """The part of ``Q`` that does not involve ``du/dt``, N."""
+        return -self.m_w_kg * kin.u * (np.tan(kin.alpha1) / np.cos(kin.alpha1) ** 2 * dalpha1
+                                       + np.tan(kin.alpha2) / np.cos(kin.alpha2) ** 2 * dalpha2)
+
+    def generalized_force(self, kin):
+        missing = [n for n in ('du', 'dalpha1', 'dalpha2') if getattr(kin, n, None) is None]
+        if missing:
+            raise ParameterError(f'wheel_inertia needs {missing} on the kinematics (it is an '
+                                 'added mass: simulate it through added_mass/velocity_force)')
+        return (-self.added_mass(kin) * kin.du
+                + self.velocity_force(kin, kin.dalpha1, kin.dalpha2))
+
+
+EFFECT_TYPES[WheelInertia.kind] = WheelInertia

@@ -24,9 +24,10 @@ import numpy as np
 from scipy.optimize import least_squares, lsq_linear, minimize_scalar
 
 from . import residual as res
-from .caster import BoardParams, CasterBoard, Kinematics, SineInputs, no_slip_coefficients
+from .caster import (BoardParams, CasterBoard, Kinematics, SineInputs, effective_mass,
+                     no_slip_coefficients)
 from .effects import (EFFECT_TYPES, GRAVITY_MPS2, AeroDrag, CoulombRolling, Effect, GroundSlope,
-                      ViscousRolling, YawDamping, effect_from_dict)
+                      ViscousRolling, WheelInertia, YawDamping, effect_from_dict)
 from .errors import DataError, ParameterError
 from .interfaces import Session
 from .observe import ObserveParams, Observation, derivative, observe, resample_to_grid
@@ -37,10 +38,10 @@ ROLES = ('board', 'front', 'rear')
 # Linear parameters of each dynamic candidate (ground_slope as the downhill force components).
 LINEAR_PARAMETERS = {'rolling_resistance_viscous': ('c_v',), 'rolling_resistance_coulomb': ('f_c',),
                      'aero_drag': ('c_d',), 'ground_slope': ('g_x_N', 'g_y_N'),
-                     'yaw_damping': ('c_yaw',)}
+                     'yaw_damping': ('c_yaw',), 'wheel_inertia': ('m_w_kg',)}
 NONLINEAR_PARAMETERS = {'force_time_offset': ('dt_s',),
                         'marker_offset': ('offset_x_m', 'offset_y_m')}
-NONNEGATIVE = ('c_v', 'f_c', 'c_d', 'c_yaw')
+NONNEGATIVE = ('c_v', 'f_c', 'c_d', 'c_yaw', 'm_w_kg')
 CANDIDATE_KINDS = tuple(EFFECT_TYPES)
 # Unit-parameter effects whose generalized force is one regressor column each.
 _UNIT_EFFECTS = {'c_v': ViscousRolling(1.0), 'f_c': CoulombRolling(1.0), 'c_d': AeroDrag(1.0),
@@ -306,6 +307,32 @@ class ModelFit:
         return {n: v[n] for n in names}, {n: s[n] for n in names}
 
 
+class InertialCasterBoard(CasterBoard):
+    """:class:`CasterBoard` that also integrates inertial effects (``wheel_inertia``).
+
+    An inertial effect's generalized force contains ``du/dt`` (an added mass), so it cannot be
+    evaluated before ``du/dt`` is known: ``m_eff du/dt = ... + Q_rest - m_add du/dt + Q_vel`` is
+    solved as ``(m_eff + m_add) du/dt = ... + Q_rest + Q_vel``. Without such effects this is
+    exactly :class:`CasterBoard`.
+    """
+
+    def __init__(self, board: BoardParams, effects=()):
+        effects = tuple(effects)
+        self.inertial = tuple(e for e in effects if isinstance(e, WheelInertia))
+        super().__init__(board, [e for e in effects if not isinstance(e, WheelInertia)])
+
+    def derivative(self, state: np.ndarray, inp) -> np.ndarray:
+        out = super().derivative(state, inp)
+        if not self.inertial:
+            return out
+        kin = self.kinematics(state, inp)
+        m_eff = effective_mass(self.board, kin.a, kin.b)
+        m_add = sum(e.added_mass(kin) for e in self.inertial)
+        q_vel = sum(e.velocity_force(kin, inp.dalpha1, inp.dalpha2) for e in self.inertial)
+        out[3] = (out[3] * m_eff + q_vel) / (m_eff + m_add)
+        return out
+
+
 class Identifier:
     """Batch fits of the reduced-order model to one session.
 
@@ -399,7 +426,10 @@ class Identifier:
         whiten = res.work_covariance(windows, sources, self.autocorrelation, a * u,
                                      self.sigma_force, model_error).whiten
         columns = {n: whiten(windows.integrate(unit_generalized_forces(n, kin) * u))
-                   for names in LINEAR_PARAMETERS.values() for n in names}
+                   for names in LINEAR_PARAMETERS.values() for n in names if n != 'm_w_kg'}
+        # Wheel spin inertia: its work over a window is minus the change of the spin energy, so
+        # it needs no du/dt (the same reason the work residual uses E and not m_eff du/dt).
+        columns['m_w_kg'] = whiten(-windows.difference(WheelInertia(1.0).energy(kin)))
         # Kinematic samples one derivative window apart: their noise is independent.
         samples = np.flatnonzero(ok)[::len(self.autocorrelation)]
         ev, ew = res.kinematic_residual(obs.v[samples], obs.omega[samples], obs.u[samples],
@@ -532,7 +562,9 @@ class Identifier:
         f_true = np.interp(self.t + dt, self.t[ok], self.force[ok])
         s = self.sines.inputs
         torque = fit.values['T_A_Nm'] * np.sin(2 * np.pi * s.f_hz * (self.t + dt) + s.phiF_rad)
-        q_model = CasterBoard(self.board, fit.effects()).q_extra(kin)
+        rates = replace(kin)
+        rates.du, rates.dalpha1, rates.dalpha2 = du, da1, da2  # for inertial effects
+        q_model = CasterBoard(self.board, fit.effects()).q_extra(rates)
         out = res.generalized_force_residual(u, du, kin.a, kin.b, da, db, f_true, torque,
                                              q_model, self.board)
         return np.where(self.valid, out, np.nan)
@@ -570,7 +602,7 @@ class Identifier:
         shifted = replace(s, phi1_rad=s.phi1_rad + w * t0, phi2_rad=s.phi2_rad + w * t0,
                           phiF_rad=s.phiF_rad + w * t0)
         u0 = self.initial_speed(i0) if initial_speed is None else initial_speed
-        model = CasterBoard(self.board, fit.effects())
+        model = InertialCasterBoard(self.board, fit.effects())
         substeps = max(1, math.ceil(self.dt_frame * 120.0 - 1e-9))  # Ito's step: <= 1/120 s
         step = self.dt_frame / substeps
         traj = model.simulate(shifted, obs.t[-1] - t0, step,

@@ -68,3 +68,31 @@ def test_errors_say_what_is_wrong():
         Identifier(session()).fit(('wind',))
     with pytest.raises(ParameterError, match='min_frequency_hz'):
         IdentifyParams.from_config(min_frequency_hz=9.0)
+
+
+def test_wheel_inertia_conserves_board_plus_spin_energy():
+    """InertialCasterBoard with wheel_inertia: the board's kinetic energy plus the wheels' spin
+    energy changes by exactly the input work (MODEL.md's power balance with E_w added)."""
+    from scipy.integrate import cumulative_simpson
+
+    from skate_ros.core.caster import BoardParams, effective_mass, no_slip_coefficients
+    from skate_ros.core.effects import WheelInertia
+    from skate_ros.core.identify import InertialCasterBoard
+
+    board = BoardParams.from_config()
+    wheel = WheelInertia(0.075)  # the MuJoCo board's J / r^2
+    inputs = SineInputs.from_trial(5)
+    step = 1.0 / 1200.0
+    traj = InertialCasterBoard(board, [wheel]).simulate(inputs, 2.0, step, (0, 0, 0, 0.5))
+    inp = traj.inputs
+    a, b, _, _ = no_slip_coefficients(inp.alpha1, inp.alpha2, inp.dalpha1, inp.dalpha2,
+                                      board.half_wheelbase_m)
+    kin = type('K', (), {'u': traj.u, 'alpha1': inp.alpha1, 'alpha2': inp.alpha2})
+    energy = 0.5 * effective_mass(board, a, b) * traj.u ** 2 + wheel.energy(kin)
+    work = cumulative_simpson((a * inp.force + b * inp.torque) * traj.u, dx=step, initial=0.0)
+    # RK4 and Simpson at 1/1200 s: 8e-9 J measured; 1e-6 J leaves room and still
+    # catches a missing steering-rate term (0.029 J measured over 2 s)
+    assert np.max(np.abs(energy - energy[0] - work)) < 1e-6
+    # and the spin inertia slows the board: without it the same inputs end faster
+    plain = InertialCasterBoard(board, []).simulate(inputs, 2.0, step, (0, 0, 0, 0.5))
+    assert plain.x[-1] > traj.x[-1]

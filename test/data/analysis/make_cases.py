@@ -4,7 +4,7 @@
 What each case holds is written only in ``test/core/test_analysis.py`` (``CASES``), so that the
 file names and this script give nothing away. Run from the repository root:
 
-    ./skate exec python test/data/analysis/make_cases.py
+    ./skate exec python test/data/analysis/make_cases.py [case_x ...]   # default: all
 """
 from __future__ import annotations
 
@@ -19,7 +19,9 @@ def main() -> int:
     from skate_ros.formats import write_session
     from test_analysis import CASES, simulate_case
 
-    for name, case in CASES.items():
+    names = sys.argv[1:] or list(CASES)
+    for name in names:
+        case = CASES[name]
         sim = simulate_case(case)
         path = HERE / f'{name}.c3d'
         write_session(sim.session, path)
