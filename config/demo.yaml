@@ -13,4 +13,6 @@ demo:
     # warning path runs. Rosatello's Table 1 rider (W_s = 0.5) never wobbles below 20 m/s.
     somatosensory_weight: 0.05
     output_dir: bags
+    layout: processes         # processes (one per node, as deployed) | one-process
+    discovery_timeout_s: 20.0 # wait at most this long for the nodes to find each other
     timeout_margin_s: 10.0    # give up this long after the session should have ended

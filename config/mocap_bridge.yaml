@@ -16,6 +16,8 @@ mocap_bridge:
     clock:                       # camera mid-exposure stamps -> ROS clock
       window: 240                # running-minimum window (2 s at 120 Hz)
       reset_jump_s: 0.5          # an offset jump this large resets the mapping
+    wait_for_subscribers: 0      # >0: start the source once the markers have this many readers
+    wait_for_subscribers_timeout_s: 20.0
     restart_after_frames: 60     # a frame number this far back = a new take / looped file
     poll_timeout_s: 0.05         # source poll granularity (also the shutdown latency)
     diagnostics_period_s: 1.0

@@ -17,6 +17,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--trial', type=int, help='Table 1 trial (1-5)')
     p.add_argument('--duration', type=float, help='session length, s')
     p.add_argument('--out', help='bag directory (default bags/demo_<UTC time>)')
+    p.add_argument('--layout', choices=['processes', 'one-process'],
+                   help='nodes as separate processes (as deployed) or all in this one')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')
 
 
@@ -27,7 +29,8 @@ def run(args: argparse.Namespace) -> int:
     from ..core.rider import RiderParams, simulate_session
     from ..natnet.server import NatNetServer
     from ..nodes.estimator import Estimator
-    from ..nodes.graph import compare_with_truth, percentiles_ms, run_graph
+    from ..nodes.graph import run_graph, wait_for_discovery
+    from ..nodes.launch import start_node, stop_nodes
     from ..nodes.mocap_bridge import MocapBridge
     from ..nodes.node_params import config_defaults
     from ..nodes.recorder import Recorder
@@ -45,28 +48,50 @@ def run(args: argparse.Namespace) -> int:
               if k.startswith('topics.')}
     log = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr))
 
+    layout = args.layout or p['layout']
     server = NatNetServer(sim.session.frames(), sim.session.labels, rate_hz=sim.session.rate_hz,
                           host='127.0.0.1', command_port=0, data_port=0,
                           version=str(p['natnet_version']), up_axis=p['stream_up_axis'],
-                          length_unit=p['stream_length_unit']).start()
+                          length_unit=p['stream_length_unit'])
     log(f'demo: trial {trial}, {duration:g} s at {sim.session.rate_hz:g} Hz, NatNet '
-        f'{p["natnet_version"]} on 127.0.0.1:{server.ports[0]}, recording to {out}')
+        f'{p["natnet_version"]} on 127.0.0.1:{server.ports[0]}, nodes as {layout}, '
+        f'recording to {out}')
+    nodes = [('recorder', Recorder, {'output_dir': str(out.parent), 'bag_name': out.name}),
+             ('estimator', Estimator, {}),
+             ('wobble_monitor', WobbleMonitor,
+              {'somatosensory_weight': float(p['somatosensory_weight'])}),
+             ('mocap_bridge', MocapBridge,
+              {'source': 'natnet', 'natnet.command_port': server.ports[0],
+               'wait_for_subscribers': 3,  # estimator, recorder and this process's observer
+               'natnet.up_axis': p['stream_up_axis'],
+               'natnet.length_unit': p['stream_length_unit']})]
+    procs, specs = [], []
+    if layout == 'processes':
+        procs = [start_node(name, params) for name, _, params in nodes]
+    else:
+        specs = [(cls, params) for _, cls, params in nodes]
+
+    def start_when_discovered(observer) -> None:
+        # Frames flow only once the nodes see each other (discovery between processes takes
+        # up to ~2.7 s); the bridge also holds its first frame until its three readers match.
+        wait_for_discovery(observer, topics, float(p['discovery_timeout_s']))
+        server.start()
+
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        result = run_graph(context, [
-            (Recorder, {'output_dir': str(out.parent), 'bag_name': out.name}),
-            (Estimator, {}),
-            (WobbleMonitor, {'somatosensory_weight': float(p['somatosensory_weight'])}),
-            (MocapBridge, {'source': 'natnet', 'natnet.command_port': server.ports[0],
-                           'natnet.up_axis': p['stream_up_axis'],
-                           'natnet.length_unit': p['stream_length_unit']}),
-        ], topics, done=lambda nodes: server.done.is_set(),
-            timeout_s=duration + float(p['timeout_margin_s']),
-            progress=lambda t: log(f'  {t:4.0f} s: {server.stats.sent} frames served'))
+        result = run_graph(context, specs, topics, done=lambda nodes: server.done.is_set(),
+                           timeout_s=duration + float(p['timeout_margin_s']),
+                           progress=lambda t: log(f'  {t:4.0f} s: {server.stats.sent} frames '
+                                                  'served'),
+                           started=start_when_discovered)
     finally:
         server.stop()
+        codes = stop_nodes(procs)
         context.try_shutdown()
+    if any(codes):
+        log(f'WARNING: node processes exited with {codes}')
+    result.bag_path = result.bag_path or str(out)
     truth = sim.truth_dict()
     Path(str(out) + '.truth.json').write_text(json.dumps(truth))
     summary = summarize(result, truth, server, sim)

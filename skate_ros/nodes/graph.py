@@ -102,6 +102,20 @@ class Observer(Node):
                 self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
 
 
+def wait_for_discovery(observer: Node, topics: dict[str, str], timeout_s: float) -> bool:
+    """Wait until the chain's publishers exist and the markers have their three subscribers
+    (estimator, recorder, this observer). Returns False on timeout (the run goes on)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if (all(observer.count_publishers(topics[k]) > 0
+                for k in ('markers', 'odometry', 'rider_warning'))
+                and observer.count_subscribers(topics['markers']) >= 3):
+            time.sleep(0.2)  # matched both ways: give the last endpoints a moment
+            return True
+        time.sleep(0.05)
+    return False
+
+
 @dataclass
 class RunResult:
     """What a run of the graph produced, for the summary and the tests."""

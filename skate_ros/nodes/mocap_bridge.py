@@ -62,8 +62,18 @@ class MocapBridge(Node):
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def _wait_for_subscribers(self) -> None:
+        """Hold the source until the markers have ``wait_for_subscribers`` matched readers (or
+        the wait times out), so a recording or a test holds the session from its first frame."""
+        wanted = int(self.p['wait_for_subscribers'])
+        deadline = time.monotonic() + float(self.p['wait_for_subscribers_timeout_s'])
+        while (wanted and self.pub_markers.get_subscription_count() < wanted
+               and time.monotonic() < deadline and not self._stop.is_set()):
+            time.sleep(0.02)
+
     def _run(self) -> None:
         timeout = float(self.p['poll_timeout_s'])
+        self._wait_for_subscribers()
         self.source.open()
         while not self._stop.is_set():
             try:
