@@ -6,6 +6,7 @@ Usage: python benchmarks/estimator_cost.py [--short]
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -29,7 +30,9 @@ def main(argv=None) -> int:
             est.update(f)
             costs.append(time.perf_counter() - t)
     us = np.array(costs) * 1e6
-    print(f'# OnlineEstimator.update: {len(us)} frames')
+    load = os.getloadavg()[0]
+    print(f'# OnlineEstimator.update: {len(us)} frames, {os.cpu_count()} cores, load average '
+          f'{load:.2f} at the end (a p99 above ~0.5 ms means another process had the core)')
     print(f'p50 {np.percentile(us, 50):.0f} us   p99 {np.percentile(us, 99):.0f} us   '
           f'max {us.max():.0f} us   (budget: well under 1000 us at 120 Hz)')
     return 0

@@ -446,12 +446,12 @@ class BoardEKF:
         a, b = 0.5 * (t1 + t2), (t1 - t2) / (2.0 * self.d)
         th = math.atan2(math.sin(x[ITH]), math.cos(x[ITH]))
         state = np.array([x[IX], x[IY], th, u, a * u, b * u])
-        J = np.zeros((6, 6))        # columns: x, y, theta, u, alpha_1, alpha_2
-        J[0, 0] = J[1, 1] = J[2, 2] = J[3, 3] = 1.0
-        J[4, 3], J[4, 4], J[4, 5] = a, 0.5 * s1 * u, 0.5 * s2 * u              # v = a u
-        J[5, 3], J[5, 4], J[5, 5] = b, s1 * u / (2 * self.d), -s2 * u / (2 * self.d)
-        sub = self.kf.P[_BOARD_SUB]
+        d2 = 2.0 * self.d
+        J = np.array([[1.0, 0, 0, 0, 0, 0, 0],      # columns: states 0..6 (x .. alpha_2)
+                      [0, 1.0, 0, 0, 0, 0, 0],
+                      [0, 0, 1.0, 0, 0, 0, 0],
+                      [0, 0, 0, 1.0, 0, 0, 0],
+                      [0, 0, 0, a, 0.5 * s1 * u, 0, 0.5 * s2 * u],     # v = a u
+                      [0, 0, 0, b, s1 * u / d2, 0, -s2 * u / d2]])    # omega = b u
+        sub = self.kf.P[:IA2 + 1, :IA2 + 1]
         return state, J @ sub @ J.T
-
-
-_BOARD_SUB = np.ix_([IX, IY, ITH, IU, IA1, IA2], [IX, IY, ITH, IU, IA1, IA2])

@@ -23,7 +23,8 @@ from .sinefit import row_from_oscillators
 
 ESTIMATOR_CONFIG = 'estimator.yaml'
 FIT_STATES = list(range(IA1, IDT + 1)) + [IW]   # a1 r1 a2 r2 F dF T dT omega_f
-_FIT_SUB = np.ix_(FIT_STATES, FIT_STATES)
+FIT_SLICE = slice(IA1, IW + 1)                   # the same states, contiguous: a view
+assert FIT_STATES == list(range(N_STATE))[FIT_SLICE]
 UNIFORM_PHASE_SIGMA = math.pi / math.sqrt(3.0)   # sd of a phase uniform on (-pi, pi]
 
 
@@ -177,8 +178,8 @@ class OnlineEstimator:
             status_override = None
         state, state_cov = ekf.board_state()
         t = float(frame.stamp_s) - float(self.t0)
-        fit, fit_sigma = row_from_oscillators(x[FIT_STATES], P[_FIT_SUB], t)
-        sd = np.sqrt(np.maximum(np.diag(P), 0.0))
+        fit, fit_sigma = row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)
+        sd = np.sqrt(np.maximum(P.diagonal(), 0.0))
         force_sigma, torque_sigma = float(sd[IF]), float(sd[IF + 2])
         # Without F_N for a whole fit window, F_A (and with it T_A) is not observed: the same-
         # phase model leaves a F_N + b T with little to separate them (its CRB from the markers
