@@ -73,13 +73,17 @@ def run_rate(rate_hz: float, duration_s: float, processes: bool = False,
     t0 = obs.first_frame[1] if obs.first_frame else 0.0
     # frames after the warm-up (discovery, the estimator's first frames) are the measurement
     warn = [w for w in obs.warnings if w['stamp'] - t0 >= warmup_s]
-    lat = np.array([w['latency_s'] for w in warn]) * 1e3
+    # published: the monitor's own clock at publish (the budget's "warning on the topic");
+    # received: this process's subscriber, which adds its own executor's delay
+    lat = np.array([float(w['latency_ms']) for w in warn])
+    rec = np.array([w['latency_s'] for w in warn]) * 1e3
     expected = int(round((duration_s - warmup_s) * rate_hz)) + 1
     return {'rate_hz': rate_hz, 'served': expected, 'bridged': obs.frames,
             'warnings': len(warn),
             'p50_ms': float(np.percentile(lat, 50)) if lat.size else float('nan'),
             'p99_ms': float(np.percentile(lat, 99)) if lat.size else float('nan'),
-            'max_ms': float(lat.max()) if lat.size else float('nan')}
+            'max_ms': float(lat.max()) if lat.size else float('nan'),
+            'received_p99_ms': float(np.percentile(rec, 99)) if rec.size else float('nan')}
 
 
 def main(argv=None) -> int:
@@ -92,15 +96,17 @@ def main(argv=None) -> int:
     rates = [120.0, 500.0, 1000.0] if args.short else [120.0, 250.0, 500.0, 750.0, 1000.0,
                                                          1500.0, 2000.0]
     where = 'separate processes' if args.processes else 'one process'
-    print(f'graph latency: NatNet frame -> rider warning ({where}, real DDS)')
+    print(f'graph latency: NatNet frame -> rider warning published ({where}, real DDS); '
+          'rcv = as received by a subscriber in another process')
     print(f"{'rate Hz':>8} {'served':>7} {'bridged':>8} {'warned':>7} {'lost':>5} "
-          f"{'p50 ms':>7} {'p99 ms':>7} {'max ms':>7}")
+          f"{'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'rcv p99':>8}")
     sustained = None
     for rate in rates:
         r = run_rate(rate, duration, args.processes)
         lost = r['served'] - r['warnings']
         print(f"{rate:8.0f} {r['served']:7d} {r['bridged']:8d} {r['warnings']:7d} {lost:5d} "
-              f"{r['p50_ms']:7.2f} {r['p99_ms']:7.2f} {r['max_ms']:7.2f}", flush=True)
+              f"{r['p50_ms']:7.2f} {r['p99_ms']:7.2f} {r['max_ms']:7.2f} "
+              f"{r['received_p99_ms']:8.2f}", flush=True)
         # "sustained": every frame became a warning and the queue did not grow (p99 < 1 period x 10)
         if lost <= 1 and r['p99_ms'] < 10 * 1e3 / rate + 10:
             sustained = rate

@@ -123,8 +123,10 @@ def summarize(result, truth, server, sim) -> dict:
                    'dropped': bridge.get('dropped_frames'),
                    'occluded_markers': {k: v for k, v in bridge.items()
                                         if k.startswith('occluded_')}},
-        'latency': {'mocap_frame_to_warning': percentiles_ms(w['latency_s']
-                                                             for w in obs.warnings),
+        'latency': {'mocap_frame_to_warning': percentiles_ms(
+                        float(w['latency_ms']) * 1e-3 for w in obs.warnings),
+                    'mocap_frame_to_warning_received': percentiles_ms(w['latency_s']
+                                                                      for w in obs.warnings),
                     'bridge_mid_exposure_to_publish_p99_ms': bridge.get('latency_ms_p99'),
                     'estimator_update_cost_p99_ms': estimator.get('update_cost_ms_p99')},
         'estimates_vs_truth': compare_with_truth(obs, truth),
@@ -145,8 +147,10 @@ def print_summary(s: dict) -> None:
           f"{f['dropped']} dropped")
     m2w = lat['mocap_frame_to_warning']
     if m2w:
-        print(f"latency mocap mid-exposure -> warning: p50 {m2w['p50_ms']:.2f} ms, "
-              f"p99 {m2w['p99_ms']:.2f} ms (n = {m2w['n']})")
+        rec = lat['mocap_frame_to_warning_received']
+        print(f"latency mocap mid-exposure -> warning published: p50 {m2w['p50_ms']:.2f} ms, "
+              f"p99 {m2w['p99_ms']:.2f} ms (n = {m2w['n']}); as received here: p50 "
+              f"{rec['p50_ms']:.2f} ms, p99 {rec['p99_ms']:.2f} ms")
     print(f"estimator update cost p99: {lat['estimator_update_cost_p99_ms']} ms")
     if 'fit' in est:
         print('\nTable 1 row at the end      estimate    1-sigma     truth')

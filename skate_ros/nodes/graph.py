@@ -103,14 +103,16 @@ class Observer(Node):
 
 
 def wait_for_discovery(observer: Node, topics: dict[str, str], timeout_s: float) -> bool:
-    """Wait until the chain's publishers exist and the markers have their three subscribers
-    (estimator, recorder, this observer). Returns False on timeout (the run goes on)."""
+    """Wait until the chain's publishers exist and its topics have their readers (markers and
+    odometry three each: the next node, the recorder, this observer). Returns False on timeout
+    (the run goes on). The graph view can run ahead of the endpoint matching: settle a little."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if (all(observer.count_publishers(topics[k]) > 0
                 for k in ('markers', 'odometry', 'rider_warning'))
-                and observer.count_subscribers(topics['markers']) >= 3):
-            time.sleep(0.2)  # matched both ways: give the last endpoints a moment
+                and observer.count_subscribers(topics['markers']) >= 3
+                and observer.count_subscribers(topics['odometry']) >= 3):
+            time.sleep(0.5)
             return True
         time.sleep(0.05)
     return False
