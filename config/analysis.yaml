@@ -23,6 +23,10 @@
       # covariance singular): far below any real mocap (~1e-4 m) or force channel (~0.1 N).
       noise_floor_m: 1.0e-6
       noise_floor_n: 1.0e-4
+      # Upper bound of the cornering compliance 1/C_alpha: 0.01 rad/N is a slip angle of 0.57 deg
+      # per newton of lateral force (C_alpha = 100 N/rad), far softer than any wheel on the
+      # ground (a urethane caster: ~1e3-1e4 N/rad); the bound only keeps the fit finite.
+      max_cornering_compliance_rad_per_n: 0.01
     residual:
       # The work residual is taken over windows of this many frames. Short windows resolve the
       # stride's second harmonic, which separates T_A from constant forces; the energy noise of

@@ -182,3 +182,60 @@ class WheelInertia(Effect):
 
 
 EFFECT_TYPES[WheelInertia.kind] = WheelInertia
+
+
+def lateral_wheel_forces(board, u, du, alpha1, alpha2, a, b, da, db, force, torque):
+    """The wheels' lateral constraint forces ``(N_1, N_2)`` of the no-slip model, N.
+
+    ``N_i`` acts at joint ``i`` (board ``x = +-d``) along the wheel's axle direction
+    ``n_i = (-sin alpha_i, cos alpha_i)``. The board-y and yaw equations of motion
+    ``M (dv/dt + u omega) = F_N + N_1 cos a1 + N_2 cos a2`` and
+    ``I domega/dt = T + d (N_1 cos a1 - N_2 cos a2)`` with ``v = a u``, ``omega = b u`` give
+    ``N_1 cos a1 = (A + B) / 2``, ``N_2 cos a2 = (A - B) / 2``,
+    ``A = M (a du/dt + u da/dt + b u^2) - F_N``, ``B = (I (b du/dt + u db/dt) - T) / d``.
+    """
+    m, inertia, d = board.mass_kg, board.inertia_kgm2, board.half_wheelbase_m
+    lat = m * (a * du + u * da + b * u * u) - force
+    yaw = (inertia * (b * du + u * db) - torque) / d
+    return 0.5 * (lat + yaw) / np.cos(alpha1), 0.5 * (lat - yaw) / np.cos(alpha2)
+
+
+@dataclass(frozen=True)
+class CorneringCompliance(Effect):
+    """Lateral slip of the wheels: slip angle ``beta_i = N_i / C_alpha`` (cornering stiffness).
+
+    Each wheel's contact point creeps across its rolling direction at ``|s_i| beta_i`` while it
+    carries the lateral force ``N_i`` (:func:`lateral_wheel_forces`); the force then does the
+    work ``-|s_i| N_i^2 / C_alpha`` per second, so
+    ``Q = -(|s_1| N_1^2 + |s_2| N_2^2) / (C_alpha u)``. The toe markers' velocity directions
+    are the slipping wheels' ones (what ``observe`` reads as alpha_i), so the kinematics stay
+    consistent and the effect shows only in the power balance. It needs ``du``, ``da``, ``db``,
+    ``force`` and ``torque`` on the kinematics (the residual analysis and
+    :class:`skate_ros.core.identify.InertialCasterBoard` pass them).
+    """
+
+    kind: ClassVar[str] = 'cornering_compliance'
+    C_alpha_N_per_rad: float = field(metadata=spec('N/rad', 'positive'))
+
+    @staticmethod
+    def slip_power_per_compliance(kin):
+        """``sum |s_i| N_i^2``, W per (rad/N): the dissipated power times ``C_alpha``."""
+        missing = [n for n in ('du', 'da', 'db', 'force', 'torque')
+                   if getattr(kin, n, None) is None]
+        if missing:
+            raise ParameterError(f'cornering_compliance needs {missing} on the kinematics '
+                                 '(the lateral wheel forces depend on du/dt, the steering '
+                                 'rates and the inputs)')
+        n1, n2 = lateral_wheel_forces(kin.board, kin.u, kin.du, kin.alpha1, kin.alpha2, kin.a,
+                                      kin.b, kin.da, kin.db, kin.force, kin.torque)
+        s1, s2 = np.abs(kin.u / np.cos(kin.alpha1)), np.abs(kin.u / np.cos(kin.alpha2))
+        return s1 * n1 ** 2 + s2 * n2 ** 2
+
+    def generalized_force(self, kin):
+        power = -self.slip_power_per_compliance(kin) / self.C_alpha_N_per_rad
+        u = np.asarray(kin.u, dtype=float)
+        safe = np.where(np.abs(u) > 0.0, u, 1.0)
+        return np.where(np.abs(u) > 0.0, power / safe, 0.0)
+
+
+EFFECT_TYPES[CorneringCompliance.kind] = CorneringCompliance

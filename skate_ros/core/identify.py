@@ -26,8 +26,9 @@ from scipy.optimize import least_squares, lsq_linear, minimize_scalar
 from . import residual as res
 from .caster import (BoardParams, CasterBoard, Kinematics, SineInputs, effective_mass,
                      no_slip_coefficients)
-from .effects import (EFFECT_TYPES, GRAVITY_MPS2, AeroDrag, CoulombRolling, Effect, GroundSlope,
-                      ViscousRolling, WheelInertia, YawDamping, effect_from_dict)
+from .effects import (EFFECT_TYPES, GRAVITY_MPS2, AeroDrag, CorneringCompliance, CoulombRolling,
+                      Effect, GroundSlope, ViscousRolling, WheelInertia, YawDamping,
+                      effect_from_dict)
 from .errors import DataError, ParameterError
 from .interfaces import Session
 from .observe import ObserveParams, Observation, derivative, observe, resample_to_grid
@@ -39,8 +40,11 @@ ROLES = ('board', 'front', 'rear')
 LINEAR_PARAMETERS = {'rolling_resistance_viscous': ('c_v',), 'rolling_resistance_coulomb': ('f_c',),
                      'aero_drag': ('c_d',), 'ground_slope': ('g_x_N', 'g_y_N'),
                      'yaw_damping': ('c_yaw',), 'wheel_inertia': ('m_w_kg',)}
+# cornering_compliance is fitted as its compliance 1/C_alpha (rad/N; 0 = no slip): its work is
+# linear in the compliance but quadratic in T_A (the lateral wheel forces carry T).
 NONLINEAR_PARAMETERS = {'force_time_offset': ('dt_s',),
-                        'marker_offset': ('offset_x_m', 'offset_y_m')}
+                        'marker_offset': ('offset_x_m', 'offset_y_m'),
+                        'cornering_compliance': ('compliance_rad_per_N',)}
 NONNEGATIVE = ('c_v', 'f_c', 'c_d', 'c_yaw', 'm_w_kg')
 CANDIDATE_KINDS = tuple(EFFECT_TYPES)
 # Unit-parameter effects whose generalized force is one regressor column each.
@@ -61,6 +65,7 @@ class IdentifyParams:
     min_speed_mps: float = field(metadata=spec('m/s', 'nonnegative'))
     noise_floor_m: float = field(metadata=spec('m', 'positive'))
     noise_floor_n: float = field(metadata=spec('N', 'positive'))
+    max_cornering_compliance_rad_per_n: float = field(metadata=spec('rad/N', 'positive'))
 
     def validate(self, where: str) -> None:
         if self.min_frequency_hz >= self.max_frequency_hz:
@@ -237,6 +242,7 @@ class Prepared:
     columns: dict[str, np.ndarray]
     whiten: Callable[[np.ndarray], np.ndarray]
     kinematic: np.ndarray  # whitened kinematic residual: [v - a u | d (omega - b u)] / sigma
+    rates: dict[str, np.ndarray] = field(default_factory=dict)  # du, da, db (smoothed), 0 if invalid
 
 
 @dataclass
@@ -281,8 +287,10 @@ class ModelFit:
         return -2.0 * self.log_likelihood() + self.n_parameters * math.log(self.n_observations)
 
     def effects(self) -> list[Effect]:
+        """The fitted effects (a cornering compliance at its bound 0 is no effect: omitted)."""
         return [effect_from_dict({'kind': k, 'parameters': self.effect_parameters(k)[0]})
-                for k in self.kinds]
+                for k in self.kinds
+                if k != 'cornering_compliance' or self.values['compliance_rad_per_N'] > 0.0]
 
     def effect_parameters(self, kind: str) -> tuple[dict, dict]:
         """(parameters, 1-sigma) of ``kind`` in the units of analyze's JSON contract."""
@@ -300,6 +308,12 @@ class ModelFit:
             return ({'angle_rad': angle, 'direction_rad': math.atan2(gy, gx)},
                     {'angle_rad': float(math.sqrt(j_angle @ c2 @ j_angle)),
                      'direction_rad': float(math.sqrt(j_dir @ c2 @ j_dir))})
+        if kind == 'cornering_compliance':
+            # C_alpha = 1 / compliance; sigma by the delta method (inf when not resolved)
+            comp, sig = v['compliance_rad_per_N'], s['compliance_rad_per_N']
+            if comp <= 0.0:
+                return {'C_alpha_N_per_rad': math.inf}, {'C_alpha_N_per_rad': math.inf}
+            return {'C_alpha_N_per_rad': 1.0 / comp}, {'C_alpha_N_per_rad': sig / comp ** 2}
         if kind == 'marker_offset':
             return ({'offset_m': [v['offset_x_m'], v['offset_y_m']]},
                     {'offset_m': [s['offset_x_m'], s['offset_y_m']]})
@@ -319,17 +333,27 @@ class InertialCasterBoard(CasterBoard):
     def __init__(self, board: BoardParams, effects=()):
         effects = tuple(effects)
         self.inertial = tuple(e for e in effects if isinstance(e, WheelInertia))
-        super().__init__(board, [e for e in effects if not isinstance(e, WheelInertia)])
+        self.slip = tuple(e for e in effects if isinstance(e, CorneringCompliance))
+        super().__init__(board, [e for e in effects
+                                 if not isinstance(e, (WheelInertia, CorneringCompliance))])
 
     def derivative(self, state: np.ndarray, inp) -> np.ndarray:
         out = super().derivative(state, inp)
-        if not self.inertial:
+        if not (self.inertial or self.slip):
             return out
         kin = self.kinematics(state, inp)
         m_eff = effective_mass(self.board, kin.a, kin.b)
         m_add = sum(e.added_mass(kin) for e in self.inertial)
         q_vel = sum(e.velocity_force(kin, inp.dalpha1, inp.dalpha2) for e in self.inertial)
         out[3] = (out[3] * m_eff + q_vel) / (m_eff + m_add)
+        if self.slip:
+            # The lateral forces depend on du/dt; evaluated with the du/dt without slip (the
+            # slip's own share of du/dt changes N_i by O(1/C_alpha): second order in the power).
+            _, _, da, db = no_slip_coefficients(inp.alpha1, inp.alpha2, inp.dalpha1,
+                                                inp.dalpha2, self.board.half_wheelbase_m)
+            kin.du, kin.da, kin.db = out[3], da, db
+            kin.force, kin.torque = inp.force, inp.torque
+            out[3] += sum(e.generalized_force(kin) for e in self.slip) / (m_eff + m_add)
         return out
 
 
@@ -439,9 +463,35 @@ class Identifier:
                                      b[samples], self.d, sigma_u * math.sqrt(3.0),
                                      sig_a1[samples], sig_a2[samples], sigma_omega, eps)
         prep = Prepared(key, obs, kin, windows, whiten(windows.difference(energy)), columns,
-                        whiten, np.concatenate([ev / sv, ew / sw]))
+                        whiten, np.concatenate([ev / sv, ew / sw]), self._smoothed_rates(kin))
         self._cache[key] = prep
         return prep
+
+    def _smoothed_rates(self, kin: Kinematics) -> dict[str, np.ndarray]:
+        """du/dt, da/dt, db/dt with the generalized-force residual's smoothing (0 where not
+        valid or not differentiable): what the lateral wheel forces need."""
+        rp = self.residual_params
+        smooth = ObserveParams(rp.force_residual_window_s, rp.force_residual_order,
+                               self.observe_params.min_speed_mps)
+        masked = [np.where(self.valid, x, np.nan) for x in (kin.u, kin.alpha1, kin.alpha2)]
+        du, da1, da2 = (derivative(x, self.dt_frame, smooth) for x in masked)
+        _, _, da, db = no_slip_coefficients(kin.alpha1, kin.alpha2, da1, da2, self.d)
+        return {n: np.nan_to_num(np.where(self.valid, x, 0.0))
+                for n, x in (('du', du), ('da', da), ('db', db))}
+
+    def slip_column(self, prep: Prepared, torque_amplitude: float, dt: float) -> np.ndarray:
+        """Whitened work of ``cornering_compliance`` per unit compliance (rad/N), J per rad/N:
+        ``-integral sum |s_i| N_i^2 dt``, the lateral forces with ``T = T_A sin(...)``."""
+        kin, t = prep.kin, self.t
+        ok = np.isfinite(self.force)
+        f_true = np.interp(t + dt, t[ok], self.force[ok])
+        s = self.sines.inputs
+        torque = torque_amplitude * np.sin(2 * np.pi * s.f_hz * (t + dt) + s.phiF_rad)
+        rates = replace(kin)
+        rates.du, rates.da, rates.db = prep.rates['du'], prep.rates['da'], prep.rates['db']
+        rates.force, rates.torque = f_true, torque
+        power = np.where(self.valid, CorneringCompliance.slip_power_per_compliance(rates), 0.0)
+        return prep.whiten(-prep.windows.integrate(power))
 
     def _joint_u(self, obs: Observation, offset) -> list[np.ndarray]:
         """Board-x velocity of each caster joint (toe marker minus the rotated offset), m/s."""
@@ -469,18 +519,25 @@ class Identifier:
         return (prep.whiten(w.integrate(kin.a * f_true * kin.u)),
                 prep.whiten(w.integrate(kin.b * shape * kin.u)))
 
-    def _work(self, prep: Prepared, lin_names, lin_values, dt: float) -> np.ndarray:
+    def _work(self, prep: Prepared, lin_names, lin_values, dt: float,
+              compliance: float = 0.0) -> np.ndarray:
         force_col, torque_col = self.force_and_torque_columns(prep, dt)
         r = prep.delta_energy - force_col
         for name, value in zip(lin_names, lin_values):
             r = r - value * (torque_col if name == 'T_A_Nm' else prep.columns[name])
+        if compliance:
+            r = r - compliance * self.slip_column(prep, lin_values[0], dt)
         return r
 
-    def _linear_solve(self, prep: Prepared, lin_names, dt: float):
+    def _linear_solve(self, prep: Prepared, lin_names, dt: float, extra=None):
+        """Bounded linear least squares of the work residual; ``extra`` is an optional
+        nonnegative column appended (its coefficient last)."""
         force_col, torque_col = self.force_and_torque_columns(prep, dt)
-        design = np.stack([torque_col if n == 'T_A_Nm' else prep.columns[n] for n in lin_names], 1)
+        cols = [torque_col if n == 'T_A_Nm' else prep.columns[n] for n in lin_names]
         lower = [0.0 if n in NONNEGATIVE else -np.inf for n in lin_names]
-        sol = lsq_linear(design, prep.delta_energy - force_col, bounds=(lower, np.inf))
+        if extra is not None:
+            cols, lower = cols + [extra], lower + [0.0]
+        sol = lsq_linear(np.stack(cols, 1), prep.delta_energy - force_col, bounds=(lower, np.inf))
         return sol.x, float(sol.cost * 2.0)
 
     # ---- the fit ---------------------------------------------------------------------------
@@ -505,24 +562,33 @@ class Identifier:
             costs = [self._linear_solve(prep, lin_names, g)[1] for g in grid]
             dt = float(grid[int(np.argmin(costs))])
         lin0, _ = self._linear_solve(prep, lin_names, dt)
+        compliance0 = 0.0
+        if 'compliance_rad_per_N' in nonlin_names:
+            # seed: the slip column at the no-slip T_A, solved jointly with the linear parameters
+            both, _ = self._linear_solve(prep, lin_names, dt, self.slip_column(prep, lin0[0], dt))
+            lin0, compliance0 = both[:-1], float(both[-1])
 
         def unpack(x):
             lin = x[:len(lin_names)]
             nl = dict(zip(nonlin_names, x[len(lin_names):]))
-            return lin, nl.get('dt_s', 0.0), (nl.get('offset_x_m', 0.0), nl.get('offset_y_m', 0.0))
+            return (lin, nl.get('dt_s', 0.0), (nl.get('offset_x_m', 0.0), nl.get('offset_y_m', 0.0)),
+                    nl.get('compliance_rad_per_N', 0.0))
 
         def fun(x):
-            lin, dt_x, off = unpack(x)
+            lin, dt_x, off, comp = unpack(x)
             pr = self.prepare(off)
-            return np.concatenate([self._work(pr, lin_names, lin, dt_x), pr.kinematic])
+            return np.concatenate([self._work(pr, lin_names, lin, dt_x, comp), pr.kinematic])
 
-        x0 = np.concatenate([lin0, [dt] if 'dt_s' in nonlin_names else [],
-                             offset if 'offset_x_m' in nonlin_names else []])
+        bound = {'dt_s': (-p.max_time_offset_s, p.max_time_offset_s),
+                 'offset_x_m': (-p.max_marker_offset_m, p.max_marker_offset_m),
+                 'offset_y_m': (-p.max_marker_offset_m, p.max_marker_offset_m),
+                 'compliance_rad_per_N': (0.0, p.max_cornering_compliance_rad_per_n)}
+        start = {'dt_s': dt, 'offset_x_m': offset[0], 'offset_y_m': offset[1],
+                 'compliance_rad_per_N': compliance0}
+        x0 = np.concatenate([lin0, [start[n] for n in nonlin_names]])
         lower = ([0.0 if n in NONNEGATIVE else -np.inf for n in lin_names]
-                 + [-p.max_time_offset_s if n == 'dt_s' else -p.max_marker_offset_m
-                    for n in nonlin_names])
-        upper = [np.inf] * len(lin_names) + [p.max_time_offset_s if n == 'dt_s' else
-                                             p.max_marker_offset_m for n in nonlin_names]
+                 + [bound[n][0] for n in nonlin_names])
+        upper = [np.inf] * len(lin_names) + [bound[n][1] for n in nonlin_names]
         x0 = np.clip(x0, lower, upper)
         if nonlin_names:
             sol = least_squares(fun, x0, bounds=(lower, upper), x_scale='jac', diff_step=1e-4)
@@ -536,12 +602,12 @@ class Identifier:
         names = lin_names + nonlin_names
         dof = max(1, len(r) - len(names))
         cov = np.linalg.pinv(jac.T @ jac) * float(r @ r) / dof
-        lin, dt_x, off = unpack(x)
+        lin, dt_x, off, comp = unpack(x)
         pr = self.prepare(off)
         values = dict(zip(names, map(float, x)))
         sigma = {n: float(math.sqrt(max(cov[i, i], 0.0))) for i, n in enumerate(names)}
         return ModelFit(tuple(kinds), values, sigma, cov, names,
-                        self._work(pr, lin_names, lin, dt_x), pr.kinematic, self.board)
+                        self._work(pr, lin_names, lin, dt_x, comp), pr.kinematic, self.board)
 
     def force_residual(self, fit: ModelFit) -> np.ndarray:
         """The generalized-force residual of ``fit`` at every frame (NaN where unusable), N."""
@@ -564,6 +630,7 @@ class Identifier:
         torque = fit.values['T_A_Nm'] * np.sin(2 * np.pi * s.f_hz * (self.t + dt) + s.phiF_rad)
         rates = replace(kin)
         rates.du, rates.dalpha1, rates.dalpha2 = du, da1, da2  # for inertial effects
+        rates.da, rates.db, rates.force, rates.torque = da, db, f_true, torque  # lateral forces
         q_model = CasterBoard(self.board, fit.effects()).q_extra(rates)
         out = res.generalized_force_residual(u, du, kin.a, kin.b, da, db, f_true, torque,
                                              q_model, self.board)
