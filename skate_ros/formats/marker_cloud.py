@@ -111,7 +111,9 @@ def check_layout(point_step: int, fields: Sequence[Any], is_bigendian: bool = Fa
         raise FormatError(f'marker cloud height must be 1, got {height}')
     if int(point_step) != POINT_STEP:
         raise FormatError(f'marker cloud point_step {point_step} != {POINT_STEP}')
-    got = tuple(sorted((_as_field(f) for f in fields), key=lambda f: f.offset))
+    got = tuple(_as_field(f) for f in fields)
+    if got != FIELDS:  # the usual order is ours; otherwise compare in offset order
+        got = tuple(sorted(got, key=lambda f: f.offset))
     if got != FIELDS:
         raise FormatError(f'marker cloud fields {[tuple(f) for f in got]} are not the layout '
                           f'{[tuple(f) for f in FIELDS]}')
@@ -152,12 +154,12 @@ def unpack_markers(data: bytes | memoryview | np.ndarray, width: int, point_step
     bad = ids[ids >= n_labels]
     if bad.size:
         raise FormatError(f'marker_id {int(bad[0])} out of range for {n_labels} labels')
-    if np.unique(ids).size != ids.size:
+    if len(set(ids.tolist())) != ids.size:  # a set: np.unique costs ~60 us on 3 points
         raise FormatError(f'marker cloud repeats a marker_id: {ids.tolist()}')
     frames = pts['frame_number']
     if (frames != frames[0]).any():
         raise FormatError(f'marker cloud points disagree on frame_number: {frames.tolist()}')
-    xyz = np.stack([pts['x'], pts['y'], pts['z']], axis=1)
+    xyz = np.column_stack((pts['x'], pts['y'], pts['z']))
     if not np.isfinite(xyz).all():
         raise FormatError('marker cloud holds a non-finite coordinate (occluded markers must be '
                           'left out)')

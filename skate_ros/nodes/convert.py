@@ -111,50 +111,65 @@ def _checked(estimate: BoardEstimate) -> bool:
                   *estimate.fit, *estimate.fit_sigma)
 
 
-def estimate_msgs(est: BoardEstimate, world_frame: str, board_frame: str):
-    """(JointState, Odometry, WrenchStamped, Float64MultiArray) or None if anything is not finite.
+class EstimateMessages:
+    """The estimator's four messages, built once and refilled per frame (rclpy message
+    construction costs more than the estimate itself; publish() serialises synchronously, so
+    reuse is safe).
 
     Odometry: pose in ``world_frame``, twist in ``board_frame`` (u, v, omega). The covariance rows
     are REP-147 order (x, y, z, roll, pitch, yaw) / (vx, vy, vz, wx, wy, wz); unobserved axes get
     a large variance (1e6), not zero.
     """
-    if not _checked(est):
-        return None
-    stamp = to_time(est.stamp_s)
-    joints = JointState()
-    joints.header.stamp, joints.header.frame_id = stamp, board_frame
-    joints.name = list(WHEEL_JOINTS)
-    joints.position = [float(v) for v in est.wheel_angles]
-    joints.velocity = [float(v) for v in est.wheel_rates]
 
-    x, y, theta, u, v, omega = (float(s) for s in est.state)
-    odom = Odometry()
-    odom.header.stamp, odom.header.frame_id = stamp, world_frame
-    odom.child_frame_id = board_frame
-    odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
-    odom.pose.pose.orientation.z = math.sin(theta / 2)
-    odom.pose.pose.orientation.w = math.cos(theta / 2)
-    odom.twist.twist.linear.x, odom.twist.twist.linear.y = u, v
-    odom.twist.twist.angular.z = omega
-    cov = est.state_cov
-    pose_cov, twist_cov = np.diag([0, 0, 1e6, 1e6, 1e6, 0.0]), np.diag([0, 0, 1e6, 1e6, 1e6, 0.0])
-    pose_idx, twist_idx = [0, 1, 5], [0, 1, 5]
-    pose_cov[np.ix_(pose_idx, pose_idx)] = cov[:3, :3]
-    twist_cov[np.ix_(twist_idx, twist_idx)] = cov[3:, 3:]
-    odom.pose.covariance = [float(c) for c in pose_cov.ravel()]
-    odom.twist.covariance = [float(c) for c in twist_cov.ravel()]
+    UNOBSERVED_VARIANCE = 1e6
+    OBSERVED = [0, 1, 5]  # x, y, yaw (pose) and vx, vy, wz (twist) rows of the 6x6 blocks
 
-    wrench = WrenchStamped()
-    wrench.header.stamp, wrench.header.frame_id = stamp, board_frame
-    wrench.wrench.force.y = float(est.force_n)
-    wrench.wrench.torque.z = float(est.torque_nm)
+    def __init__(self, world_frame: str, board_frame: str):
+        self.joints = JointState()
+        self.joints.header.frame_id = board_frame
+        self.joints.name = list(WHEEL_JOINTS)
+        self.odom = Odometry()
+        self.odom.header.frame_id, self.odom.child_frame_id = world_frame, board_frame
+        self.wrench = WrenchStamped()
+        self.wrench.header.frame_id = board_frame
+        self.fit = Float64MultiArray()
+        n = len(SINE_FIT_KEYS)
+        self.fit.layout.dim = [MultiArrayDimension(label=','.join(SINE_FIT_KEYS), size=n,
+                                                   stride=2 * n),
+                               MultiArrayDimension(label='value,sigma', size=2, stride=2)]
+        self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0])
+        self._idx = np.ix_(self.OBSERVED, self.OBSERVED)
 
-    fit = Float64MultiArray()
-    fit.layout.dim = [MultiArrayDimension(label=','.join(SINE_FIT_KEYS), size=len(SINE_FIT_KEYS),
-                                          stride=2 * len(SINE_FIT_KEYS)),
-                      MultiArrayDimension(label='value,sigma', size=2, stride=2)]
-    fit.data = [float(v) for pair in zip(est.fit, est.fit_sigma) for v in pair]
-    return joints, odom, wrench, fit
+    def fill(self, est: BoardEstimate):
+        """(JointState, Odometry, WrenchStamped, Float64MultiArray), or None if anything in
+        ``est`` is not finite (nothing is published then)."""
+        if not _checked(est):
+            return None
+        stamp = to_time(est.stamp_s)
+        x, y, theta, u, v, omega = est.state.tolist()
+        j, o, w, f = self.joints, self.odom, self.wrench, self.fit
+        j.header.stamp = o.header.stamp = w.header.stamp = stamp
+        j.position = est.wheel_angles.tolist()
+        j.velocity = est.wheel_rates.tolist()
+        o.pose.pose.position.x, o.pose.pose.position.y = x, y
+        o.pose.pose.orientation.z = math.sin(theta / 2)
+        o.pose.pose.orientation.w = math.cos(theta / 2)
+        o.twist.twist.linear.x, o.twist.twist.linear.y = u, v
+        o.twist.twist.angular.z = omega
+        cov = self._cov
+        cov[self._idx] = est.state_cov[:3, :3]
+        o.pose.covariance = cov.ravel()  # numpy: copied without a Python loop
+        cov[self._idx] = est.state_cov[3:, 3:]
+        o.twist.covariance = cov.ravel()
+        w.wrench.force.y = float(est.force_n)
+        w.wrench.torque.z = float(est.torque_nm)
+        f.data = np.column_stack((est.fit, est.fit_sigma)).ravel().tolist()
+        return j, o, w, f
+
+
+def estimate_msgs(est: BoardEstimate, world_frame: str, board_frame: str):
+    """One-off form of :class:`EstimateMessages` (tests, tools)."""
+    return EstimateMessages(world_frame, board_frame).fill(est)
 
 
 def speed_from_odometry(msg: Odometry) -> tuple[float, float]:

@@ -31,6 +31,7 @@ class Estimator(Node):
         super().__init__('estimator', **node_kwargs)
         p = self.p = declare_from_config(self, 'estimator_node.yaml')
         self.estimator = OnlineEstimator.from_config(p['estimator_config'])
+        self.messages = convert.EstimateMessages(p['world_frame'], p['board_frame'])
         self.labels = tuple(p['marker_labels'])
         topics = p['topics']
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -118,7 +119,7 @@ class Estimator(Node):
         self.cost.add(time.perf_counter() - start)
         if est is None:
             return
-        msgs = convert.estimate_msgs(est, self.p['world_frame'], self.p['board_frame'])
+        msgs = self.messages.fill(est)
         if msgs is None:
             self.counts['nonfinite_dropped'] += 1
             return
