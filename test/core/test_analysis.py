@@ -230,3 +230,69 @@ def test_mujoco_axle_friction_and_wheel_inertia_are_consistent_but_unresolved():
     # the honest disagreement: neither is resolved at 2 sigma from zero
     assert fit.values['f_c'] < 2.0 * fit.sigma['f_c']
     assert fit.sigma['m_w_kg'] > 0.5 * MUJOCO_TRUTH['m_w_kg']
+
+
+def mujoco_truth_compliance(name: str) -> float:
+    """MuJoCo's energy-equivalent cornering compliance 1/C_alpha, rad/N: the contact-friction
+    energy of the truth book over ``integral sum |s_i| N_i^2 dt``, with N_i from the reduced
+    model's equations on the true states (they match MuJoCo's contact forces, test_effects)."""
+    from skate_ros.core.caster import BoardParams, no_slip_coefficients
+    from skate_ros.core.effects import lateral_wheel_forces
+    truth = json.loads((DATA.parent / 'mujoco' / f'{name}.truth.json').read_text())
+    s = {k: np.asarray(v, dtype=float) for k, v in truth['series'].items()}
+    t, u = s['t_s'], s['u_mps']
+    a1, a2 = s['alpha_front_rad'], s['alpha_rear_rad']
+    dt = t[1] - t[0]
+    board = BoardParams.from_config()
+    a, b, da, db = no_slip_coefficients(a1, a2, np.gradient(a1, dt), np.gradient(a2, dt),
+                                        board.half_wheelbase_m)
+    n1, n2 = lateral_wheel_forces(board, u, np.gradient(u, dt), a1, a2, a, b, da, db,
+                                  s['F_N'], s['T_Nm'])
+    power = np.abs(u / np.cos(a1)) * n1 ** 2 + np.abs(u / np.cos(a2)) * n2 ** 2
+    return truth['energy_J']['contact_friction_dissipated_J'] / np.trapezoid(power, t)
+
+
+@lru_cache(maxsize=None)
+def mujoco_long_result():
+    from skate_ros.formats import read_session
+    return analyze_session(read_session(DATA.parent / 'mujoco' / 'trial5_10s.c3d'))
+
+
+def test_mujoco_long_session_pins_what_analyze_finds():
+    """10 s of trial 5 (speed 0 -> 3.7 m/s): the loop adds aero_drag then viscous, a
+    misattribution (MuJoCo has no drag): the creep slip grows with the lateral forces, which
+    grow with u^2, and the work residual prefers c_d |u|^3 to the cornering-stiffness law
+    (LR 1393 vs 1216; MuJoCo's creep is closer to a slip *velocity* than a slip angle
+    proportional to the force, docs/ANALYSIS.md). Pinned, with cornering_compliance
+    significant in round 1 but not the winner."""
+    res = mujoco_long_result()
+    out = res.to_json()
+    assert [e['kind'] for e in out['effects']] == ['aero_drag', 'rolling_resistance_viscous']
+    first = res.rounds[0]
+    assert first['cornering_compliance']['significant']
+    assert first['aero_drag']['delta_bic'] > first['cornering_compliance']['delta_bic']
+    # measured c_d 0.103 +- 0.0055 kg/m; pinned to 3 sigma
+    assert out['effects'][0]['parameters']['c_d'] == pytest.approx(0.103, abs=0.017)
+    assert out['error_after']['travel_rms_m'] <= 0.5 * out['error_before']['travel_rms_m']
+
+
+@pytest.mark.parametrize('name', ['trial5', 'trial5_10s'])
+def test_mujoco_cornering_compliance_matches_the_creep_energy(name):
+    """Fitted alone, cornering_compliance recovers MuJoCo's energy-equivalent C_alpha (3716 and
+    5858 N/rad on the 4 s and 10 s sessions; fitted 3925 and 6341: +6 %, +8 %). 20 %: the fit
+    also pays the axle and steering friction and the unbooked integrator loss the truth
+    ratio leaves out (1.4 J of 4.0 J in 4 s), and the truth itself moves by 58 % between the
+    sessions (the law is not exact), so only the right size is claimed. On the long session its
+    forward simulation beats the loop's aero + viscous model (position 17.5 vs 30.8 mm)."""
+    res = mujoco_result() if name == 'trial5' else mujoco_long_result()
+    idf = res.identifier
+    fit = idf.fit(('cornering_compliance',))
+    params, sigma = fit.effect_parameters('cornering_compliance')
+    truth = 1.0 / mujoco_truth_compliance(name)
+    assert params['C_alpha_N_per_rad'] == pytest.approx(truth, rel=0.2)
+    assert sigma['C_alpha_N_per_rad'] < 0.1 * params['C_alpha_N_per_rad']  # resolved
+    if name == 'trial5_10s':
+        from skate_ros.core.analysis import SelectionParams, _report
+        rep = _report(idf, fit, SelectionParams.from_config())
+        assert rep.errors['position_rms_m'] < res.after.errors['position_rms_m']
+        assert rep.errors['position_rms_m'] < 0.1 * res.before.errors['position_rms_m']

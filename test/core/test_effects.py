@@ -58,3 +58,29 @@ def test_effects_round_trip_through_their_json_form():
 def test_bad_effects_are_rejected_by_name(obj, message):
     with pytest.raises(ParameterError, match=message):
         effect_from_dict(obj)
+
+
+def test_lateral_wheel_forces_match_the_mujoco_contact_forces():
+    """The reduced model's lateral constraint forces, evaluated on MuJoCo's true states and
+    inputs, are the contact forces the MuJoCo wheels carry (an independent simulation):
+    correlation 0.997 and RMS within 1 % measured on 10 s of trial 5; 0.99 and 3 % bound it
+    (|F_t| also holds the 0.12 N axle friction and the soft contact's lag)."""
+    import json
+    from pathlib import Path
+
+    from skate_ros.core.effects import lateral_wheel_forces
+    path = Path(__file__).resolve().parents[1] / 'data' / 'mujoco' / 'trial5_10s.truth.json'
+    s = {k: np.asarray(v, dtype=float)
+         for k, v in json.loads(path.read_text())['series'].items()}
+    t, u = s['t_s'], s['u_mps']
+    a1, a2 = s['alpha_front_rad'], s['alpha_rear_rad']
+    dt = t[1] - t[0]
+    a_, b_, da, db = no_slip_coefficients(a1, a2, np.gradient(a1, dt), np.gradient(a2, dt),
+                                          BOARD.half_wheelbase_m)
+    forces = lateral_wheel_forces(BOARD, u, np.gradient(u, dt), a1, a2, a_, b_, da, db,
+                                  s['F_N'], s['T_Nm'])
+    for model, wheel in zip(forces, ('front', 'rear')):
+        contact = s[f'tangential_{wheel}_N']
+        assert np.corrcoef(np.abs(model), contact)[0, 1] > 0.99
+        assert np.sqrt(np.mean(model ** 2)) == pytest.approx(np.sqrt(np.mean(contact ** 2)),
+                                                             rel=0.03)

@@ -96,3 +96,37 @@ def test_wheel_inertia_conserves_board_plus_spin_energy():
     # and the spin inertia slows the board: without it the same inputs end faster
     plain = InertialCasterBoard(board, []).simulate(inputs, 2.0, step, (0, 0, 0, 0.5))
     assert plain.x[-1] > traj.x[-1]
+
+
+def test_cornering_compliance_dissipates_its_slip_power():
+    """InertialCasterBoard with cornering_compliance: the board's kinetic energy changes by the
+    input work minus ``integral sum |s_i| N_i^2 / C_alpha dt`` (the effect's power), with N_i
+    recomputed here from the trajectory's own du/dt."""
+    from scipy.integrate import cumulative_simpson
+
+    from skate_ros.core.caster import BoardParams, effective_mass, no_slip_coefficients
+    from skate_ros.core.effects import CorneringCompliance, lateral_wheel_forces
+    from skate_ros.core.identify import InertialCasterBoard
+
+    board = BoardParams.from_config()
+    slip = CorneringCompliance(4000.0)  # the MuJoCo board's energy-equivalent value (4 s)
+    inputs = SineInputs.from_trial(5)
+    step = 1.0 / 1200.0
+    traj = InertialCasterBoard(board, [slip]).simulate(inputs, 2.0, step, (0, 0, 0, 0.5))
+    inp = traj.inputs
+    a, b, da, db = no_slip_coefficients(inp.alpha1, inp.alpha2, inp.dalpha1, inp.dalpha2,
+                                        board.half_wheelbase_m)
+    du = np.gradient(traj.u, step)
+    n1, n2 = lateral_wheel_forces(board, traj.u, du, inp.alpha1, inp.alpha2, a, b, da, db,
+                                  inp.force, inp.torque)
+    power = -(np.abs(traj.u / np.cos(inp.alpha1)) * n1 ** 2
+              + np.abs(traj.u / np.cos(inp.alpha2)) * n2 ** 2) / slip.C_alpha_N_per_rad
+    energy = 0.5 * effective_mass(board, a, b) * traj.u ** 2
+    work = cumulative_simpson((a * inp.force + b * inp.torque) * traj.u + power, dx=step,
+                              initial=0.0)
+    lost = -cumulative_simpson(power, dx=step, initial=0.0)[-1]
+    assert lost > 0.1  # it does dissipate (0.77 J measured over 2 s)
+    # The simulator evaluates N_i with the du/dt without slip: its error is second order in
+    # 1/C_alpha (measured 9.5e-4 J of 0.77 J, 0.12 %); 1 % of the dissipated energy bounds it
+    # and still catches a missing or doubled term (100 %).
+    assert np.max(np.abs(energy - energy[0] - work)) < 0.01 * lost
