@@ -63,14 +63,15 @@ def run_rate(rate_hz: float, duration_s: float, processes: bool = False,
         else:
             specs.append((MocapBridge, bridge))
         result = run_graph(context, specs, topics, done=lambda nodes: server.done.is_set(),
-                           timeout_s=duration_s + 30.0, started=start_when_discovered)
+                           timeout_s=duration_s + 30.0, started=start_when_discovered,
+                           observe=('rider_warning', 'diagnostics'), settle_s=1.2)
     finally:
         server.stop()
         if procs:
             stop_nodes(procs)
         context.try_shutdown()
     obs = result.observer
-    t0 = obs.first_frame[1] if obs.first_frame else 0.0
+    t0 = min((w['stamp'] for w in obs.warnings), default=0.0)
     # frames after the warm-up (discovery, the estimator's first frames) are the measurement
     warn = [w for w in obs.warnings if w['stamp'] - t0 >= warmup_s]
     # published: the monitor's own clock at publish (the budget's "warning on the topic");
@@ -78,7 +79,11 @@ def run_rate(rate_hz: float, duration_s: float, processes: bool = False,
     lat = np.array([float(w['latency_ms']) for w in warn])
     rec = np.array([w['latency_s'] for w in warn]) * 1e3
     expected = int(round((duration_s - warmup_s) * rate_hz)) + 1
-    return {'rate_hz': rate_hz, 'served': expected, 'bridged': obs.frames,
+    est = obs.diagnostics.get('skate_ros: estimator', {})
+    estimated = int(est.get('estimates', 0))  # the estimator's own count, whole run
+    bridge = obs.diagnostics.get('skate_ros: mocap_bridge', {})
+    return {'rate_hz': rate_hz, 'served': expected, 'bridged': int(bridge.get('published', 0)),
+            'estimated': estimated,
             'warnings': len(warn),
             'p50_ms': float(np.percentile(lat, 50)) if lat.size else float('nan'),
             'p99_ms': float(np.percentile(lat, 99)) if lat.size else float('nan'),
@@ -93,22 +98,25 @@ def main(argv=None) -> int:
                     help='bridge, estimator and monitor in separate processes')
     args = ap.parse_args(argv)
     duration = 3.0 if args.short else 10.0
-    rates = [120.0, 500.0, 1000.0] if args.short else [120.0, 250.0, 500.0, 750.0, 1000.0,
-                                                         1500.0, 2000.0]
+    rates = [120.0, 250.0, 500.0] if args.short else [120.0, 200.0, 250.0, 300.0, 400.0,
+                                                        500.0, 750.0, 1000.0]
     where = 'separate processes' if args.processes else 'one process'
     print(f'graph latency: NatNet frame -> rider warning published ({where}, real DDS); '
           'rcv = as received by a subscriber in another process')
-    print(f"{'rate Hz':>8} {'served':>7} {'bridged':>8} {'warned':>7} {'lost':>5} "
+    print(f"{'rate Hz':>8} {'served':>7} {'bridged':>8} {'estim.':>7} {'warned':>7} {'lost':>5} "
           f"{'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'rcv p99':>8}")
     sustained = None
     for rate in rates:
         r = run_rate(rate, duration, args.processes)
         lost = r['served'] - r['warnings']
-        print(f"{rate:8.0f} {r['served']:7d} {r['bridged']:8d} {r['warnings']:7d} {lost:5d} "
+        print(f"{rate:8.0f} {r['served']:7d} {r['bridged']:8d} {r['estimated']:7d} "
+              f"{r['warnings']:7d} {lost:5d} "
               f"{r['p50_ms']:7.2f} {r['p99_ms']:7.2f} {r['max_ms']:7.2f} "
               f"{r['received_p99_ms']:8.2f}", flush=True)
-        # "sustained": every frame became a warning and the queue did not grow (p99 < 1 period x 10)
-        if lost <= 1 and r['p99_ms'] < 10 * 1e3 / rate + 10:
+        # "sustained": (almost) every frame became a warning (the first frames after the warm-up
+        # boundary may straddle it) and no queue built up: p99 within 20 ms, far below the
+        # 100-frame queues (>= 100 ms at these rates) that form when a node falls behind
+        if lost <= max(2, 0.002 * r['served']) and r['p99_ms'] < 20.0:
             sustained = rate
     print(f'highest rate sustained without loss: {sustained} Hz')
     return 0

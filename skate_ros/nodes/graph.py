@@ -36,7 +36,10 @@ class Observer(Node):
     """Listens to the graph's outputs and keeps what a summary needs (receive times on the
     ROS clock, so latency = receive - header stamp = mocap mid-exposure to arrival)."""
 
-    def __init__(self, topics: dict[str, str], **kw):
+    ALL = ('markers', 'odometry', 'wheel_angles', 'wrench_estimate', 'sine_fit', 'rider_warning',
+           'diagnostics')
+
+    def __init__(self, topics: dict[str, str], only: tuple[str, ...] = ALL, **kw):
         super().__init__('skate_observer', **kw)
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.lock = threading.Lock()
@@ -48,13 +51,16 @@ class Observer(Node):
         self.fit: list[tuple[float, list[float]]] = []
         self.warnings: list[dict] = []
         self.diagnostics: dict[str, dict[str, str]] = {}
-        self.create_subscription(PointCloud2, topics['markers'], self._markers, qos)
-        self.create_subscription(Odometry, topics['odometry'], self._odom, qos)
-        self.create_subscription(JointState, topics['wheel_angles'], self._wheels, qos)
-        self.create_subscription(WrenchStamped, topics['wrench_estimate'], self._wrench, qos)
-        self.create_subscription(Float64MultiArray, topics['sine_fit'], self._fit, qos)
-        self.create_subscription(DiagnosticArray, topics['rider_warning'], self._warning, qos)
-        self.create_subscription(DiagnosticArray, topics['diagnostics'], self._diag, qos)
+        subscriptions = {
+            'markers': (PointCloud2, self._markers), 'odometry': (Odometry, self._odom),
+            'wheel_angles': (JointState, self._wheels),
+            'wrench_estimate': (WrenchStamped, self._wrench),
+            'sine_fit': (Float64MultiArray, self._fit),
+            'rider_warning': (DiagnosticArray, self._warning),
+            'diagnostics': (DiagnosticArray, self._diag)}
+        for key in only:  # a benchmark listens to the warning alone, not to load the machine
+            msg_type, callback = subscriptions[key]
+            self.create_subscription(msg_type, topics[key], callback, qos)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -131,7 +137,8 @@ class RunResult:
 def run_graph(context, node_specs: list[tuple[type, dict[str, Any]]], topics: dict[str, str],
               done: Callable[[list], bool], timeout_s: float, settle_s: float = 0.5,
               progress: Callable[[float], None] | None = None,
-              started: Callable[[Observer], None] | None = None) -> RunResult:
+              started: Callable[[Observer], None] | None = None,
+              observe: tuple[str, ...] = Observer.ALL) -> RunResult:
     """Spin the given nodes (class, parameter overrides) until ``done(nodes)`` or the timeout.
 
     The recorder, if present, must come first so that it is subscribed before frames flow.
@@ -139,7 +146,7 @@ def run_graph(context, node_specs: list[tuple[type, dict[str, Any]]], topics: di
     """
     start = time.monotonic()
     with SpinningGraph(context) as graph:
-        observer = graph.add(Observer(topics, context=context))
+        observer = graph.add(Observer(topics, observe, context=context))
         nodes = [graph.add(cls(context=context, parameter_overrides=overrides(params)))
                  for cls, params in node_specs]
         if started is not None:

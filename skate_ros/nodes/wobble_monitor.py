@@ -68,6 +68,8 @@ class WobbleMonitor(Node):
         a = self.policy.assess(stamp, speed, m.model2_critical_speed_mps,
                                m.model1_critical_speed_mps, m.wobble_real_part_per_s,
                                m.wobble_freq_hz)
+        if a.publish:
+            self.publish_warning(a, stamp)
         none = float('nan')  # no such speed: margins_msg sends -1 (docs/TOPICS.md)
         self.pub_margins.publish(convert.margins_msg({
             'speed_mps': m.speed_mps, 'model1_margin_per_s': m.model1_margin_per_s,
@@ -79,8 +81,8 @@ class WobbleMonitor(Node):
             'model2_speed_margin_mps': none if m.model2_speed_margin_mps is None
             else m.model2_speed_margin_mps,
             'wobble_freq_hz': m.wobble_freq_hz}))
-        if not a.publish:
-            return
+
+    def publish_warning(self, a, stamp: float) -> None:
         self.counts[a.level_name] += 1
         now = self.get_clock().now().nanoseconds * 1e-9
         values = {'level': a.level_name, 'speed_mps': a.speed_mps,
