@@ -133,6 +133,7 @@ class BoardEKF:
         self.kf = FilterState(np.zeros(N_STATE), np.eye(N_STATE))
         self.rejected = 0
         self.consecutive_rejections = 0
+        self.singular_updates = 0
         self.w_min = 2.0 * math.pi * params.frequency_min_hz
         self.w_max = 2.0 * math.pi * params.frequency_max_hz
         self.wd_max = 2.0 * math.pi * params.frequency_rate_max_hz_per_s
@@ -401,7 +402,13 @@ class BoardEKF:
             PHs = PHt if len(rows) == MAX_ROWS else PHt[:, rows]     # P H'
             S = S_all if len(rows) == MAX_ROWS else S_all[rows][:, rows]
             S.flat[::len(rows) + 1] += rv[rows]             # S = H P H' + R
-            K = PHs @ np.linalg.inv(S)                      # K = P H' S^-1
+            try:
+                S_inv = np.linalg.inv(S)
+            except np.linalg.LinAlgError:  # degenerate covariance: keep the prior, say so
+                self.singular_updates += 1
+                return {'markers_used': 0, 'rejected': rejected, 'nis': float('nan'),
+                        'singular': True}
+            K = PHs @ S_inv                                 # K = P H' S^-1
             kf.x = x + K @ yv[rows]                         # x = x + K (z - h(x))
             P = P - K @ PHs.T                               # P = P - K H P  (= P - K S K')
             kf.P = 0.5 * (P + P.T)

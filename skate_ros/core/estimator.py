@@ -156,7 +156,10 @@ class OnlineEstimator:
         coasting = info['markers_used'] == 0
         self.counts['coasted'] += int(coasting)
         estimate = self._estimate(frame, force, info, coasting)
-        if self.ekf.consecutive_rejections >= p.max_consecutive_rejections:
+        if info.get('singular'):
+            self.counts['singular_updates'] = self.counts.get('singular_updates', 0) + 1
+            self._restart(stamp, new_session=False)   # a degenerate covariance: start over
+        elif self.ekf.consecutive_rejections >= p.max_consecutive_rejections:
             self._restart(stamp, new_session=False)   # the filter lost the board: start over
         return estimate
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 import time
 
+import numpy as np
+
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -115,6 +117,13 @@ class Estimator(Node):
         except SkateError as exc:
             self.counts['bad_messages'] += 1
             self.last_error = str(exc)
+            return
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            # a numerical failure must not take the node down: start the filter over
+            self.counts['internal_errors'] = self.counts.get('internal_errors', 0) + 1
+            self.last_error = f'estimator reset after {type(exc).__name__}: {exc}'
+            self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
+            self.estimator.reset()
             return
         self.cost.add(time.perf_counter() - start)
         if est is None:
