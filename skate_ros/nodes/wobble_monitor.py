@@ -39,7 +39,7 @@ class WobbleMonitor(Node):
         self.table = WobbleTable(self.analyzer, float(p['table_max_speed_mps']),
                                  float(p['table_step_mps']))
         self.policy = WarningPolicy(from_mapping(WarningParams, p['warning'], 'warning'))
-        self.add_on_set_parameters_callback(self._apply_warning_params)
+        self.add_post_set_parameters_callback(self._apply_warning_params)  # after validation
         topics = p['topics']
         self.pub_margins = self.create_publisher(Float64MultiArray, topics['wobble_margins'], 100)
         self.pub_warning = self.create_publisher(DiagnosticArray, topics['rider_warning'], 100)
@@ -50,14 +50,12 @@ class WobbleMonitor(Node):
         self.frames = 0
         self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
 
-    def _apply_warning_params(self, params):
-        from rcl_interfaces.msg import SetParametersResult
+    def _apply_warning_params(self, params) -> None:
         changed = {x.name[len('warning.'):]: x.value for x in params
                    if x.name.startswith('warning.')}
-        if changed:  # already validated by declare_from_config's callback
+        if changed:  # accepted: declare_from_config's callback validated them
             current = {k: getattr(self.policy.p, k) for k in self.p['warning']}
             self.policy.p = from_mapping(WarningParams, {**current, **changed}, 'warning')
-        return SetParametersResult(successful=True)
 
     def on_odometry(self, msg: Odometry) -> None:
         stamp, speed = convert.speed_from_odometry(msg)

@@ -1,0 +1,79 @@
+"""The wobble monitor and the example wearable over real DDS: warnings rise at once, fall with
+hysteresis, carry the frame's stamp; bad parameter changes are refused with a reason."""
+from __future__ import annotations
+
+import math
+import time
+
+from rclpy.parameter import Parameter
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+
+from skate_ros.core.wobble import RosatelloParams, WobbleAnalyzer
+from skate_ros.nodes import convert
+from skate_ros.nodes.runner import SpinningGraph
+from skate_ros.nodes.wearable_example import WearableExample
+from skate_ros.nodes.wobble_monitor import WobbleMonitor
+
+from ros_helpers import Collector, wait_for
+
+W_S = 0.05
+
+
+def odometry(stamp: float, speed: float) -> Odometry:
+    msg = Odometry()
+    msg.header.stamp = convert.to_time(stamp)
+    msg.twist.twist.linear.x = speed
+    return msg
+
+
+def test_speed_ramp_through_the_wobble_speed(ros):
+    u_crw = WobbleAnalyzer(RosatelloParams.from_config().with_overrides(W_s=W_S)) \
+        .model2_critical_wobble_speed_mps  # 6.13 m/s (docs/WOBBLE.md)
+    with SpinningGraph(ros) as graph:
+        sink = graph.add(Collector(ros, {'/rider/warning': DiagnosticArray}))
+        monitor = graph.add(WobbleMonitor(context=ros, parameter_overrides=[
+            Parameter('somatosensory_weight', value=W_S)]))
+        wearable = graph.add(WearableExample(context=ros))
+        pub = monitor.create_publisher(Odometry, '/board/odometry', 100)
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 5.0)
+        # 0 -> 7 m/s over 7 s, then back down to 3 m/s, at 120 Hz of stamps
+        speeds = [k / 120 for k in range(840)] + [7.0 - 4.0 * k / 240 for k in range(240)]
+        stamps = [100.0 + k / 120 for k in range(len(speeds))]
+        for t, u in zip(stamps, speeds):
+            pub.publish(odometry(t, u))
+            time.sleep(0.001)  # ~1 kHz: the monitor keeps up, nothing is queued out
+        assert wait_for(lambda: sink.count('/rider/warning') > 100, 5.0)
+        assert wait_for(lambda: wearable.level is not None, 2.0)
+    warnings = sink.messages['/rider/warning']
+    levels = [int.from_bytes(w.status[0].level, 'little') for w in warnings]
+    stamp_of = [convert.to_seconds(w.header.stamp) for w in warnings]
+    # each warning carries the stamp of the frame behind it (ns rounding of the stamp only)
+    assert all(min(abs(s - x) for x in stamps) < 1e-6 for s in stamp_of)
+    first_warn = stamp_of[levels.index(1)]
+    first_error = stamp_of[levels.index(2)]
+    speed_at = {round(t, 6): u for t, u in zip(stamps, speeds)}
+    # WARN anticipates: before the wobble speed (lookahead 1 s at 1 m/s^2, margin 0.5 m/s)
+    assert speed_at[round(first_warn, 6)] < u_crw - 0.4
+    # ERROR once past it (the wobble pole crosses at the critical speed itself)
+    assert abs(speed_at[round(first_error, 6)] - u_crw) < 0.05
+    # coming back down, it falls below ERROR only after the hold time
+    last_error = max(t for t, lvl in zip(stamp_of, levels) if lvl == 2)
+    crossed_down = next(t for t, u in zip(stamps, speeds) if t > 107.0 and u < u_crw)
+    assert last_error - crossed_down >= 0.45  # hold_s = 0.5 s (config), one frame of slack
+    # rate limit: no more than max_rate_hz (20) messages per second besides level changes
+    changes = sum(1 for a, b in zip(levels, levels[1:]) if a != b)
+    assert len(warnings) <= 20 * (stamps[-1] - stamps[0]) + changes + 2
+    assert wearable.level in (0, 1, 2)
+
+
+def test_a_bad_warning_parameter_is_refused_with_the_reason(ros):
+    with SpinningGraph(ros) as graph:
+        monitor = graph.add(WobbleMonitor(context=ros))
+        result = monitor.set_parameters([Parameter('warning.max_rate_hz', value=-5.0)])[0]
+        assert not result.successful and 'max_rate_hz must be positive' in result.reason
+        ok = monitor.set_parameters([Parameter('warning.hold_s', value=0.2)])[0]
+        assert ok.successful and math.isclose(monitor.policy.p.hold_s, 0.2)
+        fixed = monitor.set_parameters([Parameter('rosatello_config', value='x.yaml')])[0]
+        assert not fixed.successful and 'restart the node' in fixed.reason
