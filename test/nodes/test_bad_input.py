@@ -148,3 +148,17 @@ def test_truncated_and_corrupt_bags_give_clear_messages(tmp_path, capsys):
     assert main(['replay', str(junk)]) == 2
     assert 'ERROR:' in capsys.readouterr().err
     assert math.isfinite(reader.message_count)
+
+
+def test_bag_info_says_where_a_bag_is_damaged(tmp_path, capsys):
+    src = tmp_path / 'ok'
+    assert main(['simulate', '--duration', '2', '--out', str(src)]) == 0
+    assert main(['bag-info', str(src)]) == 0
+    data = (src / 'ok_0.mcap').read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:len(data) // 2])
+    capsys.readouterr()
+    assert main(['bag-info', str(cut), '--json']) == 1
+    import json
+    info = json.loads(capsys.readouterr().out)
+    assert 'truncated' in info['damage'] and info['topics']['/mocap/markers']['count'] > 0

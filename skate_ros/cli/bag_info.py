@@ -1,0 +1,29 @@
+"""skate-ros bag-info: what a bag holds, and whether (and where) it is damaged."""
+from __future__ import annotations
+
+import argparse
+import json
+
+HELP = 'list the topics, types and message counts of a bag, and report any damage'
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument('bag', help='bag directory or .mcap file')
+    p.add_argument('--json', action='store_true', help='print as JSON')
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..formats import BagReader
+    reader = BagReader(args.bag)
+    info = {'bag': str(args.bag), 'messages': reader.message_count, 'damage': reader.damage,
+            'topics': {t.name: {'type': t.msg_type, 'count': t.message_count}
+                       for t in reader.topics.values()}}
+    if args.json:
+        print(json.dumps(info, indent=1))
+    else:
+        print(f"{info['bag']}: {info['messages']} messages")
+        for name, t in sorted(info['topics'].items()):
+            print(f"  {name:28s} {t['type']:36s} {t['count']:7d}")
+        if reader.damage:
+            print(f'DAMAGED: {reader.damage} (everything before it is readable)')
+    return 1 if reader.damage else 0
