@@ -61,3 +61,21 @@ def test_player_republishes_the_bag_with_clock(ros, tmp_path):
     assert sink.count('/mocap/markers') == 121
     clocks = [c.clock.sec + c.clock.nanosec * 1e-9 for c in sink.messages['/clock']]
     assert len(clocks) > 50 and clocks == sorted(clocks)
+
+
+def test_nodes_follow_the_players_clock_with_use_sim_time(ros):
+    from skate_ros.nodes.wobble_monitor import WobbleMonitor
+    bag = Path(__file__).resolve().parents[2] / 'bags' / 'session_trial5'
+    last_log_ns = max(m.log_time_ns for m in BagReader(bag).messages())
+    with SpinningGraph(ros) as graph:
+        monitor = graph.add(WobbleMonitor(context=ros, parameter_overrides=[
+            Parameter('use_sim_time', value=True)]))
+        player = graph.add(Player(context=ros, parameter_overrides=[
+            Parameter('bag', value=str(bag)), Parameter('rate', value=4.0)]))
+        assert wait_for(lambda: player.done.is_set(), 15.0)
+        wait_for(lambda: False, 0.3)
+        now_ns = monitor.get_clock().now().nanoseconds
+    # the bag was recorded long before this test: the monitor's clock is the bag's, to within
+    # the /clock period (10 ms) plus delivery
+    assert abs(now_ns - last_log_ns) < 0.1e9
+    assert player.played > 700
