@@ -53,6 +53,23 @@
       reorder_tolerance_s: 0.5             # an older frame within this is dropped; beyond, restart
       max_step_s: 0.05                     # coasting is integrated in steps no longer than this
       fit_window_s: 2.0                    # fit_valid once this long since the (re)start
+    window_fit:
+      # Sliding-window fit of alpha_1, alpha_2, F_N with one shared frequency over the last
+      # online.fit_window_s (core/window_fit.py); it supplies the Table 1 row once valid.
+      fit_every_frames: 12                 # fit every N frames (10 Hz at 120 Hz): cost, not accuracy
+      fit_iterations: 1                    # Gauss-Newton steps from the previous solution
+      fit_cold_iterations: 6               # from the EKF's frequency (amplitudes from zero)
+      fit_max_samples: 1024                # ring buffer: fit_window_s x the highest frame rate
+      fit_min_fill: 0.8                    # fraction of the window's frames present to be valid
+      # residual variance / reference variance above this: the window does not hold one
+      # sinusoid (a step or drift inside it) and the EKF's row is reported instead. 240
+      # samples: the ratio's sd for a good fit is sqrt(2/240) = 0.09, so 2 is ~11 sd away.
+      fit_max_residual_ratio: 2.0
+      fit_max_correlation: 0.99            # cap of the residuals' AR(1) rho (noise-model limit)
+      # sd of the EKF's frequency over the window above this: the frequency moved inside the
+      # window (step, drift). The EKF's frequency noise is 3.5-4.8 mHz RMS (docs/ESTIMATION.md),
+      # so 10 mHz is ~2x it; a 0.05 Hz/s drift spreads it by 0.1/sqrt(12) = 29 mHz over 2 s.
+      fit_max_frequency_spread_hz: 0.01
     paper:
       fft_pad_factor: 1                    # 1 = the plain periodogram of the session
       bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)

@@ -19,7 +19,8 @@ from .ekf import (IA1, IDT, IF, IOX, IOY, IR1, IW, IWD, N_STATE, BoardEKF, Onlin
 from .errors import ParameterError
 from .interfaces import BoardEstimate, MarkerFrame
 from .params import from_mapping, load_ros_parameters
-from .sinefit import row_from_oscillators
+from .sinefit import canonical_row, row_from_oscillators
+from .window_fit import WindowFit, WindowFitParams
 
 ESTIMATOR_CONFIG = 'estimator.yaml'
 FIT_STATES = list(range(IA1, IDT + 1)) + [IW]   # a1 r1 a2 r2 F dF T dT omega_f
@@ -31,16 +32,24 @@ UNIFORM_PHASE_SIGMA = math.pi / math.sqrt(3.0)   # sd of a phase uniform on (-pi
 class OnlineEstimator:
     """Frame-by-frame estimator of the board state, wheel angles, F_N, T and the Table 1 row.
 
+    The Table 1 row comes from the sliding-window fit (:mod:`skate_ros.core.window_fit`) once
+    it is valid, from the EKF's oscillators otherwise (diagnostics ``row_source``); T_A is
+    always the EKF's (T is not in the window data).
+
     Args:
         params: the ``online`` section of config/estimator.yaml.
         board: board parameters (config/ito_board.yaml by default).
+        window: the ``window_fit`` section (default: the package's config/estimator.yaml).
     """
 
-    def __init__(self, params: OnlineParams, board: BoardParams | None = None):
+    def __init__(self, params: OnlineParams, board: BoardParams | None = None,
+                 window: WindowFitParams | None = None):
         self.params = params
         self.board = board or BoardParams.from_config()
         self.roles = tuple(params.marker_roles)
         self.ekf = BoardEKF(self.board, params)
+        self.window_params = window or WindowFitParams.from_config()
+        self.window = self._new_window()
         self.counts = {'frames': 0, 'dropped_out_of_order': 0, 'dropped_duplicate': 0,
                        'dropped_invalid': 0, 'restarts': 0, 'coasted': 0, 'rejected': 0}
         self.reset()
@@ -48,12 +57,24 @@ class OnlineEstimator:
     @classmethod
     def from_config(cls, path: str = ESTIMATOR_CONFIG, board: BoardParams | None = None,
                     **overrides: Any) -> 'OnlineEstimator':
-        """Build from ``path`` (section ``online``) with keyword overrides of its keys."""
+        """Build from ``path`` (sections ``online`` and ``window_fit``; a file without
+        ``window_fit`` takes the package's) with keyword overrides of their keys."""
         raw = load_ros_parameters(path)
         if 'online' not in raw:
             raise ParameterError(f'{path}: no section online')
-        return cls(from_mapping(OnlineParams, {**raw['online'], **overrides},
-                                f'{path}: online'), board)
+        wkeys = {f.name for f in dataclasses.fields(WindowFitParams)}
+        wover = {k: v for k, v in overrides.items() if k in wkeys}
+        oover = {k: v for k, v in overrides.items() if k not in wkeys}
+        window = from_mapping(WindowFitParams, {**raw['window_fit'], **wover},
+                              f'{path}: window_fit') if 'window_fit' in raw \
+            else WindowFitParams.from_config(**wover)
+        return cls(from_mapping(OnlineParams, {**raw['online'], **oover},
+                                f'{path}: online'), board, window)
+
+    def _new_window(self) -> WindowFit:
+        p = self.params
+        return WindowFit(self.window_params, p.fit_window_s, p.frequency_min_hz,
+                         p.frequency_max_hz)
 
     def reset(self) -> None:
         """Forget everything: the next usable frame starts a new session."""
@@ -67,6 +88,7 @@ class OnlineEstimator:
         self._labels_seen = None
         self._rows: list[int] = []
         self.last_force: float | None = None  # stamp of the last finite F_N sample
+        self.window.clear()
 
     # ---- frame screening ---------------------------------------------------------------------
     def _markers(self, frame: MarkerFrame) -> np.ndarray:
@@ -91,6 +113,7 @@ class OnlineEstimator:
     def _restart(self, stamp: float, new_session: bool) -> None:
         if new_session:
             self.t0 = stamp
+        self.window.clear()                   # the EKF's series restarts: so does the window
         self.started_at = None
         self.last_fix = None
         self._pending = None
@@ -183,6 +206,11 @@ class OnlineEstimator:
         t = float(frame.stamp_s) - float(self.t0)
         fit, fit_sigma = row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)
         sd = np.sqrt(np.maximum(P.diagonal(), 0.0))
+        win = self._window_step(t, x, P, force, coasting, status_override is not None)
+        row_source = 'ekf'
+        if win is not None and win.valid:
+            fit, fit_sigma = self._window_row(win, fit, fit_sigma)
+            row_source = 'window'
         force_sigma, torque_sigma = float(sd[IF]), float(sd[IF + 2])
         # Without F_N for a whole fit window, F_A (and with it T_A) is not observed: the same-
         # phase model leaves a F_N + b T with little to separate them (its CRB from the markers
@@ -210,7 +238,17 @@ class OnlineEstimator:
                        'frequency_hz': float(x[IW] / (2 * math.pi)),
                        'frequency_rate_hz_per_s': float(x[IWD] / (2 * math.pi)),
                        'nis_average': float(ekf.nis_avg), 'q_scale': float(ekf.q_scale),
-                       'force_observed': bool(force_observed)}
+                       'force_observed': bool(force_observed), 'row_source': row_source}
+        if win is not None:
+            diagnostics.update({
+                'window_valid': bool(win.valid), 'window_centre_s': win.centre_s,
+                'window_residual_ratio': win.residual_ratio.tolist(),
+                'window_correlation': win.correlation.tolist(),
+                'window_frequency_spread_hz': win.frequency_spread_hz,
+                # phases (phi_1, phi_2, phi_F) at the window centre, where the bound is ~4x
+                # (variance) smaller than at either end; referred to t = 0 in ``fit``
+                'window_centre_phase_rad': win.centre_phase.tolist(),
+                'window_centre_phase_sigma_rad': win.centre_phase_sigma.tolist()})
         return BoardEstimate(
             stamp_s=float(frame.stamp_s), frame_number=int(frame.frame_number),
             state=state, state_cov=state_cov,
@@ -223,6 +261,40 @@ class OnlineEstimator:
             fit=fit, fit_sigma=fit_sigma, fit_valid=bool(valid), status=status,
             diagnostics=diagnostics)
 
+    def _window_step(self, t: float, x: np.ndarray, P: np.ndarray, force: float,
+                     coasting: bool, failed: bool):
+        """Push this frame into the window; fit when due. The latest solution (or None).
+
+        The wheel-angle samples are the EKF's a-posteriori angles with their posterior
+        variance as reference (left out while coasting: then they are predictions only); the
+        force sample is the measured F_N with ``force_noise_n^2``.
+        """
+        if failed:
+            return None
+        nan = math.nan
+        a1, a2 = (nan, nan) if coasting else (float(x[IA1]), float(x[IA1 + 2]))
+        due = self.window.push(t, a1, a2, force, float(P[IA1, IA1]),
+                               float(P[IA1 + 2, IA1 + 2]), self.params.force_noise_n ** 2,
+                               float(x[IW]) / (2.0 * math.pi))
+        if due:
+            self.window.fit(float(x[IW]))
+        return self.window.solution
+
+    @staticmethod
+    def _window_row(win, ekf_row: np.ndarray, ekf_sigma: np.ndarray):
+        """The Table 1 row from the window fit, T_A (and, without F_N in the window, phi_F
+        and F_A) from the EKF, in the canonical form."""
+        # the EKF row is canonical: undo a sign flip of F_A so that T_A refers to F_N's phase
+        flip = ekf_row[6] < 0
+        ta = -ekf_row[7] if flip else ekf_row[7]
+        row = np.r_[win.row, ta]
+        sigma = np.r_[win.sigma, ekf_sigma[7]]
+        if not win.channels[2]:
+            row[3] = ekf_row[3] + (math.pi if flip else 0.0)
+            row[6] = abs(ekf_row[6])
+            sigma[3], sigma[6] = ekf_sigma[3], ekf_sigma[6]
+        return canonical_row(row), sigma
+
     @property
     def n_state(self) -> int:
         return N_STATE
@@ -233,4 +305,5 @@ class OnlineEstimator:
                                                   **overrides}, 'OnlineEstimator')
         self.roles = tuple(self.params.marker_roles)
         self.ekf = BoardEKF(self.board, self.params)
+        self.window = self._new_window()
         self.reset()
