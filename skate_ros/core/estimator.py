@@ -89,6 +89,7 @@ class OnlineEstimator:
         self._rows: list[int] = []
         self.last_force: float | None = None  # stamp of the last finite F_N sample
         self.window.clear()
+        self._win_diag = None                 # (solution, its diagnostics)
 
     # ---- frame screening ---------------------------------------------------------------------
     def _markers(self, frame: MarkerFrame) -> np.ndarray:
@@ -240,15 +241,7 @@ class OnlineEstimator:
                        'nis_average': float(ekf.nis_avg), 'q_scale': float(ekf.q_scale),
                        'force_observed': bool(force_observed), 'row_source': row_source}
         if win is not None:
-            diagnostics.update({
-                'window_valid': bool(win.valid), 'window_centre_s': win.centre_s,
-                'window_residual_ratio': win.residual_ratio.tolist(),
-                'window_correlation': win.correlation.tolist(),
-                'window_frequency_spread_hz': win.frequency_spread_hz,
-                # phases (phi_1, phi_2, phi_F) at the window centre, where the bound is ~4x
-                # (variance) smaller than at either end; referred to t = 0 in ``fit``
-                'window_centre_phase_rad': win.centre_phase.tolist(),
-                'window_centre_phase_sigma_rad': win.centre_phase_sigma.tolist()})
+            diagnostics.update(self._window_diagnostics(win))
         return BoardEstimate(
             stamp_s=float(frame.stamp_s), frame_number=int(frame.frame_number),
             state=state, state_cov=state_cov,
@@ -276,9 +269,24 @@ class OnlineEstimator:
         due = self.window.push(t, a1, a2, force, float(P[IA1, IA1]),
                                float(P[IA1 + 2, IA1 + 2]), self.params.force_noise_n ** 2,
                                float(x[IW]) / (2.0 * math.pi))
+        self.window.advance()                  # one stage of a running fit per frame
         if due:
-            self.window.fit(float(x[IW]))
+            self.window.start(float(x[IW]))
         return self.window.solution
+
+    def _window_diagnostics(self, win) -> dict:
+        """Diagnostics of a window solution (built once per solution, then reused)."""
+        if self._win_diag is None or self._win_diag[0] is not win:
+            self._win_diag = (win, {
+                'window_valid': bool(win.valid), 'window_centre_s': win.centre_s,
+                'window_residual_ratio': win.residual_ratio.tolist(),
+                'window_correlation': win.correlation.tolist(),
+                'window_frequency_spread_hz': win.frequency_spread_hz,
+                # phases (phi_1, phi_2, phi_F) at the window centre, where the bound is ~4x
+                # (variance) smaller than at either end; referred to t = 0 in ``fit``
+                'window_centre_phase_rad': win.centre_phase.tolist(),
+                'window_centre_phase_sigma_rad': win.centre_phase_sigma.tolist()})
+        return self._win_diag[1]
 
     @staticmethod
     def _window_row(win, ekf_row: np.ndarray, ekf_sigma: np.ndarray):
@@ -287,8 +295,8 @@ class OnlineEstimator:
         # the EKF row is canonical: undo a sign flip of F_A so that T_A refers to F_N's phase
         flip = ekf_row[6] < 0
         ta = -ekf_row[7] if flip else ekf_row[7]
-        row = np.r_[win.row, ta]
-        sigma = np.r_[win.sigma, ekf_sigma[7]]
+        row = win.row.tolist() + [float(ta)]
+        sigma = np.array(win.sigma.tolist() + [float(ekf_sigma[7])])
         if not win.channels[2]:
             row[3] = ekf_row[3] + (math.pi if flip else 0.0)
             row[6] = abs(ekf_row[6])

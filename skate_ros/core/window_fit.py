@@ -43,6 +43,7 @@ from .params import from_mapping, load_ros_parameters, spec
 TWO_PI = 2.0 * math.pi
 N_CHANNELS = 3               # alpha_1, -alpha_2, F_N
 COLUMNS = 2 + 2 * N_CHANNELS  # t, three values, three reference variances, the EKF's f
+STAGES_MAX = 64               # a staged fit's frames, at most (its data view must survive)
 
 
 @dataclass(frozen=True)
@@ -116,7 +117,12 @@ class WindowFit:
                  min_frequency_hz: float, max_frequency_hz: float):
         self.p, self.window_s = params, window_s
         self.w_min, self.w_max = TWO_PI * min_frequency_hz, TWO_PI * max_frequency_hz
-        self._buf = np.full((params.fit_max_samples, COLUMNS), np.nan)
+        # each sample is written twice, at i and i + capacity, so that the newest n samples
+        # are always one contiguous slice (no copy, no index arithmetic per fit)
+        self._cap = params.fit_max_samples
+        self._buf = np.full((2 * self._cap, COLUMNS), np.nan)
+        k = N_CHANNELS
+        self._ia, self._ib = 1 + 2 * np.arange(k), 2 + 2 * np.arange(k)
         self.clear()
 
     def clear(self) -> None:
@@ -127,6 +133,8 @@ class WindowFit:
         self._first_t: float | None = None
         self._warm: tuple[float, np.ndarray] | None = None   # (w, (K, 2) amplitudes at t = 0)
         self.solution: WindowSolution | None = None
+        self._job = None                # a staged fit in progress (a generator)
+        self._last: WindowSolution | None = None
 
     def push(self, t: float, alpha1: float, alpha2: float, force: float,
              var1: float, var2: float, var_force: float, ekf_frequency_hz: float) -> bool:
@@ -137,72 +145,118 @@ class WindowFit:
             force: F_N, N. var1, var2, var_force: their reference variances.
             ekf_frequency_hz: the EKF's frequency at this frame (the stationarity check).
         """
-        self._buf[self._head] = (t, alpha1, -alpha2, force, var1, var2, var_force,
-                                 ekf_frequency_hz)
-        self._head = (self._head + 1) % len(self._buf)
-        self._n = min(self._n + 1, len(self._buf))
+        row = (t, alpha1, -alpha2, force, var1, var2, var_force, ekf_frequency_hz)
+        buf, h = self._buf, self._head
+        buf[h] = row
+        buf[h + self._cap] = row
+        self._head = (h + 1) % self._cap
+        self._n = min(self._n + 1, self._cap)
         if self._first_t is None:
             self._first_t = t
         self._frames += 1
         return self._frames >= self.p.fit_every_frames
 
     def samples(self) -> np.ndarray:
-        """(n, COLUMNS) the stored samples inside the window, oldest first."""
-        cap = len(self._buf)
-        idx = (np.arange(self._n) + (self._head - self._n)) % cap
-        data = self._buf[idx]
-        return data[data[:, 0] > data[-1, 0] - self.window_s] if self._n else data
+        """(n, COLUMNS) the stored samples inside the window, oldest first (a view)."""
+        end = self._head + self._cap
+        data = self._buf[end - self._n:end]
+        if not self._n:
+            return data
+        first = int(np.searchsorted(data[:, 0], data[-1, 0] - self.window_s, side='right'))
+        return data[first:]
 
     def fit(self, w_guess: float) -> WindowSolution | None:
-        """Fit the window (warm-started; cold from ``w_guess``, rad/s). None if too few data."""
+        """Fit the window now (warm-started; cold from ``w_guess``, rad/s).
+
+        Returns:
+            the new solution, or None if too few data (``solution`` is then unchanged).
+        """
+        self._job = None
+        steps = self._fit_steps(w_guess)
+        for _ in steps:
+            pass
+        return self._last
+
+    def start(self, w_guess: float) -> None:
+        """Begin a fit of the current window, run in stages by :meth:`advance` (one stage
+        per frame keeps every frame's cost low; the solution lags by a few frames). A fit
+        still running is left to finish (a later due frame starts the next one)."""
+        if self._job is None:
+            self._job = self._fit_steps(w_guess)
+
+    def advance(self) -> None:
+        """Run the next stage of a started fit (nothing if none is running)."""
+        if self._job is not None:
+            try:
+                next(self._job)
+            except StopIteration:
+                self._job = None
+
+    def _fit_steps(self, w_guess: float):
+        """The fit as a generator: it yields between stages; at the end ``solution`` (and
+        ``_last``) hold the result (``_last`` None if too few data). Few numpy calls: each
+        costs microseconds here, the arithmetic does not. The window's samples are a view
+        of the buffer, not overwritten for capacity - n pushes."""
         self._frames = 0
+        self._last = None
         data = self.samples()
-        p = self.p
-        if len(data) < 2 * COLUMNS:
-            return None
+        p, k = self.p, N_CHANNELS
+        n = len(data)
+        if n < 2 * COLUMNS or n > self._cap - STAGES_MAX:
+            return
         t = data[:, 0]
-        t_mid = 0.5 * (t[0] + t[-1])
+        t0, t1 = float(t[0]), float(t[-1])
+        t_mid = 0.5 * (t0 + t1)
         tc = t - t_mid
-        Y = data[:, 1:1 + N_CHANNELS].T                      # (3, n)
+        Y = data[:, 1:1 + k].T                              # (3, n)
         M = np.isfinite(Y)
-        counts = M.sum(axis=1)
-        channels = counts >= 2 * COLUMNS
-        if not channels[0] and not channels[1]:
-            return None
-        M &= channels[:, None]
-        Mf = M.astype(float)
-        Y = np.where(M, Y, 0.0)
-        ref = (np.where(M, data[:, 1 + N_CHANNELS:1 + 2 * N_CHANNELS].T, 0.0).sum(axis=1)
-               / np.maximum(counts, 1))                    # mean reference variance
-        ref = np.where(channels & (ref > 0), ref, 1.0)
+        counts_l = M.sum(axis=1).tolist()
+        chan = [c >= 2 * COLUMNS for c in counts_l]
+        if not (chan[0] or chan[1]):
+            return
+        if all(c == n for c in counts_l):                   # the common case: no gaps
+            Mf = None
+            ref_l = data[:, 1 + k:1 + 2 * k].mean(axis=0).tolist()
+        else:
+            M &= np.array(chan)[:, None]
+            Mf = M.astype(float)
+            Y = np.where(M, Y, 0.0)
+            ref_l = (np.where(M, data[:, 1 + k:1 + 2 * k].T, 0.0).sum(axis=1)
+                     / np.maximum(counts_l, 1)).tolist()
+        ref_l = [r if (ok and r > 0) else 1.0 for r, ok in zip(ref_l, chan)]
         if self._warm is None:
-            w, amps = w_guess, np.zeros((N_CHANNELS, 2))
+            w, amps = w_guess, np.zeros((k, 2))
             iterations = p.fit_cold_iterations
         else:
             w, ab0 = self._warm
             th = w * t_mid                                   # the phase at t = 0 moved to t_mid
-            c0, s0 = math.cos(th), math.sin(th)
-            # a sin(w t + p) = A cos(p) ..., rotate the (a, b) of t = 0 to the centre
-            amps = np.stack([ab0[:, 0] * c0 - ab0[:, 1] * s0,
-                             ab0[:, 0] * s0 + ab0[:, 1] * c0], axis=1)
+            rot = np.array([[math.cos(th), math.sin(th)], [-math.sin(th), math.cos(th)]])
+            amps = ab0 @ rot                                 # (a, b) rotated to the centre
             iterations = p.fit_iterations
-        k = N_CHANNELS
-        ia, ib = 1 + 2 * np.arange(k), 2 + 2 * np.arange(k)
-        wvec = np.repeat(channels / ref, len(t))            # per-sample weights (3n,)
-        J = np.zeros((k, len(t), 1 + 2 * k))                # d model / d (w, a_k, b_k)
-        free = np.zeros(1 + 2 * k)                          # unused channel: identity rows
-        free[ia], free[ib] = ~channels, ~channels
+        ia, ib = self._ia, self._ib
+        free = np.zeros(1 + 2 * k)                           # unused channel: identity rows
+        free[1:] = np.repeat([0.0 if c else 1.0 for c in chan], 2)
+        wsel = np.array([1.0 / r if c else 0.0 for r, c in zip(ref_l, chan)])
+        J = np.zeros((k, n, 1 + 2 * k))                      # d model / d (w, a_k, b_k)
+        rows = np.arange(k)
+        yield
         for it in range(iterations + 1):
             arg = w * tc
             s, c = np.sin(arg), np.cos(arg)
             a, b = amps[:, :1], amps[:, 1:]
-            R = (Y - a * s - b * c) * Mf                      # residuals (3, n)
+            R = Y - a * s - b * c                            # residuals (3, n)
+            if Mf is not None:
+                R *= Mf
             if it == iterations:
                 break
-            J[:, :, 0] = tc * (a * c - b * s) * Mf
-            J[ia // 2, :, ia], J[ib // 2 - 1, :, ib] = Mf * s, Mf * c
+            J[:, :, 0] = tc * (a * c - b * s)
+            J[rows, :, ia] = s
+            J[rows, :, ib] = c
+            if Mf is not None:
+                J *= Mf[:, :, None]
+            yield
             Jw = J.reshape(-1, 1 + 2 * k)
-            JtW = Jw.T * wvec
+            JtW = Jw.T * np.repeat(wsel, n)
             Nm = JtW @ Jw
             Nm.flat[::2 + 2 * k] += free
             if not Nm[0, 0] > 0.0:
@@ -210,65 +264,73 @@ class WindowFit:
             try:
                 step = np.linalg.solve(Nm, JtW @ R.ravel())
             except np.linalg.LinAlgError:
-                return None
-            w = min(max(w + step[0], self.w_min), self.w_max)
+                return
+            w = min(max(w + float(step[0]), self.w_min), self.w_max)
             amps = amps + step[1:].reshape(k, 2)
+            yield
+        yield
         # noise model: residual variance and AR(1) rho per channel (J from the last step)
-        rss = (R * R).sum(axis=1)
-        dof = np.maximum(counts - 2 - 1.0 / max(int(channels.sum()), 1), 1.0)
-        s2 = rss / dof
-        lag1 = (R[:, 1:] * R[:, :-1]).sum(axis=1)
-        rho = np.clip(lag1 / np.maximum(rss, 1e-300), 0.0, p.fit_max_correlation)
-        # AR(1) spectrum at the fitted frequency relative to white noise of the same variance:
-        # a sinusoid's parameters see the noise density at w, not the long-run variance
-        cw = math.cos(w * (t[-1] - t[0]) / max(len(t) - 1, 1))
-        v_eff = np.where(channels, s2 * (1.0 - rho * rho) / (1.0 - 2.0 * rho * cw + rho * rho),
-                         1.0)
+        rss_l = (R * R).sum(axis=1).tolist()
+        lag_l = (R[:, 1:] * R[:, :-1]).sum(axis=1).tolist()
+        n_used = max(sum(chan), 1)
+        cw = math.cos(w * (t1 - t0) / (n - 1))
+        s2_l, rho_l, weff = [], [], []
+        for rss, lag, cnt, ok in zip(rss_l, lag_l, counts_l, chan):
+            s2 = rss / max(cnt - 2 - 1.0 / n_used, 1.0)
+            rho = min(max(lag / rss, 0.0), p.fit_max_correlation) if rss > 0 else 0.0
+            # AR(1) spectrum at the fitted frequency relative to white noise of the same
+            # variance: a sinusoid's parameters see the noise density at w
+            v = s2 * (1.0 - rho * rho) / (1.0 - 2.0 * rho * cw + rho * rho)
+            s2_l.append(s2)
+            rho_l.append(rho)
+            weff.append(1.0 / v if ok and v > 0 else 0.0)
         Jw = J.reshape(-1, 1 + 2 * k)
-        Nm = (Jw.T * np.repeat(channels / np.maximum(v_eff, 1e-300), len(t))) @ Jw
+        Nm = (Jw.T * np.repeat(weff, n)) @ Jw
         Nm.flat[::2 + 2 * k] += free
         try:
             cov = np.linalg.inv(Nm)
         except np.linalg.LinAlgError:
-            return None
-        # (w, a_k, b_k) -> (f, theta_k at the centre, A_k): theta = atan2(b, a), A = hypot
-        amp = np.hypot(amps[:, 0], amps[:, 1])
-        theta = np.arctan2(amps[:, 1], amps[:, 0])
-        a2 = np.maximum(amp * amp, 1e-300)
+            return
+        yield
+        # (w, a_k, b_k) -> (f, theta_k at the centre, A_k): theta = atan2(b, a), A = hypot;
+        # then phi_0 = theta - w t_c (phases at t = 0): var grows by (2 pi t_c sigma_f)^2
+        ab = amps.tolist()
         G = np.zeros((1 + 2 * k, 1 + 2 * k))
-        G[0, 0] = 1.0 / TWO_PI
-        for i in range(k):
-            G[1 + i, ia[i]], G[1 + i, ib[i]] = -amps[i, 1] / a2[i], amps[i, 0] / a2[i]
-            G[1 + k + i, ia[i]] = amps[i, 0] / max(amp[i], 1e-150)
-            G[1 + k + i, ib[i]] = amps[i, 1] / max(amp[i], 1e-150)
-        cov_c = G @ cov @ G.T                                # centre phases
-        centre_sigma = np.sqrt(np.maximum(np.diag(cov_c)[1:1 + k], 0.0))
-        G0 = np.eye(1 + 2 * k)
-        G0[1:1 + k, 0] = -TWO_PI * t_mid                     # phi_0 = theta_c - w t_c
-        cov0 = G0 @ cov_c @ G0.T
-        phi0 = theta - w * t_mid
-        row = np.r_[w / TWO_PI, phi0, amp]
-        sigma = np.sqrt(np.maximum(np.diag(cov0), 0.0))
-        ratio = np.where(channels, s2 / ref, 0.0)
-        # full: spans the window since the (re)start, and holds fit_min_fill of its frames
-        # at the mean frame interval of the whole buffer
-        span_ok = t[-1] - self._first_t >= self.window_s and \
-            counts[:2].max() >= p.fit_min_fill * self.window_s * (len(t) - 1) / max(
-                t[-1] - t[0], 1e-9)
+        G0 = np.zeros((1 + 2 * k, 1 + 2 * k))
+        G[0, 0] = G0[0, 0] = 1.0 / TWO_PI
+        amp, theta = [], []
+        for i, (ai, bi) in enumerate(ab):
+            A2 = max(ai * ai + bi * bi, 1e-300)
+            A = math.sqrt(A2)
+            amp.append(A)
+            theta.append(math.atan2(bi, ai))
+            G[1 + i, ia[i]], G[1 + i, ib[i]] = -bi / A2, ai / A2
+            G[1 + k + i, ia[i]], G[1 + k + i, ib[i]] = ai / A, bi / A
+        G0[:] = G
+        G0[1:1 + k, 0] = -t_mid                              # d(phi_0)/dw = -t_c
+        both = np.vstack((G, G0[1:1 + k]))
+        var = ((both @ cov) * both).sum(axis=1).tolist()     # diag(G C G')
+        sd = [math.sqrt(max(v, 0.0)) for v in var]
+        row = np.array([w / TWO_PI, *(th - w * t_mid for th in theta), *amp])
+        sigma = np.array([sd[0], *sd[1 + 2 * k:], *sd[1 + k:1 + 2 * k]])
+        ratio = [s2 / r if ok else 0.0 for s2, r, ok in zip(s2_l, ref_l, chan)]
+        # full: spans the window since the (re)start and holds fit_min_fill of its frames
+        # (at the buffer's mean frame interval)
+        span_ok = t1 - self._first_t >= self.window_s and \
+            max(counts_l[:2]) >= p.fit_min_fill * self.window_s * (n - 1) / max(t1 - t0, 1e-9)
         # stationarity: the EKF's own frequency must not have moved over the window (a step
         # or a drift inside it: one sinusoid does not describe the window, and the EKF's
         # wheel-angle series carries its re-locking transient)
-        spread = float(np.std(data[:, -1]))
-        valid = bool(span_ok and np.all(ratio <= p.fit_max_residual_ratio)
+        spread = float(data[:, -1].std())
+        valid = bool(span_ok and max(ratio) <= p.fit_max_residual_ratio
                      and spread <= p.fit_max_frequency_spread_hz)
         # warm start: amplitudes at t = 0, so a later window can rotate them to its centre
-        c0, s0 = math.cos(-w * t_mid), math.sin(-w * t_mid)
-        ab0 = np.stack([amps[:, 0] * c0 - amps[:, 1] * s0,
-                        amps[:, 0] * s0 + amps[:, 1] * c0], axis=1)
-        self._warm = (w, ab0)
-        self.solution = WindowSolution(row=row, sigma=sigma, centre_s=float(t_mid),
-                                       centre_phase=theta, centre_phase_sigma=centre_sigma,
-                                       residual_ratio=ratio, correlation=rho,
-                                       channels=channels, frequency_spread_hz=spread,
-                                       valid=valid)
-        return self.solution
+        th = -w * t_mid
+        rot = np.array([[math.cos(th), math.sin(th)], [-math.sin(th), math.cos(th)]])
+        self._warm = (w, amps @ rot)
+        self.solution = WindowSolution(
+            row=row, sigma=sigma, centre_s=float(t_mid), centre_phase=np.array(theta),
+            centre_phase_sigma=np.array(sd[1:1 + k]), residual_ratio=np.array(ratio),
+            correlation=np.array(rho_l), channels=np.array(chan),
+            frequency_spread_hz=spread, valid=valid)
+        self._last = self.solution

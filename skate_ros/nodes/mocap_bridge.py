@@ -10,7 +10,6 @@ from __future__ import annotations
 import threading
 import time
 
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
