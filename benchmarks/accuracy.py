@@ -1,7 +1,8 @@
 """Accuracy of the online estimator and of Ito's method on simulated sessions (all 5 trials).
 
-Prints, per parameter: RMS error over seeds for both methods, their ratio to the Cramer-Rao
-bound, convergence times from cold start and after a 0.3 Hz step, and the frequency lag under a
+Prints, per parameter: RMS error over seeds of the online row (the sliding-window fit once
+valid, else the EKF's oscillators), of the EKF's own row at the same frame, and of Ito's
+method, their ratio to the Cramer-Rao bound, convergence times from cold start and after a 0.3 Hz step, and the frequency lag under a
 0.05 Hz/s drift. Phases are compared at the NEWEST sample (phi + 2 pi f t_N), where the online
 estimate is made; the bound is the numerical Fisher matrix of the estimator's own measurement
 model (the three markers at 0.5 mm and F_N at 1 N) over the WHOLE session it has seen, with
@@ -24,7 +25,8 @@ from skate_ros.core.estimator import OnlineEstimator
 from skate_ros.core.interfaces import SINE_FIT_KEYS
 from skate_ros.core.paper_fit import paper_fit
 from skate_ros.core.rider import RiderParams, joint_positions, simulate_session
-from skate_ros.core.sinefit import fisher_crb, row_error, wrap
+from skate_ros.core.estimator import FIT_SLICE
+from skate_ros.core.sinefit import fisher_crb, row_error, row_from_oscillators, wrap
 
 SCALE = np.array([1, *(180 / math.pi,) * 5, 1, 1])   # SI -> Table 1 units
 NAMES = ('f_hz', 'phi1_deg', 'phi2_deg', 'phiF_deg', 'A1_deg', 'A2_deg', 'FA_N', 'TA_Nm')
@@ -88,10 +90,17 @@ def newest_error(estimate: np.ndarray, truth: np.ndarray, t_n: float) -> np.ndar
     return err
 
 
-def run_online(session, truth_fn=None):
+def run_online(session, truth_fn=None, with_estimator=False):
     est = OnlineEstimator.from_config()
     outs = [(f.stamp_s, est.update(f)) for f in session.frames()]
-    return [(t, o) for t, o in outs if o is not None]
+    outs = [(t, o) for t, o in outs if o is not None]
+    return (outs, est) if with_estimator else outs
+
+
+def ekf_row(est: OnlineEstimator, t: float) -> np.ndarray:
+    """The EKF oscillators' row at session time ``t`` (what the estimator reported before)."""
+    x, P = est.ekf.kf.x, est.ekf.kf.P
+    return row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)[0]
 
 
 def converged_after(times, errors, start, stop, cols) -> float:
@@ -119,16 +128,19 @@ def main(argv=None) -> int:
     for trial in range(1, 6):
         base = SineInputs.from_trial(trial)
         truth = truth_row(base)
-        e_on, e_pa, s_on = [], [], []
-        conv0 = []
+        e_on, e_pa, s_on, e_ek = [], [], [], []
+        conv0, sources = [], []
         for seed in range(1, seeds + 1):
             rp = RiderParams.from_config(trial=trial, seed=seed, duration_s=args.duration)
             sim = simulate_session(rp)
             t_n = float(sim.session.t[-1])
-            outs = run_online(sim.session)
+            outs, est = run_online(sim.session, with_estimator=True)
             times = np.array([t for t, _ in outs])
             errs = np.array([row_error(o.fit, truth) for _, o in outs]) * SCALE
             e_on.append(newest_error(outs[-1][1].fit, truth, t_n) * SCALE)
+            e_ek.append(newest_error(ekf_row(est, outs[-1][0] - float(sim.session.t[0])),
+                                     truth, t_n) * SCALE)
+            sources.append(outs[-1][1].diagnostics['row_source'])
             s_on.append(outs[-1][1].fit_sigma * SCALE)
             conv0.append(converged_after(times, errs, 0.0, times[-1] + 1, [0, 4, 5, 6, 7]))
             e_pa.append(newest_error(paper_fit(sim.session).row, truth, t_n) * SCALE)
@@ -136,6 +148,7 @@ def main(argv=None) -> int:
         crb, crb_s = crbs['window'], crbs['session']
         rms_on = np.sqrt(np.mean(np.square(e_on), axis=0))
         rms_pa = np.sqrt(np.mean(np.square(e_pa), axis=0))
+        rms_ek = np.sqrt(np.mean(np.square(e_ek), axis=0))
         sig_on = np.sqrt(np.mean(np.square(s_on), axis=0))
         # step and drift (seed 1)
         rp = RiderParams.from_config(trial=trial, seed=1, duration_s=args.duration)
@@ -153,15 +166,18 @@ def main(argv=None) -> int:
         print(f'\n## trial {trial}: cold-start convergence {np.nanmax(conv0):.2f} s (worst seed), '
               f'after +0.3 Hz step {conv_step:.2f} s (f alone {conv_f:.2f} s), drift lag mean '
               f'{lags.mean() * 1e3:.1f} mHz, max |lag| {np.abs(lags).max() * 1e3:.1f} mHz')
-        print(f"{'param':9s} {'truth':>9s} {'online':>9s} {'sigma':>9s} {'paper':>9s} "
+        print(f'row source of the final estimate: {sources.count("window")} of {len(sources)} '
+              f'seeds from the window fit')
+        print(f"{'param':9s} {'truth':>9s} {'online':>9s} {'sigma':>9s} {'EKF row':>9s} "
+              f"{'ekf/win':>7s} {'paper':>9s} "
               f"{'CRBwin':>9s} {'on/win':>7s} {'pa/win':>7s} {'CRBses':>9s} {'on/ses':>7s} "
               f"{'win noF':>9s} {'ses noF':>9s}")
         for k, name in enumerate(NAMES):
             print(f'{name:9s} {truth[k] * SCALE[k]:9.3f} {rms_on[k]:9.4f} {sig_on[k]:9.4f} '
-                  f'{rms_pa[k]:9.3f} {crb[k]:9.3g} {rms_on[k] / crb[k]:7.2f} '
+                  f'{rms_ek[k]:9.4f} {rms_ek[k] / crb[k]:7.2f} {rms_pa[k]:9.3f} {crb[k]:9.3g} {rms_on[k] / crb[k]:7.2f} '
                   f'{rms_pa[k] / crb[k]:7.1f} {crb_s[k]:9.3g} {rms_on[k] / crb_s[k]:7.0f} '
                   f"{crbs['window_noF'][k]:9.3g} {crbs['session_noF'][k]:9.3g}")
-        table.append((trial, rms_on, rms_pa, rms_on / crb))
+        table.append((trial, rms_on, rms_pa, rms_on / crb, rms_ek, rms_ek / crb))
         summary.append((trial, rms_on[7] / abs(truth[7]), rms_pa[7] / abs(truth[7]),
                         np.nanmax(conv0), conv_step, lags.mean(), np.abs(lags).max()))
     print('\n## T_A relative error (online, paper), convergence (cold, step) s, drift lag mHz')
@@ -172,10 +188,14 @@ def main(argv=None) -> int:
           f'last {window:.0f} s')
     print('| trial | ' + ' | '.join(NAMES) + ' |')
     print('|---' * (len(NAMES) + 1) + '|')
-    for trial, on, pa, ratio in table:
-        print(f'| {trial} | ' + ' | '.join(f'{a:.3g}/{b:.3g}' for a, b in zip(on, pa)) + ' |')
-    for trial, on, pa, ratio in table:
-        print(f'| {trial} CRB ratio | ' + ' | '.join(f'{r:.2f}' for r in ratio) + ' |')
+    for trial, on, pa, ratio, ek, rek in table:
+        print(f'| {trial} | ' + ' | '.join(f'{a:.3g}/{c:.3g}/{b:.3g}'
+                                           for a, b, c in zip(on, pa, ek)) + ' |')
+    print('(entries: online / EKF row / paper)')
+    for trial, on, pa, ratio, ek, rek in table:
+        print(f'| {trial} | ' + ' | '.join(f'{r:.2f} ({q:.3g})' for r, q in zip(ratio, rek))
+              + ' |')
+    print('(CRB ratio entries: online (EKF row))')
     return 0
 
 

@@ -1,5 +1,8 @@
 """Per-frame cost of OnlineEstimator.update on a simulated trial-5 session (p50/p99/max, us).
 
+Printed twice: as configured (the sliding-window fit runs in stages, one per frame, every
+``fit_every_frames``) and with the window fit switched off (the EKF alone), for comparison.
+
 Figures only; nothing is asserted (wall-clock timing depends on the machine and its load).
 Usage: python benchmarks/estimator_cost.py [--short]
 """
@@ -22,19 +25,23 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     repeats = 1 if args.short else 5
     frames = list(simulate_session(RiderParams.from_config(duration_s=10.0)).session.frames())
-    costs = []
-    for _ in range(repeats):
-        est = OnlineEstimator.from_config()
-        for f in frames:
-            t = time.perf_counter()
-            est.update(f)
-            costs.append(time.perf_counter() - t)
-    us = np.array(costs) * 1e6
-    load = os.getloadavg()[0]
-    print(f'# OnlineEstimator.update: {len(us)} frames, {os.cpu_count()} cores, load average '
-          f'{load:.2f} at the end (a p99 above ~0.5 ms means another process had the core)')
-    print(f'p50 {np.percentile(us, 50):.0f} us   p99 {np.percentile(us, 99):.0f} us   '
-          f'max {us.max():.0f} us   (budget: well under 1000 us at 120 Hz)')
+    never = len(frames) + 1          # fit_every_frames beyond the session: no window fit
+    for label, over in (('as configured', {}), ('EKF only', {'fit_every_frames': never})):
+        costs = []
+        for _ in range(repeats):
+            est = OnlineEstimator.from_config(**over)
+            for f in frames:
+                t = time.perf_counter()
+                est.update(f)
+                costs.append(time.perf_counter() - t)
+        us = np.array(costs) * 1e6
+        load = os.getloadavg()[0]
+        print(f'# OnlineEstimator.update ({label}): {len(us)} frames, {os.cpu_count()} cores, '
+              f'load average {load:.2f} at the end (a p99 above ~0.6 ms means another process '
+              f'had the core)')
+        print(f'p50 {np.percentile(us, 50):.0f} us   p99 {np.percentile(us, 99):.0f} us   '
+              f'mean {us.mean():.0f} us   max {us.max():.0f} us   (budget: well under 1000 us '
+              f'at 120 Hz)')
     return 0
 
 

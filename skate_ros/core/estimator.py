@@ -1,8 +1,10 @@
 """The online estimator: one mocap frame in, one :class:`BoardEstimate` out.
 
 It owns the board EKF (:mod:`skate_ros.core.ekf`), screens the frame stream (out-of-order,
-duplicate and backwards frames, gaps, occlusions, a missing force channel) and reads the Table 1
-row off the EKF's oscillators (:mod:`skate_ros.core.sinefit`). Phases are referred to the
+duplicate and backwards frames, gaps, occlusions, a missing force channel) and reports the
+Table 1 row from a sliding-window shared-frequency fit (:mod:`skate_ros.core.window_fit`) once
+that is valid, else from the EKF's oscillators (:mod:`skate_ros.core.sinefit`; T_A always
+from the EKF). Phases are referred to the
 session's first frame; a stamp that goes back by more than ``reorder_tolerance_s`` starts a new
 session (status 'restarted').
 """
