@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 import numpy as np
 
@@ -24,17 +23,16 @@ def run_rate(rate_hz: float, duration_s: float, processes: bool = False,
     from skate_ros.core.rider import RiderParams, simulate_session
     from skate_ros.natnet.server import NatNetServer
     from skate_ros.nodes.estimator import Estimator
-    from skate_ros.nodes.graph import run_graph
+    from skate_ros.nodes.graph import run_graph, wait_for_discovery
     from skate_ros.nodes.mocap_bridge import MocapBridge
-    from skate_ros.nodes.node_params import config_defaults
+    from skate_ros.nodes.node_params import graph_topics
     from skate_ros.nodes.wobble_monitor import WobbleMonitor
 
     sim = simulate_session(RiderParams.from_config(duration_s=duration_s, rate_hz=rate_hz))
     server = NatNetServer(sim.session.frames(), sim.session.labels, rate_hz=rate_hz,
                           host='127.0.0.1', command_port=0, data_port=0,
                           latency_s=0.0, transmit_delay_s=0.0)
-    topics = {k.split('.', 1)[1]: v for k, v in config_defaults(None, None).items()
-              if k.startswith('topics.')}
+    topics = graph_topics()
     bridge = {'source': 'natnet', 'natnet.command_port': server.ports[0], 'natnet.up_axis': 'y'}
     procs = []
     if processes:  # bridge, estimator and monitor each in a process of its own
@@ -48,13 +46,8 @@ def run_rate(rate_hz: float, duration_s: float, processes: bool = False,
     rclpy.init(context=context)
     def start_when_discovered(observer) -> None:
         # Discovery between processes takes up to ~2.7 s (REFERENCE.md): serve frames only
-        # once every publisher of the chain is matched, so no frame is lost to it.
-        deadline = time.monotonic() + 15.0
-        while time.monotonic() < deadline and not all(
-                observer.count_publishers(topics[k]) > 0
-                for k in ('markers', 'odometry', 'rider_warning')):
-            time.sleep(0.05)
-        time.sleep(0.5)
+        # once the chain is matched (markers -> estimator, odometry -> monitor).
+        wait_for_discovery(observer, topics, 15.0, readers=1)
         server.start()
 
     try:

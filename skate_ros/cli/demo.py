@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from ..nodes.graph import run_graph, wait_for_discovery
     from ..nodes.launch import start_node, stop_nodes
     from ..nodes.mocap_bridge import MocapBridge
-    from ..nodes.node_params import config_defaults
+    from ..nodes.node_params import graph_topics
     from ..nodes.recorder import Recorder
     from ..nodes.wobble_monitor import WobbleMonitor
 
@@ -44,8 +44,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(p['output_dir']) / datetime.now(
         timezone.utc).strftime('demo_%Y%m%dT%H%M%SZ')
     out.parent.mkdir(parents=True, exist_ok=True)
-    topics = {k.split('.', 1)[1]: v for k, v in config_defaults(None, None).items()
-              if k.startswith('topics.')}
+    topics = graph_topics()
     log = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr))
 
     layout = args.layout or p['layout']

@@ -38,15 +38,14 @@ def run(args: argparse.Namespace) -> int:
     from ..formats import BagReader
     from ..nodes.estimator import Estimator
     from ..nodes.graph import compare_with_truth, fit_row_degrees, run_graph
-    from ..nodes.node_params import config_defaults
+    from ..nodes.node_params import graph_topics
     from ..nodes.player import Player
     from ..nodes.recorder import Recorder
     from ..nodes.wobble_monitor import WobbleMonitor
 
     bag = Path(args.bag)
     reader = BagReader(bag)  # FormatError (-> "ERROR: ...") if it is not a bag at all
-    topics = {k.split('.', 1)[1]: v for k, v in config_defaults(None, None).items()
-              if k.startswith('topics.')}
+    topics = graph_topics()
     inputs = [topics[k] for k in ('markers', 'marker_labels', 'force') if topics[k] in
               reader.topics]
     if topics['markers'] not in reader.topics:

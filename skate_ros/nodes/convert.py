@@ -167,11 +167,6 @@ class EstimateMessages:
         return j, o, w, f
 
 
-def estimate_msgs(est: BoardEstimate, world_frame: str, board_frame: str):
-    """One-off form of :class:`EstimateMessages` (tests, tools)."""
-    return EstimateMessages(world_frame, board_frame).fill(est)
-
-
 def speed_from_odometry(msg: Odometry) -> tuple[float, float]:
     """(stamp_s, u) from the estimator's odometry."""
     return to_seconds(msg.header.stamp), float(msg.twist.twist.linear.x)

@@ -108,16 +108,17 @@ class Observer(Node):
                 self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
 
 
-def wait_for_discovery(observer: Node, topics: dict[str, str], timeout_s: float) -> bool:
-    """Wait until the chain's publishers exist and its topics have their readers (markers and
-    odometry three each: the next node, the recorder, this observer). Returns False on timeout
-    (the run goes on). The graph view can run ahead of the endpoint matching: settle a little."""
+def wait_for_discovery(observer: Node, topics: dict[str, str], timeout_s: float,
+                       readers: int = 3) -> bool:
+    """Wait until the chain's publishers exist and the markers and odometry have ``readers``
+    subscribers each (the demo: the next node, the recorder, this observer). Returns False on
+    timeout (the run goes on). The graph view can run ahead of the endpoint matching: settle."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if (all(observer.count_publishers(topics[k]) > 0
                 for k in ('markers', 'odometry', 'rider_warning'))
-                and observer.count_subscribers(topics['markers']) >= 3
-                and observer.count_subscribers(topics['odometry']) >= 3):
+                and observer.count_subscribers(topics['markers']) >= readers
+                and observer.count_subscribers(topics['odometry']) >= readers):
             time.sleep(0.5)
             return True
         time.sleep(0.05)

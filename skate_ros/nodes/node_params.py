@@ -27,6 +27,11 @@ def config_defaults(config: str | None, section: str | None) -> dict[str, Any]:
     return values
 
 
+def graph_topics() -> dict[str, str]:
+    """The graph's topic names by key (``markers``, ``odometry``...), from topics.yaml."""
+    return dict(load_ros_parameters(TOPICS_CONFIG)['topics'])
+
+
 def declare_from_config(node: Node, config: str | None,
                         validate: Callable[[dict], None] | None = None,
                         runtime_keys: tuple[str, ...] = ()) -> dict[str, Any]:

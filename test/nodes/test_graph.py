@@ -12,13 +12,12 @@ from skate_ros.cli.main import main
 from skate_ros.formats import BagReader
 from skate_ros.nodes.estimator import Estimator
 from skate_ros.nodes.graph import compare_with_truth, fit_row_degrees, run_graph
-from skate_ros.nodes.node_params import config_defaults
+from skate_ros.nodes.node_params import graph_topics
 from skate_ros.nodes.player import Player
 from skate_ros.nodes.wobble_monitor import WobbleMonitor
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
-TOPICS = {k.split('.', 1)[1]: v for k, v in config_defaults(None, None).items()
-          if k.startswith('topics.')}
+TOPICS = graph_topics()
 
 
 def replay(ros, bag: Path, monitor: dict, rate: float = 1.0):
