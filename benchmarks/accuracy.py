@@ -1,7 +1,7 @@
 """Accuracy of the online estimator and of Ito's method on simulated sessions (all 5 trials).
 
-Prints, per parameter: RMS error over seeds of the online row (the sliding-window fit once
-valid, else the EKF's oscillators), of the EKF's own row at the same frame, and of Ito's
+Prints, per parameter: RMS error over seeds of the online row (the marker output-error fit
+once valid, else the sliding-window fit, else the EKF's oscillators), of the EKF's own row at the same frame, and of Ito's
 method, their ratio to the Cramer-Rao bound, convergence times from cold start and after a 0.3 Hz step, and the frequency lag under a
 0.05 Hz/s drift. Phases are compared at the NEWEST sample (phi + 2 pi f t_N), where the online
 estimate is made; the bound is the numerical Fisher matrix of the estimator's own measurement
@@ -166,8 +166,8 @@ def main(argv=None) -> int:
         print(f'\n## trial {trial}: cold-start convergence {np.nanmax(conv0):.2f} s (worst seed), '
               f'after +0.3 Hz step {conv_step:.2f} s (f alone {conv_f:.2f} s), drift lag mean '
               f'{lags.mean() * 1e3:.1f} mHz, max |lag| {np.abs(lags).max() * 1e3:.1f} mHz')
-        print(f'row source of the final estimate: {sources.count("window")} of {len(sources)} '
-              f'seeds from the window fit')
+        print('row source of the final estimate: ' + ', '.join(
+            f'{name} {sources.count(name)}' for name in sorted(set(sources))))
         print(f"{'param':9s} {'truth':>9s} {'online':>9s} {'sigma':>9s} {'EKF row':>9s} "
               f"{'ekf/win':>7s} {'paper':>9s} "
               f"{'CRBwin':>9s} {'on/win':>7s} {'pa/win':>7s} {'CRBses':>9s} {'on/ses':>7s} "

@@ -70,6 +70,26 @@
       # window (step, drift). The EKF's frequency noise is 3.5-4.8 mHz RMS (docs/ESTIMATION.md),
       # so 10 mHz is ~2x it; a 0.05 Hz/s drift spreads it by 0.1/sqrt(12) = 29 mHz over 2 s.
       fit_max_frequency_spread_hz: 0.01
+    marker_fit:
+      # Output-error fit of the row and the board state to the raw markers and F_N over the
+      # last online.fit_window_s (core/marker_fit.py): the maximum-likelihood row, at the
+      # Cramer-Rao bound of the window (benchmarks/accuracy.py); it supplies the Table 1 row
+      # (T_A included) once valid, else the window fit's or the EKF's row is reported.
+      fit_every_frames: 24                 # 5 Hz at 120 Hz: cost, not accuracy (staged per frame)
+      grid_substeps: 2                     # integration points per frame interval; 1 leaves a
+                                           # model error of 0.015 in chi^2/dof, 2 and 4 agree
+      max_samples: 1024                    # ring buffer: fit_window_s x the highest frame rate
+      min_fill: 0.8                        # fraction of the window's frames with the centre marker
+      cold_iterations: 6                   # Gauss-Newton steps at most from the guess
+      warm_iterations: 3                   # ... from the previous window's solution (usually 1)
+      stop_step_sigma: 0.1                 # stop once a step is below 0.1 sigma everywhere
+      damping: 0.001                       # Levenberg damping (x diag of J'J), raised on a bad step
+      # Markers' chi^2/dof above this: one sinusoid does not describe the window (a step, a
+      # drift, an effect the model lacks) and the fit is not used. Its sd at 2 s x 120 Hz x 6
+      # dof is sqrt(2/1434) = 0.037; converged fits on simulated sessions give 0.95-1.0, so
+      # 1.5 is ~13 sd above; real markers whose noise is not quite the configured one still pass.
+      max_chi2_ratio: 1.5
+      max_step_sigma: 0.5                  # converged (valid): last step below 0.5 sigma everywhere
     paper:
       fft_pad_factor: 1                    # 1 = the plain periodogram of the session
       bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)

@@ -22,6 +22,7 @@ from .errors import ParameterError
 from .interfaces import BoardEstimate, MarkerFrame
 from .params import from_mapping, load_ros_parameters
 from .sinefit import canonical_row, row_from_oscillators
+from .marker_fit import MarkerFit, MarkerFitParams
 from .window_fit import WindowFit, WindowFitParams
 
 ESTIMATOR_CONFIG = 'estimator.yaml'
@@ -45,13 +46,16 @@ class OnlineEstimator:
     """
 
     def __init__(self, params: OnlineParams, board: BoardParams | None = None,
-                 window: WindowFitParams | None = None):
+                 window: WindowFitParams | None = None,
+                 marker_fit: MarkerFitParams | None = None):
         self.params = params
         self.board = board or BoardParams.from_config()
         self.roles = tuple(params.marker_roles)
         self.ekf = BoardEKF(self.board, params)
         self.window_params = window or WindowFitParams.from_config()
+        self.marker_fit_params = marker_fit or MarkerFitParams.from_config()
         self.window = self._new_window()
+        self.marker_fit = self._new_marker_fit()
         self.counts = {'frames': 0, 'dropped_out_of_order': 0, 'dropped_duplicate': 0,
                        'dropped_invalid': 0, 'restarts': 0, 'coasted': 0, 'rejected': 0}
         self.reset()
@@ -64,19 +68,25 @@ class OnlineEstimator:
         raw = load_ros_parameters(path)
         if 'online' not in raw:
             raise ParameterError(f'{path}: no section online')
-        wkeys = {f.name for f in dataclasses.fields(WindowFitParams)}
-        wover = {k: v for k, v in overrides.items() if k in wkeys}
-        oover = {k: v for k, v in overrides.items() if k not in wkeys}
-        window = from_mapping(WindowFitParams, {**raw['window_fit'], **wover},
-                              f'{path}: window_fit') if 'window_fit' in raw \
-            else WindowFitParams.from_config(**wover)
-        return cls(from_mapping(OnlineParams, {**raw['online'], **oover},
-                                f'{path}: online'), board, window)
+        sections = []
+        for name, kind in (('window_fit', WindowFitParams), ('marker_fit', MarkerFitParams)):
+            keys = {f.name for f in dataclasses.fields(kind)}
+            mine = {k: v for k, v in overrides.items() if k in keys}
+            overrides = {k: v for k, v in overrides.items() if k not in keys}
+            sections.append(from_mapping(kind, {**raw[name], **mine}, f'{path}: {name}')
+                            if name in raw else kind.from_config(**mine))
+        return cls(from_mapping(OnlineParams, {**raw['online'], **overrides},
+                                f'{path}: online'), board, *sections)
 
     def _new_window(self) -> WindowFit:
         p = self.params
         return WindowFit(self.window_params, p.fit_window_s, p.frequency_min_hz,
                          p.frequency_max_hz)
+
+    def _new_marker_fit(self) -> MarkerFit:
+        p = self.params
+        return MarkerFit(self.marker_fit_params, self.board, p.fit_window_s, p.marker_noise_m,
+                         p.force_noise_n, p.frequency_min_hz, p.frequency_max_hz)
 
     def reset(self) -> None:
         """Forget everything: the next usable frame starts a new session."""
@@ -91,7 +101,9 @@ class OnlineEstimator:
         self._rows: list[int] = []
         self.last_force: float | None = None  # stamp of the last finite F_N sample
         self.window.clear()
+        self.marker_fit.clear()
         self._win_diag = None                 # (solution, its diagnostics)
+        self._markers_now = None              # this frame's (3, 2) markers
 
     # ---- frame screening ---------------------------------------------------------------------
     def _markers(self, frame: MarkerFrame) -> np.ndarray:
@@ -117,6 +129,7 @@ class OnlineEstimator:
         if new_session:
             self.t0 = stamp
         self.window.clear()                   # the EKF's series restarts: so does the window
+        self.marker_fit.clear()
         self.started_at = None
         self.last_fix = None
         self._pending = None
@@ -146,6 +159,7 @@ class OnlineEstimator:
                 self.counts['dropped_out_of_order'] += 1
                 return None
         markers = self._markers(frame)
+        self._markers_now = markers
         force = float(frame.force_n)
         force = force if math.isfinite(force) else float('nan')
         if math.isfinite(force):
@@ -214,6 +228,10 @@ class OnlineEstimator:
         if win is not None and win.valid:
             fit, fit_sigma = self._window_row(win, fit, fit_sigma)
             row_source = 'window'
+        mfit = self._marker_fit_step(t, x, force, fit, status_override is not None)
+        if mfit is not None and mfit.valid:
+            fit, fit_sigma = canonical_row(mfit.row), mfit.sigma.copy()
+            row_source = 'markers'
         force_sigma, torque_sigma = float(sd[IF]), float(sd[IF + 2])
         # Without F_N for a whole fit window, F_A (and with it T_A) is not observed: the same-
         # phase model leaves a F_N + b T with little to separate them (its CRB from the markers
@@ -244,6 +262,10 @@ class OnlineEstimator:
                        'force_observed': bool(force_observed), 'row_source': row_source}
         if win is not None:
             diagnostics.update(self._window_diagnostics(win))
+        if mfit is not None:
+            diagnostics.update({'marker_fit_valid': bool(mfit.valid),
+                                'marker_fit_centre_s': mfit.centre_s,
+                                'marker_fit_chi2_ratio': mfit.chi2_ratio.tolist()})
         return BoardEstimate(
             stamp_s=float(frame.stamp_s), frame_number=int(frame.frame_number),
             state=state, state_cov=state_cov,
@@ -275,6 +297,21 @@ class OnlineEstimator:
         if due:
             self.window.start(float(x[IW]))
         return self.window.solution
+
+    def _marker_fit_step(self, t: float, x: np.ndarray, force: float, row: np.ndarray,
+                         failed: bool):
+        """Push this frame's raw markers into the output-error fit (core/marker_fit.py);
+        start a fit when due (guessed from the row reported now), run one stage per frame.
+        The latest solution (or None)."""
+        if failed or self._markers_now is None:
+            return None
+        mf = self.marker_fit
+        due = mf.push(t, self._markers_now, force, (x[0], x[1], x[2], x[3]),
+                      (x[IOX], x[IOY]))
+        mf.advance()
+        if due:
+            mf.start(row)
+        return mf.solution
 
     def _window_diagnostics(self, win) -> dict:
         """Diagnostics of a window solution (built once per solution, then reused)."""
@@ -316,4 +353,5 @@ class OnlineEstimator:
         self.roles = tuple(self.params.marker_roles)
         self.ekf = BoardEKF(self.board, self.params)
         self.window = self._new_window()
+        self.marker_fit = self._new_marker_fit()
         self.reset()

@@ -212,19 +212,18 @@ def test_bad_parameters_name_the_key(key, value):
         OnlineEstimator.from_config(**{key: value})
 
 
-def test_table_row_comes_from_the_window_fit_once_valid():
+def test_table_row_comes_from_the_marker_fit_once_valid():
     sim = simulate_session(RiderParams.from_config(trial=5, duration_s=6.0))
     est, outs = _run(sim)
     t = sim.session.t
-    # before a full window the row is the EKF's; at constant frequency the window's after
+    # before a full window the row is the EKF's; at constant frequency the marker fit's after
     early = [o.diagnostics['row_source'] for o, tt in zip(outs, t) if o is not None and tt < 1.5]
     assert set(early) == {'ekf'}
     last = outs[-1]
-    assert last.diagnostics['row_source'] == 'window' and last.diagnostics['window_valid']
+    assert last.diagnostics['row_source'] == 'markers' and last.diagnostics['marker_fit_valid']
     err = row_error(last.fit, _truth_row(sim.inputs))
-    # f, amplitudes and F_A within 3 of the window's own sigma (Jacobian x residual variance)
-    for k in (0, 4, 5, 6):
-        assert abs(err[k]) < 3 * last.fit_sigma[k], (k, err[k], last.fit_sigma[k])
-    # the centre phases are known better than the phases referred to t = 0 (t sigma_f)
-    assert np.all(np.array(last.diagnostics['window_centre_phase_sigma_rad'])
-                  < last.fit_sigma[1:4])
+    # every entry, T_A and the phases included, within 3 of the fit's own sigma (its
+    # covariance is the window's Cramer-Rao bound: known white noise, converged ML fit)
+    assert np.all(np.abs(err) < 3 * last.fit_sigma), (err, last.fit_sigma)
+    # the window fit is still there as the fallback, and valid on this session
+    assert last.diagnostics['window_valid']

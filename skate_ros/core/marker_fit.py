@@ -1,0 +1,554 @@
+"""Output-error fit of Ito's row to the raw markers (and F_N) over a sliding window.
+
+Why: the wheel angles are never measured; the markers' *positions* are, and they integrate the
+angles (heading is the integral of ``b u``, position a double integral), so a fit to the
+positions sees the frequency and the wheel-angle phases over the whole window's drift, which a
+fit to an angle series (core/window_fit.py) cannot. This is the maximum-likelihood estimate under
+the paper's model (white marker and force noise, Ito's eqs. 1-4 over the window, no process
+noise), so its errors approach the Cramer-Rao bound of the window (benchmarks/accuracy.py),
+and it is the one estimate of T_A (and, without a force channel, of F_A under the paper's
+same-phase assumption) made from everything the markers say.
+
+Model (MODEL.md section 1, ``Q_extra = 0``): with ``m = m_eff(a, b)``, ``dm/dt = 2 (M a a' + I
+b b')``, so the power balance ``m u' = a F_N + b T - (M a a' + I b b') u`` is exactly
+``d(sqrt(m) u)/dt = (a F_N + b T) / sqrt(m)``. Given the row, every input is known at every
+instant, so ``u``, ``theta``, ``x``, ``y`` are cumulative integrals: evaluated on a uniform grid
+of ``grid_substeps`` points per frame interval by cumulative Simpson (scipy), vectorised over
+time (a few dozen numpy calls per evaluation, no per-step loop), then read at the frame times
+by linear interpolation (error ~ x'' h^2 / 8, microns at 4 substeps).
+
+Parameters (12): ``f``, the phases ``theta_1, theta_2, theta_F`` at the window centre ``t_c``
+(uncorrelated there with ``f``), ``A1, A2, F_A, T_A``, and the board state ``x, y, heading, u``
+at the window's first sample (nuisance). The Jacobian comes from the complex step (Squire and
+Trapp 1998): parameter j is perturbed by ``i h`` in column j, so one complex evaluation of 12
+columns gives the prediction (real part) and every derivative (imaginary part / h) to machine
+precision. Gauss-Newton with Levenberg damping, warm-started from the previous window.
+
+Measurement model: the centre marker at (x, y); each toe marker at its joint ``(+-d, 0)`` plus
+the toe-marker offset (the EKF's estimate, held fixed here) rotated by the heading; F_N when
+present. Validity: the window spans ``window_s`` and holds ``min_fill`` of its frames, the fit
+converged (last step below ``max_step_sigma`` of its own sigma) and the markers' reduced chi^2
+is below ``max_chi2_ratio`` (a window that one sinusoid does not describe: a step, a drift,
+an effect the model lacks).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import cumulative_simpson
+
+from .caster import BoardParams, effective_mass, no_slip_coefficients
+from .errors import ParameterError
+from .params import from_mapping, load_ros_parameters, spec
+
+TWO_PI = 2.0 * math.pi
+N_PARAMS = 12
+# sample columns: t, centre xy, front xy, rear xy, F_N, EKF x y heading u, toe offset xy
+COLUMNS = 14
+COMPLEX_STEP = 1e-30        # any tiny h: no subtraction, so no round-off
+
+
+@dataclass(frozen=True)
+class MarkerFitParams:
+    """``config/estimator.yaml`` section ``marker_fit`` (see the comments there)."""
+
+    fit_every_frames: int = field(metadata=spec('', 'int>0'))
+    grid_substeps: int = field(metadata=spec('', 'int>0'))
+    max_samples: int = field(metadata=spec('', 'int>0'))
+    min_fill: float = field(metadata=spec('', 'positive'))
+    cold_iterations: int = field(metadata=spec('', 'int>0'))
+    warm_iterations: int = field(metadata=spec('', 'int>0'))
+    stop_step_sigma: float = field(metadata=spec('', 'positive'))
+    damping: float = field(metadata=spec('', 'nonnegative'))
+    max_chi2_ratio: float = field(metadata=spec('', 'positive'))
+    max_step_sigma: float = field(metadata=spec('', 'positive'))
+
+    @classmethod
+    def from_config(cls, path: str = 'estimator.yaml', **overrides) -> 'MarkerFitParams':
+        raw = load_ros_parameters(path)
+        if 'marker_fit' not in raw:
+            raise ParameterError(f'{path}: no section marker_fit')
+        return from_mapping(cls, {**raw['marker_fit'], **overrides}, f'{path}: marker_fit')
+
+
+@dataclass
+class MarkerFitSolution:
+    """One window's fit.
+
+    Attributes:
+        row: (8,) ``[f, phi_1, phi_2, phi_F, A1, A2, F_A, T_A]`` SI, phases referred to t = 0
+            (not canonicalised).
+        sigma: (8,) their 1-sigma (phases at t = 0 carry ``2 pi t_c sigma_f``).
+        centre_s, start_s: the window centre and first sample (s since t = 0).
+        chi2_ratio: (2,) reduced chi^2 of the markers and of F_N (0 if no force in the window).
+        force_in_window: F_N samples entered the fit (else F_A from the dynamics alone).
+        converged, valid: see the module docstring.
+    """
+
+    row: np.ndarray
+    sigma: np.ndarray
+    centre_s: float
+    start_s: float
+    chi2_ratio: np.ndarray
+    force_in_window: bool
+    converged: bool
+    valid: bool
+
+
+def predict(board: BoardParams, params: np.ndarray, t_grid: np.ndarray, t_centre: float):
+    """The model's board state on ``t_grid`` for each column of ``params``.
+
+    Args:
+        params: (12, K) real or complex (the parameter vector per column).
+        t_grid: (n,) uniform times (s since t = 0), ``t_grid[0]`` the state's instant.
+        t_centre: the instant the phases refer to.
+
+    Returns:
+        (x, y, heading, u, force), each (K, n).
+    """
+    f, th1, th2, thf, a1, a2, fa, ta, x0, y0, h0, u0 = (params[i][:, None] for i in range(12))
+    w = TWO_PI * f
+    tc = (t_grid - t_centre)[None, :]
+    arg1, arg2, argf = w * tc + th1, w * tc + th2, w * tc + thf
+    al1, al2 = a1 * np.sin(arg1), -a2 * np.sin(arg2)
+    da1, da2 = a1 * w * np.cos(arg1), -a2 * w * np.cos(arg2)
+    sf = np.sin(argf)
+    force = fa * sf
+    a, b, _, _ = no_slip_coefficients(al1, al2, da1, da2, board.half_wheelbase_m)
+    root_m = np.sqrt(effective_mass(board, a, b))
+    h = float(t_grid[1] - t_grid[0])
+
+    def integral(z):
+        return cumulative_simpson_uniform(z, h)
+    # d(sqrt(m) u)/dt = (a F + b T) / sqrt(m): the power balance, exactly
+    mom = root_m[:, :1] * u0 + integral((a * force + b * ta * sf) / root_m)
+    u = mom / root_m
+    heading = h0 + integral(b * u)
+    c, s = np.cos(heading), np.sin(heading)
+    x = x0 + integral(u * (c - a * s))
+    y = y0 + integral(u * (s + a * c))
+    return x, y, heading, u, force
+
+
+def predict_with_jacobian(board: BoardParams, p: np.ndarray, t_grid: np.ndarray,
+                          t_centre: float):
+    """:func:`predict` for one real parameter vector, with its derivatives (forward mode).
+
+    Returns:
+        (values, derivatives): values (5, n) x, y, heading, u, force; derivatives (5, 12, n).
+    """
+    stages = jacobian_stages(board, p, t_grid, t_centre)
+    while True:
+        try:
+            next(stages)
+        except StopIteration as done:
+            return done.value
+
+
+def jacobian_stages(board: BoardParams, p: np.ndarray, t_grid: np.ndarray, t_centre: float):
+    """Generator form of :func:`predict_with_jacobian`: yields between sections (each about a
+    fifth of the cost), returns ``(values, derivatives)``.
+
+    Each quantity ``z`` (n,) carries ``dz`` (12, n), its derivative with respect to the 12
+    parameters, through the same chain as :func:`predict` (whose complex-step derivative
+    checks it in test/core/test_marker_fit.py). Real arithmetic: ~10x cheaper than the
+    complex step, whose complex transcendentals dominated (measured). Value and derivatives
+    are integrated in one call per stage (calls, not flops, cost here).
+    """
+    f, th1, th2, thf, A1, A2, fa, ta, x0, y0, h0, u0 = (float(v) for v in p)
+    M, I, d = board.mass_kg, board.inertia_kgm2, board.half_wheelbase_m
+    n = len(t_grid)
+    w = TWO_PI * f
+    tc = t_grid - t_centre
+    h = float(t_grid[1] - t_grid[0])
+    z = np.zeros((N_PARAMS, n))
+    # the sinusoids: d arg/d f = 2 pi tc, d arg_k/d theta_k = 1
+    arg1, arg2, argf = w * tc + th1, w * tc + th2, w * tc + thf
+    s1, c1, s2, c2 = np.sin(arg1), np.cos(arg1), np.sin(arg2), np.cos(arg2)
+    sf, cf = np.sin(argf), np.cos(argf)
+    al1, al2 = A1 * s1, -A2 * s2
+    dal1, dal2 = z.copy(), z.copy()
+    dal1[0], dal1[1], dal1[4] = A1 * c1 * TWO_PI * tc, A1 * c1, s1
+    dal2[0], dal2[2], dal2[5] = -A2 * c2 * TWO_PI * tc, -A2 * c2, -s2
+    yield
+    # a = (tan a1 + tan a2)/2, b = (tan a1 - tan a2)/(2d); in the sqrt(m) u form only the
+    # angles enter (their rates are inside d(sqrt m)/dt)
+    t1, t2 = np.tan(al1), np.tan(al2)
+    dt1, dt2 = (1.0 + t1 * t1) * dal1, (1.0 + t2 * t2) * dal2
+    a, b = 0.5 * (t1 + t2), (t1 - t2) / (2.0 * d)
+    da, db = 0.5 * (dt1 + dt2), (dt1 - dt2) / (2.0 * d)
+    root = np.sqrt(M * (1.0 + a * a) + I * b * b)
+    droot = (M * a * da + I * b * db) / root
+    force, torque = fa * sf, ta * sf
+    dforce, dtorque = z.copy(), z.copy()
+    dforce[0], dforce[3], dforce[6] = fa * cf * TWO_PI * tc, fa * cf, sf
+    dtorque[0], dtorque[3], dtorque[7] = ta * cf * TWO_PI * tc, ta * cf, sf
+    q = (a * force + b * torque) / root
+    dq = (da * force + a * dforce + db * torque + b * dtorque - q * droot) / root
+    yield
+    both = cumulative_simpson_uniform(np.vstack([q, dq]), h)       # row 0: q, then dq
+    mom = root[0] * u0 + both[0]
+    dmom = droot[:, :1] * u0 + both[1:]
+    dmom[11] += root[0]
+    u = mom / root
+    du = (dmom - u * droot) / root
+    both = cumulative_simpson_uniform(np.vstack([b * u, db * u + b * du]), h)
+    heading = h0 + both[0]
+    dheading = both[1:]
+    dheading[10] += 1.0
+    yield
+    c, s = np.cos(heading), np.sin(heading)
+    ex, ey = c - a * s, s + a * c              # d(x, y)/dt over u
+    k = N_PARAMS + 1
+    rates = np.empty((2 * k, n))
+    rates[0], rates[k] = u * ex, u * ey
+    rates[1:k] = du * ex - u * (ey * dheading + da * s)
+    rates[k + 1:] = du * ey + u * (ex * dheading + da * c)
+    pos = cumulative_simpson_uniform(rates, h)
+    pos[0] += x0
+    pos[k] += y0
+    pos[1 + 8] += 1.0
+    pos[k + 1 + 9] += 1.0
+    return (np.stack([pos[0], pos[k], heading, u, force]),
+            np.stack([pos[1:k], pos[k + 1:], dheading, du, dforce]))
+
+
+def cumulative_simpson_uniform(z: np.ndarray, h: float) -> np.ndarray:
+    """scipy's ``cumulative_simpson(z, dx=h, axis=-1, initial=0)`` for a uniform grid, in
+    O(n) numpy calls without its per-call overhead (~0.25 ms each, four or more per
+    evaluation, measured; equal to it to round-off, test/core/test_marker_fit.py). Interval
+    [i, i+1]: the quadratic through i, i+1, i+2 for even i, through i-1, i, i+1 for odd i and
+    the last."""
+    n = z.shape[-1]
+    sub = np.empty(z.shape[:-1] + (n - 1,), dtype=z.dtype)
+    lo, mid, hi = z[..., :-2], z[..., 1:-1], z[..., 2:]
+    sub[..., 0:n - 2:2] = (5.0 * lo + 8.0 * mid - hi)[..., 0::2]
+    back = -lo + 8.0 * mid + 5.0 * hi               # interval j + 1
+    sub[..., 1::2] = back[..., 0::2]
+    sub[..., -1] = back[..., -1]
+    out = np.zeros(z.shape, dtype=z.dtype)
+    np.cumsum(sub, axis=-1, out=out[..., 1:])
+    out *= h / 12.0
+    return out
+
+
+class MarkerFit:
+    """Ring buffer of the last ``window_s`` of raw samples and the output-error fit.
+
+    Args:
+        params: the ``marker_fit`` section.
+        board: the board's parameters.
+        window_s: the window length (the estimator's ``fit_window_s``).
+        marker_noise_m, force_noise_n: the measurement noise (1-sigma per axis / sample).
+        min_frequency_hz, max_frequency_hz: the fitted frequency is kept inside these.
+    """
+
+    def __init__(self, params: MarkerFitParams, board: BoardParams, window_s: float,
+                 marker_noise_m: float, force_noise_n: float,
+                 min_frequency_hz: float, max_frequency_hz: float):
+        self.p, self.board, self.window_s = params, board, window_s
+        self.sig_m, self.sig_f = marker_noise_m, force_noise_n
+        self.f_min, self.f_max = min_frequency_hz, max_frequency_hz
+        self._cap = params.max_samples
+        # each sample written at i and i + capacity: the newest n are one contiguous slice
+        self._buf = np.full((2 * self._cap, COLUMNS), np.nan)
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget the samples and the warm start (a restart of the filter)."""
+        self._n = self._head = self._frames = 0
+        self._first_t: float | None = None
+        self._warm: tuple | None = None   # (grid, (4, n) trajectory, params, centre)
+        self.solution: MarkerFitSolution | None = None
+        self._job = None
+
+    def push(self, t: float, markers: np.ndarray, force: float, ekf_state, offset) -> bool:
+        """Store one frame (NaN markers or force are left out of the fit); True when a fit is due.
+
+        Args:
+            t: s since t = 0. markers: (3, 2) centre, front, rear (NaN rows if absent).
+            force: F_N, N (NaN if absent). ekf_state: the EKF's (x, y, heading, u) now (the
+            cold start's guess). offset: the toe-marker offset (board frame, m).
+        """
+        row = [t, *markers.ravel().tolist(), force, *ekf_state, *offset]
+        h = self._head
+        self._buf[h] = row
+        self._buf[h + self._cap] = row
+        self._head = (h + 1) % self._cap
+        self._n = min(self._n + 1, self._cap)
+        if self._first_t is None:
+            self._first_t = t
+        self._frames += 1
+        return self._frames >= self.p.fit_every_frames
+
+    def samples(self) -> np.ndarray:
+        """(n, COLUMNS) the samples inside the window, oldest first (a view)."""
+        end = self._head + self._cap
+        data = self._buf[end - self._n:end]
+        if not self._n:
+            return data
+        first = int(np.searchsorted(data[:, 0], data[-1, 0] - self.window_s, side='left'))
+        return data[first:]
+
+    # ---- the fit -------------------------------------------------------------------------------
+    def fit(self, guess_row: np.ndarray | None) -> MarkerFitSolution | None:
+        """Fit the current window now (all stages)."""
+        self._job = None
+        for _ in self._fit_steps(guess_row):
+            pass
+        return self.solution
+
+    def start(self, guess_row: np.ndarray | None) -> None:
+        """Begin a staged fit (one stage per :meth:`advance`), unless one is running."""
+        if self._job is None:
+            self._job = self._fit_steps(guess_row)
+
+    def advance(self) -> None:
+        if self._job is not None:
+            try:
+                next(self._job)
+            except StopIteration:
+                self._job = None
+
+    def _fit_steps(self, guess_row):
+        """Generator: the fit in stages (each a few hundred microseconds here); ``solution``
+        is updated at the end. One Gauss-Newton step per window when warm (the window moves
+        by ``fit_every_frames``, the optimum by a fraction of a sigma), ``cold_iterations``
+        from ``guess_row`` (a row referred to t = 0: the window fit's or the EKF's)."""
+        self._frames = 0
+        data = np.array(self.samples())          # a copy: pushes continue while staged
+        n = len(data)
+        if n < 4 * N_PARAMS:
+            return
+        w = _Window(data, self.p.grid_substeps, self.board, self.sig_m, self.sig_f)
+        guess = self._initial_guess(data, guess_row, w.t_s, w.t_c)
+        if guess is None:
+            return
+        p, cold = guess
+        if not cold:
+            result = yield from self._gauss_newton(w, p, self.p.warm_iterations)
+        elif w.n_force:
+            # the EKF's T_A can be far off: u_0 and T_A from its speed (linear given the
+            # kinematics and the force samples' F_A, phi_F), then Gauss-Newton
+            p = w.inputs_from_speed(p, data[:, 11])
+            result = yield from self._gauss_newton(w, p, self.p.cold_iterations)
+        else:
+            # without F_N, F_A reaches the markers only through the dynamics, where its
+            # signature is close to T_A's: chi^2 has several valleys along (F_A, T_A, phi_F)
+            # (measured: starts from the EKF's row or a phi_F x F_A grid settled 4-16 sigma
+            # off in F_A). The estimator reports F_A, T_A, phi_F as unobserved then; the
+            # kinematic part of the row is still this fit's.
+            result = yield from self._gauss_newton(w, p, self.p.cold_iterations)
+        if result is None:
+            return
+        p, chi2, parts, N, step = result
+        try:
+            cov = np.linalg.inv(N)
+        except np.linalg.LinAlgError:
+            return
+        # known noise: the bound's covariance; inflated by the fit's own chi^2 when worse
+        cov = cov * max(1.0, chi2 / max(w.n_obs - N_PARAMS, 1))
+        sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        # converged: the last step was small in the solution's own sigmas
+        converged = bool(np.max(np.abs(step) / np.maximum(sd, 1e-300)) <= self.p.max_step_sigma)
+        # phases at t = 0: theta - w t_c; their variance carries the f-phase covariance
+        G = np.eye(8, N_PARAMS)
+        G[1:4, 0] = -TWO_PI * w.t_c
+        row = G @ p
+        sigma = np.sqrt(np.maximum(np.diag(G @ cov @ G.T), 0.0))
+        ratio_m = parts[0] / max(w.n_markers - N_PARAMS, 1)
+        ratio_f = parts[1] / w.n_force if w.n_force else 0.0
+        span_ok = (w.t_e - self._first_t >= self.window_s - 1.5 * w.frame_dt
+                   and w.n_centre >= self.p.min_fill * self.window_s / w.frame_dt)
+        valid = bool(span_ok and converged and ratio_m <= self.p.max_chi2_ratio
+                     and ratio_f <= self.p.max_chi2_ratio)
+        # a window the model does not describe: the next one starts cold (from the guess),
+        # not from this solution (it may sit in a wrong basin)
+        fits = ratio_m <= self.p.max_chi2_ratio and ratio_f <= self.p.max_chi2_ratio
+        self._warm = (w.grid, w.chi2(p)[2], p, w.t_c) if fits else None
+        self.solution = MarkerFitSolution(
+            row=row, sigma=sigma, centre_s=w.t_c, start_s=w.t_s,
+            chi2_ratio=np.array([ratio_m, ratio_f]), force_in_window=w.n_force > 0,
+            converged=converged, valid=valid)
+
+    def _gauss_newton(self, w: '_Window', p: np.ndarray, iterations: int):
+        """Generator: Levenberg-damped Gauss-Newton from ``p``, at most ``iterations``
+        steps, stopping once a step is below ``stop_step_sigma`` of the parameters' sigmas;
+        returns ``(p, chi2, parts, normal matrix, last step)`` or None (a singular or
+        non-finite system)."""
+        lam = self.p.damping
+        step = None
+        for _ in range(iterations):
+            yield
+            J, r, chi2, parts = yield from w.linearise(p)
+            N = J.T @ J
+            g = J.T @ r
+            if not np.all(np.isfinite(N)):
+                return None
+            while True:
+                try:
+                    step = np.linalg.solve(N + lam * np.diag(np.diag(N)), g)
+                except np.linalg.LinAlgError:
+                    return None
+                trial = p + step
+                trial[0] = min(max(trial[0], self.f_min), self.f_max)
+                yield
+                chi2_t, parts_t, _ = w.chi2(trial)
+                if chi2_t <= chi2 * (1.0 + 1e-9):
+                    p, chi2, parts = trial, chi2_t, parts_t
+                    lam = max(0.3 * lam, self.p.damping)
+                    break
+                lam = max(10.0 * lam, 1e-3)       # worse: damp harder, from the same point
+                if lam > 1e6:
+                    return None
+            sd = np.sqrt(np.maximum(np.diag(np.linalg.pinv(N)), 1e-300))
+            if np.max(np.abs(step) / sd) <= self.p.stop_step_sigma:
+                break
+        return (p, chi2, parts, N, step) if step is not None else None
+
+    def _initial_guess(self, data, guess_row, t_s: float, t_c: float):
+        """``(12 parameters, cold)`` for this window (None: no guess): from the previous
+        window's solution (its trajectory gives the state at this window's start) or, cold,
+        from ``guess_row`` and the EKF's state stored with the first sample."""
+        if self._warm is not None:
+            grid, traj, p_old, old_centre = self._warm
+            if grid[0] <= t_s <= grid[-1]:
+                p = p_old.copy()
+                p[1:4] = p_old[1:4] + TWO_PI * p_old[0] * (t_c - old_centre)   # new centre
+                p[8:12] = [float(np.interp(t_s, grid, z)) for z in traj]
+                return p, False
+        if guess_row is None or not np.all(np.isfinite(guess_row)):
+            return None
+        g = np.asarray(guess_row, dtype=float)
+        state = data[0, 8:12]
+        if not np.all(np.isfinite(state)):
+            return None
+        p = np.empty(N_PARAMS)
+        p[:8] = g
+        p[1:4] = g[1:4] + TWO_PI * g[0] * t_c          # phases at t = 0 -> at the centre
+        p[8:12] = state
+        return p, True
+
+
+
+class _Window:
+    """One window's data, grid and measurement model (the residual and its Jacobian)."""
+
+    def __init__(self, data: np.ndarray, substeps: int, board: BoardParams,
+                 sig_m: float, sig_f: float):
+        self.board = board
+        t = data[:, 0]
+        n = len(t)
+        self.t_s, self.t_e = float(t[0]), float(t[-1])
+        self.t_c = 0.5 * (self.t_s + self.t_e)
+        self.frame_dt = (self.t_e - self.t_s) / (n - 1)
+        h = self.frame_dt / substeps
+        n_grid = int(math.ceil((self.t_e - self.t_s) / h - 1e-9)) + 1
+        self.grid = self.t_s + h * np.arange(n_grid)
+        pos = np.clip((t - self.t_s) / h, 0.0, n_grid - 1 - 1e-9)
+        self.i0 = pos.astype(int)
+        self.i1 = np.minimum(self.i0 + 1, n_grid - 1)
+        self.w1 = pos - self.i0
+        meas, force = data[:, 1:7], data[:, 7]
+        self.force = force
+        self.meas = meas
+        self.tc_frames = t - self.t_c
+        self.mmask = np.isfinite(meas)
+        self.fmask = np.isfinite(force)
+        self.n_markers = int(self.mmask.sum())
+        self.n_centre = int(self.mmask[:, 0].sum())
+        # too few force samples to weigh (a dropout window): the markers alone
+        self.n_force = int(self.fmask.sum()) if self.fmask.sum() >= 2 * N_PARAMS else 0
+        self.n_obs = self.n_markers + self.n_force
+        self.y = np.concatenate([meas[self.mmask] / sig_m,
+                                 force[self.fmask] / sig_f if self.n_force else []])
+        self.sig_m, self.sig_f = sig_m, sig_f
+        offset = data[-1, 12:14]
+        d = board.half_wheelbase_m
+        self.bx = (d + offset[0], -d + offset[0])
+        self.by = float(offset[1])
+
+    def inputs_from_speed(self, p: np.ndarray, speed: np.ndarray) -> np.ndarray:
+        """``p`` with phi_F, F_A, T_A and u at the start solved from a speed series (the
+        EKF's) and F_N, given p's frequency, wheel-angle phases and amplitudes.
+
+        With ``sf = sin(w tc + theta_F) = sin(w tc) cos theta_F + cos(w tc) sin theta_F`` the
+        power balance ``sqrt(m) u = sqrt(m_0) u_0 + int (a F_N + b T) / sqrt(m)`` is linear in
+        ``sqrt(m_0) u_0`` and the four products ``(F_A, T_A) x (cos, sin) theta_F``: one
+        least-squares solve. With F_N, F_A and theta_F come from the force samples (linear in
+        sin/cos) and only u_0 and T_A from the speed (needs F_N in the window).
+        """
+        terms, target, ok = self._speed_regression(p, speed)
+        w = TWO_PI * p[0]
+        out = p.copy()
+        fm = self.fmask
+        basis = np.stack([np.sin(w * self.tc_frames), np.cos(w * self.tc_frames)], axis=1)[fm]
+        (c1, c2), *_ = np.linalg.lstsq(basis, self.force[fm], rcond=None)
+        fa, thf = math.hypot(c1, c2), math.atan2(c2, c1)
+        rest = target - c1 * terms[0] - c2 * terms[1]
+        X = np.stack([np.ones_like(rest),
+                      math.cos(thf) * terms[2] + math.sin(thf) * terms[3]], axis=1)
+        (m0u0, ta), *_ = np.linalg.lstsq(X[ok], rest[ok], rcond=None)
+        out[3], out[6], out[7] = thf, fa, ta
+        out[11] = m0u0 / self._root0
+        return out
+
+    def _speed_regression(self, p: np.ndarray, speed: np.ndarray):
+        """The power balance's regressors at the frames: ``int (a, b) x (sin, cos)(w tc) /
+        sqrt(m)`` (4, n), the target ``sqrt(m) u`` (n,) and where it is finite."""
+        f, th1, th2, _, A1, A2 = p[:6]
+        tc = self.grid - self.t_c
+        w = TWO_PI * f
+        al1, al2 = A1 * np.sin(w * tc + th1), -A2 * np.sin(w * tc + th2)
+        a, b, _, _ = no_slip_coefficients(al1, al2, 0.0, 0.0, self.board.half_wheelbase_m)
+        root = np.sqrt(effective_mass(self.board, a, b))
+        self._root0 = float(root[0])
+        sw, cw = np.sin(w * tc), np.cos(w * tc)
+        h = float(self.grid[1] - self.grid[0])
+        terms = self._at(cumulative_simpson_uniform(
+            np.stack([a * sw, a * cw, b * sw, b * cw]) / root, h))
+        target = self._at(root) * speed
+        return terms, target, np.isfinite(target)
+
+    def _at(self, z: np.ndarray) -> np.ndarray:
+        """Grid values (..., n_grid) at the frame times (linear interpolation)."""
+        return z[..., self.i0] * (1.0 - self.w1) + z[..., self.i1] * self.w1
+
+    def _model(self, xs, ys, hs, fs):
+        """Weighted model of the observations from the board state at the frame times."""
+        c, s = np.cos(hs), np.sin(hs)
+        (b0, b1), by = self.bx, self.by
+        model = np.stack([xs, ys, xs + c * b0 - s * by, ys + s * b0 + c * by,
+                          xs + c * b1 - s * by, ys + s * b1 + c * by], axis=-1)   # (n, 6)
+        out = model[self.mmask] / self.sig_m
+        return np.concatenate([out, fs[self.fmask] / self.sig_f]) if self.n_force else out
+
+    def _chi2(self, r: np.ndarray):
+        nm = self.n_markers
+        cm, cf = float(r[:nm] @ r[:nm]), float(r[nm:] @ r[nm:])
+        return cm + cf, (cm, cf)
+
+    def chi2(self, p: np.ndarray):
+        """chi^2 at ``p``: (total, (markers, force), the (4, grid) trajectory x y heading u)."""
+        x, y, hd, u, fg = (z[0] for z in predict(self.board, p[:, None], self.grid, self.t_c))
+        r = self.y - self._model(self._at(x), self._at(y), self._at(hd), self._at(fg))
+        return (*self._chi2(r), np.stack([x, y, hd, u]))
+
+    def linearise(self, p: np.ndarray):
+        """Generator (yields between stages): returns ``(J, r, chi2, parts)``, the weighted
+        Jacobian (n_obs, 12) and residual at ``p``."""
+        values, deriv = yield from jacobian_stages(self.board, p, self.grid, self.t_c)
+        xs, ys, hs, _, fs = self._at(values)
+        dx, dy, dh, _, df = self._at(deriv)                        # (12, n) each
+        r = self.y - self._model(xs, ys, hs, fs)
+        c, s = np.cos(hs), np.sin(hs)
+        (b0, b1), by = self.bx, self.by
+        jac = np.stack([dx, dy, dx - (s * b0 + c * by) * dh, dy + (c * b0 - s * by) * dh,
+                        dx - (s * b1 + c * by) * dh, dy + (c * b1 - s * by) * dh],
+                       axis=-1)                                    # (12, n, 6)
+        J = jac[:, self.mmask].T / self.sig_m
+        if self.n_force:
+            J = np.vstack([J, df[:, self.fmask].T / self.sig_f])
+        return (J, r, *self._chi2(r))
