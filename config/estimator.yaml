@@ -83,7 +83,8 @@
       cold_iterations: 6                   # Gauss-Newton steps at most from the guess
       warm_iterations: 3                   # ... from the previous window's solution (usually 1)
       stop_step_sigma: 0.1                 # stop once a step is below 0.1 sigma everywhere
-      damping: 0.001                       # Levenberg damping (x diag of J'J), raised on a bad step
+      damping: 0.0                         # Levenberg damping (x diag of J^T J): none (Gauss-Newton)
+                                           # until a step fails, then 1e-3 and up by 10x per failure
       # Markers' chi^2/dof above this: one sinusoid does not describe the window (a step, a
       # drift, an effect the model lacks) and the fit is not used. Its sd at 2 s x 120 Hz x 6
       # dof is sqrt(2/1434) = 0.037; converged fits on simulated sessions give 0.95-1.0, so

@@ -388,6 +388,7 @@ class MarkerFit:
             if not np.all(np.isfinite(N)):
                 return None
             while True:
+                used = lam
                 try:
                     step = np.linalg.solve(N + lam * np.diag(np.diag(N)), g)
                 except np.linalg.LinAlgError:
@@ -403,8 +404,10 @@ class MarkerFit:
                 lam = max(10.0 * lam, 1e-3)       # worse: damp harder, from the same point
                 if lam > 1e6:
                     return None
+            # a small step only means convergence if it was (nearly) Gauss-Newton's own,
+            # not one shortened by a raised damping
             sd = np.sqrt(np.maximum(np.diag(np.linalg.pinv(N)), 1e-300))
-            if np.max(np.abs(step) / sd) <= self.p.stop_step_sigma:
+            if used <= self.p.damping and np.max(np.abs(step) / sd) <= self.p.stop_step_sigma:
                 break
         return (p, chi2, parts, N, step) if step is not None else None
 
