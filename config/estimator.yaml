@@ -76,6 +76,10 @@
       # Cramer-Rao bound of the window (benchmarks/accuracy.py); it supplies the Table 1 row
       # (T_A included) once valid, else the window fit's or the EKF's row is reported.
       fit_every_frames: 24                 # 5 Hz at 120 Hz: cost, not accuracy (staged per frame)
+      # Shortest window fitted: after a (re)start, or after a window the model did not fit
+      # (a step: the next windows start this far back and grow to fit_window_s). 1 s holds 3
+      # cycles at Ito's 3 Hz; its bound is 2^1.5 = 2.8x the 2-s one for f, 1.4x for amplitudes.
+      min_window_s: 1.0
       grid_substeps: 2                     # integration points per frame interval; 1 leaves a
                                            # model error of 0.015 in chi^2/dof, 2 and 4 agree
       max_samples: 1024                    # ring buffer: fit_window_s x the highest frame rate
@@ -91,6 +95,9 @@
       # 1.5 is ~13 sd above; real markers whose noise is not quite the configured one still pass.
       max_chi2_ratio: 1.5
       max_step_sigma: 0.5                  # converged (valid): last step below 0.5 sigma everywhere
+      # Not used while the EKF's frequency is more than this many of its sigmas from the fit's:
+      # the fit's window ended up to ~0.3 s ago, and a cadence change shows in the EKF first.
+      max_ekf_disagreement: 4.0
     paper:
       fft_pad_factor: 1                    # 1 = the plain periodogram of the session
       bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)

@@ -29,7 +29,8 @@ ESTIMATOR_CONFIG = 'estimator.yaml'
 FIT_STATES = list(range(IA1, IDT + 1)) + [IW]   # a1 r1 a2 r2 F dF T dT omega_f
 FIT_SLICE = slice(IA1, IW + 1)                   # the same states, contiguous: a view
 assert FIT_STATES == list(range(N_STATE))[FIT_SLICE]
-UNIFORM_PHASE_SIGMA = math.pi / math.sqrt(3.0)   # sd of a phase uniform on (-pi, pi]
+UNIFORM_PHASE_SIGMA = math.pi / math.sqrt(3.0)
+TWO_PI = 2.0 * math.pi   # sd of a phase uniform on (-pi, pi]
 
 
 class OnlineEstimator:
@@ -225,11 +226,15 @@ class OnlineEstimator:
         sd = np.sqrt(np.maximum(P.diagonal(), 0.0))
         win = self._window_step(t, x, P, force, coasting, status_override is not None)
         row_source = 'ekf'
-        if win is not None and win.valid:
+        # both fits are of windows that ended up to ~0.3 s ago (fit_every_frames and the
+        # stages): a cadence change since shows in the EKF first, so the EKF must agree
+        f_ekf, f_tol = x[IW] / TWO_PI, \
+            self.marker_fit_params.max_ekf_disagreement * math.sqrt(P[IW, IW]) / TWO_PI
+        if win is not None and win.valid and abs(win.row[0] - f_ekf) <= f_tol:
             fit, fit_sigma = self._window_row(win, fit, fit_sigma)
             row_source = 'window'
         mfit = self._marker_fit_step(t, x, force, fit, status_override is not None)
-        if mfit is not None and mfit.valid:
+        if mfit is not None and mfit.valid and abs(mfit.row[0] - f_ekf) <= f_tol:
             fit, fit_sigma = canonical_row(mfit.row), mfit.sigma.copy()
             row_source = 'markers'
         force_sigma, torque_sigma = float(sd[IF]), float(sd[IF + 2])

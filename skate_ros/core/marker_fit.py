@@ -26,7 +26,9 @@ precision. Gauss-Newton with Levenberg damping, warm-started from the previous w
 
 Measurement model: the centre marker at (x, y); each toe marker at its joint ``(+-d, 0)`` plus
 the toe-marker offset (the EKF's estimate, held fixed here) rotated by the heading; F_N when
-present. Validity: the window spans ``window_s`` and holds ``min_fill`` of its frames, the fit
+present. The window is the last ``window_s``, shorter after a (re)start or a detected change
+(from there it grows back; a fit needs ``min_window_s``). Validity: the window holds
+``min_fill`` of its frames, the fit
 converged (last step below ``max_step_sigma`` of its own sigma) and the markers' reduced chi^2
 is below ``max_chi2_ratio`` (a window that one sinusoid does not describe: a step, a drift,
 an effect the model lacks).
@@ -55,6 +57,7 @@ class MarkerFitParams:
     """``config/estimator.yaml`` section ``marker_fit`` (see the comments there)."""
 
     fit_every_frames: int = field(metadata=spec('', 'int>0'))
+    min_window_s: float = field(metadata=spec('s', 'positive'))
     grid_substeps: int = field(metadata=spec('', 'int>0'))
     max_samples: int = field(metadata=spec('', 'int>0'))
     min_fill: float = field(metadata=spec('', 'positive'))
@@ -64,6 +67,7 @@ class MarkerFitParams:
     damping: float = field(metadata=spec('', 'nonnegative'))
     max_chi2_ratio: float = field(metadata=spec('', 'positive'))
     max_step_sigma: float = field(metadata=spec('', 'positive'))
+    max_ekf_disagreement: float = field(metadata=spec('', 'positive'))
 
     @classmethod
     def from_config(cls, path: str = 'estimator.yaml', **overrides) -> 'MarkerFitParams':
@@ -289,7 +293,8 @@ class MarkerFit:
         data = self._buf[end - self._n:end]
         if not self._n:
             return data
-        first = int(np.searchsorted(data[:, 0], data[-1, 0] - self.window_s, side='left'))
+        start = max(data[-1, 0] - self.window_s, self._first_t)
+        first = int(np.searchsorted(data[:, 0], start, side='left'))
         return data[first:]
 
     # ---- the fit -------------------------------------------------------------------------------
@@ -360,14 +365,20 @@ class MarkerFit:
         sigma = np.sqrt(np.maximum(np.diag(G @ cov @ G.T), 0.0))
         ratio_m = parts[0] / max(w.n_markers - N_PARAMS, 1)
         ratio_f = parts[1] / w.n_force if w.n_force else 0.0
-        span_ok = (w.t_e - self._first_t >= self.window_s - 1.5 * w.frame_dt
-                   and w.n_centre >= self.p.min_fill * self.window_s / w.frame_dt)
+        length = w.t_e - w.t_s
+        span_ok = (length >= self.p.min_window_s - 1.5 * w.frame_dt
+                   and w.n_centre >= self.p.min_fill * length / w.frame_dt)
         valid = bool(span_ok and converged and ratio_m <= self.p.max_chi2_ratio
                      and ratio_f <= self.p.max_chi2_ratio)
         # a window the model does not describe: the next one starts cold (from the guess),
         # not from this solution (it may sit in a wrong basin)
         fits = ratio_m <= self.p.max_chi2_ratio and ratio_f <= self.p.max_chi2_ratio
         self._warm = (w.grid, w.chi2(p)[2], p, w.t_c) if fits else None
+        if not fits and length > self.p.min_window_s:
+            # a change inside the window (a step, a new cadence): the next windows start
+            # min_window_s back and grow to window_s again, so the new regime is fitted
+            # after min_window_s instead of a whole window
+            self._first_t = w.t_e - self.p.min_window_s
         self.solution = MarkerFitSolution(
             row=row, sigma=sigma, centre_s=w.t_c, start_s=w.t_s,
             chi2_ratio=np.array([ratio_m, ratio_f]), force_in_window=w.n_force > 0,

@@ -217,7 +217,7 @@ def test_table_row_comes_from_the_marker_fit_once_valid():
     est, outs = _run(sim)
     t = sim.session.t
     # before a full window the row is the EKF's; at constant frequency the marker fit's after
-    early = [o.diagnostics['row_source'] for o, tt in zip(outs, t) if o is not None and tt < 1.5]
+    early = [o.diagnostics['row_source'] for o, tt in zip(outs, t) if o is not None and tt < 0.9]
     assert set(early) == {'ekf'}
     last = outs[-1]
     assert last.diagnostics['row_source'] == 'markers' and last.diagnostics['marker_fit_valid']
