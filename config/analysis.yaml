@@ -27,6 +27,24 @@
       # per newton of lateral force (C_alpha = 100 N/rad), far softer than any wheel on the
       # ground (a urethane caster: ~1e3-1e4 N/rad); the bound only keeps the fit finite.
       max_cornering_compliance_rad_per_n: 0.01
+      # Upper bound of the lateral creep compliance k (slip velocity per newton of lateral
+      # force): 0.01 m/(N s) creeps 0.5 m/s sideways under 50 N, far beyond any contact that
+      # still rolls (the MuJoCo board: ~8e-4); the bound only keeps the fit finite.
+      max_lateral_creep_m_per_ns: 0.01
+      # Upper bound of contact_lag's relaxation time: at 0.1 s a wheel turning at 5 rad/s would
+      # slip at 0.5 rad (29 deg), sliding, not rolling; the bound only keeps the fit finite.
+      max_contact_lag_s: 0.1
+      # The forward simulation scales lateral_creep's power by (u / this)^2 below this speed:
+      # a finite creep power over u -> 0 has no one-degree-of-freedom meaning (the board would
+      # creep sideways at rest). The fit never sees it: it uses frames above min_speed_mps.
+      lateral_creep_min_speed_mps: 0.3
+      # Released inputs (a coast-down at the end of a session): when every input channel's RMS
+      # over the last stride is below this fraction of its RMS over the first half, the rider let
+      # go; the sinusoids are then fitted times a raised-cosine fade-out whose start and length
+      # (up to max_release_ramp_s) are fitted with them. Noise-only channels sit at ~0.05 of the
+      # driven level (1 N against trial 5's 24 N RMS), a driven one at ~1.
+      release_activity_threshold: 0.3
+      max_release_ramp_s: 2.0
     residual:
       # The work residual is taken over windows of this many frames. Short windows resolve the
       # stride's second harmonic, which separates T_A from constant forces; the energy noise of

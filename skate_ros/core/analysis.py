@@ -4,7 +4,10 @@
 2. Each round, add every candidate effect of the library in turn, re-fit all parameters jointly
    and score it by a likelihood-ratio test (each residual channel's variance estimated from the
    data) at ``significance_level / n_candidates`` and by BIC. The best significant candidate
-   joins the model; the loop ends when no candidate is significant.
+   joins the model; then every member of the model is tried in exchange for every candidate
+   outside it, and the exchange that lowers the BIC most is made, until none does (stepwise
+   selection: a greedy first choice that a later effect makes redundant is replaced). The loop
+   ends when no candidate is significant.
 3. The residual channels are tested for whiteness (Ljung-Box) before and after. A residual that
    is still structured when no candidate is significant is reported as ``unexplained``.
 4. Both models are simulated forward (Ito's RK4) and compared with the measured pose.
@@ -75,6 +78,7 @@ class AnalysisResult:
     rounds: list[dict[str, dict[str, float]]]
     not_distinguishable: list[list[str]]
     identifier: Identifier
+    swaps: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def effects(self) -> list[dict[str, Any]]:
@@ -113,9 +117,38 @@ def _report(idf: Identifier, fit: ModelFit, sel: SelectionParams) -> ModelReport
     return ModelReport(fit, torque, u0, sim, errors, tests, force_residual, white)
 
 
-def select_effects(idf: Identifier, sel: SelectionParams, progress: Progress | None = None):
-    """The greedy loop of the module docstring. Returns (final fit, rounds, ambiguous pairs)."""
+def exchange_effects(idf: Identifier, current: ModelFit, say: Progress, swaps: list,
+                     max_exchanges: int) -> ModelFit:
+    """Exchange members of ``current`` for outside candidates while that lowers the BIC
+    (each accepted exchange is appended to ``swaps``). Only models of two or more effects:
+    with one, round 1 already compared it with every alternative."""
+    for _ in range(max_exchanges):
+        if len(current.kinds) < 2:
+            return current
+        outside = [k for k in CANDIDATE_KINDS if k not in current.kinds]
+        best, best_bic, best_pair = None, current.bic(), None
+        for i, member in enumerate(current.kinds):
+            for kind in outside:
+                say(f'exchange: trying {kind} for {member}')
+                trial = idf.fit(current.kinds[:i] + current.kinds[i + 1:] + (kind,))
+                if trial.bic() < best_bic:
+                    best, best_bic, best_pair = trial, trial.bic(), (member, kind)
+        if best is None:
+            return current
+        swaps.append({'out': best_pair[0], 'in': best_pair[1],
+                      'delta_bic': float(current.bic() - best_bic)})
+        say(f'exchange: {best_pair[1]} replaces {best_pair[0]} '
+            f'(dBIC {current.bic() - best_bic:.1f})')
+        current = best
+    return current
+
+
+def select_effects(idf: Identifier, sel: SelectionParams, progress: Progress | None = None,
+                   swaps: list | None = None):
+    """The stepwise loop of the module docstring. Returns (final fit, rounds, ambiguous
+    pairs); accepted exchanges are appended to ``swaps`` if given."""
     say = progress or (lambda _msg: None)
+    swaps = [] if swaps is None else swaps
     current = idf.fit(())
     rounds, ambiguous = [], []
     for round_no in range(1, sel.max_rounds + 1):
@@ -147,7 +180,7 @@ def select_effects(idf: Identifier, sel: SelectionParams, progress: Progress | N
             say(f'round {round_no}: {best} not distinguishable from {close} on this session')
         say(f'round {round_no}: adding {best} (LR {scores[best]["lr"]:.1f}, '
             f'p {scores[best]["p_value"]:.2g}, dBIC {scores[best]["delta_bic"]:.1f})')
-        current = fits[best]
+        current = exchange_effects(idf, fits[best], say, swaps, sel.max_rounds)
     return current, rounds, ambiguous
 
 
@@ -170,7 +203,8 @@ def analyze_session(session: Session, board: BoardParams | None = None,
     base = idf.fit(())
     say('simulating the model before')
     before = _report(idf, base, sel)
-    final, rounds, ambiguous = select_effects(idf, sel, progress)
+    swaps: list[dict[str, Any]] = []
+    final, rounds, ambiguous = select_effects(idf, sel, progress, swaps)
     say('simulating the model after')
     after = _report(idf, final, sel) if final.kinds else before
     unexplained = not after.white
@@ -178,7 +212,7 @@ def analyze_session(session: Session, board: BoardParams | None = None,
         worst = min(after.whiteness.items(), key=lambda kv: kv[1].p_value)
         say(f'residual still structured ({worst[0]}: Ljung-Box p {worst[1].p_value:.2g}) and no '
             'candidate explains it: unexplained')
-    return AnalysisResult(before, after, unexplained, rounds, ambiguous, idf)
+    return AnalysisResult(before, after, unexplained, rounds, ambiguous, idf, swaps)
 
 
 def summary_lines(result: AnalysisResult) -> list[str]:
@@ -198,6 +232,8 @@ def summary_lines(result: AnalysisResult) -> list[str]:
         lines.append('no effect found')
     for pair in result.not_distinguishable:
         lines.append(f'not distinguishable on this session: {", ".join(pair)}')
+    for swap in result.swaps:
+        lines.append(f'exchanged: {swap["in"]} for {swap["out"]} (dBIC {swap["delta_bic"]:.1f})')
     for label, rep in (('before', result.before), ('after', result.after)):
         e = rep.errors
         lines.append(f'error {label}: travel {e["travel_rms_m"]:.4f} m, position '

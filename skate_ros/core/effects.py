@@ -239,3 +239,98 @@ class CorneringCompliance(Effect):
 
 
 EFFECT_TYPES[CorneringCompliance.kind] = CorneringCompliance
+
+
+@dataclass(frozen=True)
+class LateralCreep(Effect):
+    """Lateral creep of the wheels' contacts: slip *velocity* ``k N_i`` across each wheel.
+
+    A soft (compliant, viscoelastic) contact that carries the lateral force ``N_i``
+    (:func:`lateral_wheel_forces`) lets its contact point creep along the axle direction at a
+    velocity proportional to the force, ``sigma_i = -k N_i`` (``k = k_creep_m_per_Ns``, m/s per
+    N; ``1/k`` is a lateral damping coefficient in N s/m), whatever the rolling speed. The force
+    then does the work ``-k N_i^2`` per second, so ``Q = -k (N_1^2 + N_2^2) / u``. Against
+    ``cornering_compliance`` (slip angle ``N_i / C_alpha``, power ``|s_i| N_i^2 / C_alpha``) the
+    dissipated power does not grow with the rolling speed at a given force. As there, the toe
+    markers move with the creeping joints, so ``observe`` reads ``alpha_i`` as the velocity
+    direction and the effect shows only in the power balance; it needs ``du``, ``da``, ``db``,
+    ``force`` and ``torque`` on the kinematics.
+
+    At ``u -> 0`` the power stays finite while ``u`` does not carry it: a one-degree-of-freedom
+    model cannot represent a board creeping sideways at rest. :meth:`generalized_force` takes a
+    ``min_speed_mps`` below which the power is scaled by ``(u / min_speed)^2`` (a simulator's
+    regularisation; the residual analysis only uses frames above its own minimum speed).
+    """
+
+    kind: ClassVar[str] = 'lateral_creep'
+    k_creep_m_per_Ns: float = field(metadata=spec('m/(N s)', 'nonnegative'))
+
+    @staticmethod
+    def creep_power_per_compliance(kin):
+        """``N_1^2 + N_2^2``, W per (m/(N s)): the dissipated power over ``k``."""
+        missing = [n for n in ('du', 'da', 'db', 'force', 'torque')
+                   if getattr(kin, n, None) is None]
+        if missing:
+            raise ParameterError(f'lateral_creep needs {missing} on the kinematics (the '
+                                 'lateral wheel forces depend on du/dt, the steering rates '
+                                 'and the inputs)')
+        n1, n2 = lateral_wheel_forces(kin.board, kin.u, kin.du, kin.alpha1, kin.alpha2, kin.a,
+                                      kin.b, kin.da, kin.db, kin.force, kin.torque)
+        return n1 ** 2 + n2 ** 2
+
+    def generalized_force(self, kin, min_speed_mps: float = 0.0):
+        power = -self.k_creep_m_per_Ns * self.creep_power_per_compliance(kin)
+        u = np.asarray(kin.u, dtype=float)
+        scale = np.maximum(np.abs(u), min_speed_mps)
+        safe = np.where(scale > 0.0, scale, 1.0)
+        return np.where(scale > 0.0, power * u / safe ** 2, 0.0)
+
+
+EFFECT_TYPES[LateralCreep.kind] = LateralCreep
+
+
+@dataclass(frozen=True)
+class ContactLag(Effect):
+    """The contact's velocity direction lags the wheel's heading by ``tau_s`` (a relaxation time).
+
+    A contact that takes the time ``tau`` to realign its velocity with the wheel lets wheel ``i``
+    slip across at ``sigma_i = -tau s_i Omega_i`` whenever its heading turns at
+    ``Omega_i = omega + dalpha_i/dt`` (slip angle ``-tau Omega_i``: the velocity points where the
+    wheel pointed ``tau`` ago). The lateral force ``N_i`` (:func:`lateral_wheel_forces`) then
+    does the work ``-tau N_i s_i Omega_i`` per second, so
+    ``Q = -tau sum N_i s_i Omega_i / u = -tau sum N_i Omega_i / cos(alpha_i)``. A soft contact
+    whose constraint relaxes with a time constant (MuJoCo's solref) has exactly this law; against
+    ``lateral_creep`` its slip follows the wheel's turning, not the force. As for the other slip
+    effects the toe markers move with the slipping joints, so the effect shows only in the power
+    balance; it needs ``du``, ``da``, ``db``, ``dalpha1``, ``dalpha2``, ``force`` and ``torque`` on
+    the kinematics.
+    """
+
+    kind: ClassVar[str] = 'contact_lag'
+    tau_s: float = field(metadata=spec('s', 'nonnegative'))
+
+    @staticmethod
+    def lag_power_per_time(kin):
+        """``sum N_i s_i Omega_i``, W per s: the dissipated power over ``tau``."""
+        return ContactLag.lag_force_per_time(kin) * kin.u
+
+    @staticmethod
+    def lag_force_per_time(kin):
+        """``sum N_i Omega_i / cos(alpha_i)``, N per s: the power over ``tau u`` (finite at
+        ``u = 0``: the slip velocity is proportional to the rolling speed)."""
+        missing = [n for n in ('du', 'da', 'db', 'dalpha1', 'dalpha2', 'force', 'torque')
+                   if getattr(kin, n, None) is None]
+        if missing:
+            raise ParameterError(f'contact_lag needs {missing} on the kinematics (the lateral '
+                                 'wheel forces and the wheels\' turning rates)')
+        n1, n2 = lateral_wheel_forces(kin.board, kin.u, kin.du, kin.alpha1, kin.alpha2, kin.a,
+                                      kin.b, kin.da, kin.db, kin.force, kin.torque)
+        omega = kin.b * kin.u
+        return (n1 * (omega + kin.dalpha1) / np.cos(kin.alpha1)
+                + n2 * (omega + kin.dalpha2) / np.cos(kin.alpha2))
+
+    def generalized_force(self, kin):
+        return -self.tau_s * self.lag_force_per_time(kin)
+
+
+EFFECT_TYPES[ContactLag.kind] = ContactLag

@@ -24,11 +24,12 @@ import numpy as np
 from scipy.optimize import least_squares, lsq_linear, minimize_scalar
 
 from . import residual as res
-from .caster import (BoardParams, CasterBoard, Kinematics, SineInputs, effective_mass,
+from .caster import (BoardParams, CasterBoard, InputSample, Kinematics, SineInputs, effective_mass,
                      no_slip_coefficients)
-from .effects import (EFFECT_TYPES, GRAVITY_MPS2, AeroDrag, CorneringCompliance, CoulombRolling,
-                      Effect, GroundSlope, ViscousRolling, WheelInertia, YawDamping,
-                      effect_from_dict)
+from .effects import (EFFECT_TYPES, GRAVITY_MPS2, AeroDrag, ContactLag, CorneringCompliance,
+                      CoulombRolling,
+                      Effect, GroundSlope, LateralCreep, ViscousRolling, WheelInertia,
+                      YawDamping, effect_from_dict)
 from .errors import DataError, ParameterError
 from .interfaces import Session
 from .observe import ObserveParams, Observation, derivative, observe, resample_to_grid
@@ -40,11 +41,18 @@ ROLES = ('board', 'front', 'rear')
 LINEAR_PARAMETERS = {'rolling_resistance_viscous': ('c_v',), 'rolling_resistance_coulomb': ('f_c',),
                      'aero_drag': ('c_d',), 'ground_slope': ('g_x_N', 'g_y_N'),
                      'yaw_damping': ('c_yaw',), 'wheel_inertia': ('m_w_kg',)}
-# cornering_compliance is fitted as its compliance 1/C_alpha (rad/N; 0 = no slip): its work is
-# linear in the compliance but quadratic in T_A (the lateral wheel forces carry T).
+# cornering_compliance is fitted as its compliance 1/C_alpha (rad/N; 0 = no slip), lateral_creep
+# as its creep compliance k (m/(N s)): their work is linear in the compliance but quadratic in
+# T_A (the lateral wheel forces carry T), so they are solved jointly, nonlinearly.
 NONLINEAR_PARAMETERS = {'force_time_offset': ('dt_s',),
                         'marker_offset': ('offset_x_m', 'offset_y_m'),
-                        'cornering_compliance': ('compliance_rad_per_N',)}
+                        'cornering_compliance': ('compliance_rad_per_N',),
+                        'lateral_creep': ('k_creep_m_per_Ns',),
+                        'contact_lag': ('tau_s',)}
+# The slip laws: compliance parameter -> the dissipated power per unit compliance.
+SLIP_POWER = {'compliance_rad_per_N': CorneringCompliance.slip_power_per_compliance,
+              'k_creep_m_per_Ns': LateralCreep.creep_power_per_compliance,
+              'tau_s': ContactLag.lag_power_per_time}
 NONNEGATIVE = ('c_v', 'f_c', 'c_d', 'c_yaw', 'm_w_kg')
 CANDIDATE_KINDS = tuple(EFFECT_TYPES)
 # Unit-parameter effects whose generalized force is one regressor column each.
@@ -66,6 +74,11 @@ class IdentifyParams:
     noise_floor_m: float = field(metadata=spec('m', 'positive'))
     noise_floor_n: float = field(metadata=spec('N', 'positive'))
     max_cornering_compliance_rad_per_n: float = field(metadata=spec('rad/N', 'positive'))
+    max_lateral_creep_m_per_ns: float = field(metadata=spec('m/(N s)', 'positive'))
+    max_contact_lag_s: float = field(metadata=spec('s', 'positive'))
+    lateral_creep_min_speed_mps: float = field(metadata=spec('m/s', 'positive'))
+    release_activity_threshold: float = field(metadata=spec('', 'positive'))
+    max_release_ramp_s: float = field(metadata=spec('s', 'positive'))
 
     def validate(self, where: str) -> None:
         if self.min_frequency_hz >= self.max_frequency_hz:
@@ -127,6 +140,63 @@ def noise_levels(session: Session, params: IdentifyParams, roles=ROLES) -> tuple
     if not math.isfinite(sf):
         raise DataError('too few consecutive force samples to estimate the force noise')
     return max(sm, params.noise_floor_m), max(sf, params.noise_floor_n)
+
+
+def release_envelope(t, release_s: float, ramp_s: float):
+    """The inputs' amplitude when the rider lets go: 1 before ``release_s``, a raised cosine
+    down to 0 over ``ramp_s``, 0 after. Returns ``(g, dg/dt)`` (arrays like ``t``)."""
+    t = np.asarray(t, dtype=float)
+    if not math.isfinite(release_s):
+        return np.ones_like(t), np.zeros_like(t)
+    ramp = max(ramp_s, 1e-9)
+    x = np.clip((t - release_s) / ramp, 0.0, 1.0)
+    inside = (x > 0.0) & (x < 1.0)
+    g = 0.5 * (1.0 + np.cos(np.pi * x))
+    dg = np.where(inside, -0.5 * np.pi / ramp * np.sin(np.pi * x), 0.0)
+    return g, dg
+
+
+@dataclass(frozen=True)
+class ReleasedSineInputs(SineInputs):
+    """Ito's sinusoids (eqs. 1-4), all four multiplied by :func:`release_envelope`: a rider who
+    lets go at ``release_s`` (casters return straight, F_N and T fade out over ``ramp_s``) and
+    lets the board coast. ``release_s = inf`` is Ito's inputs unchanged."""
+
+    release_s: float = field(default=math.inf, metadata=spec('s', 'any'))
+    ramp_s: float = field(default=0.0, metadata=spec('s', 'nonnegative'))
+
+    def envelope(self, t):
+        return release_envelope(t, self.release_s, self.ramp_s)
+
+    def __call__(self, t):
+        out = super().__call__(t)
+        if not math.isfinite(self.release_s):
+            return out
+        g, dg = self.envelope(t)
+        return InputSample(alpha1=out.alpha1 * g, alpha2=out.alpha2 * g,
+                           dalpha1=out.dalpha1 * g + out.alpha1 * dg,
+                           dalpha2=out.dalpha2 * g + out.alpha2 * dg,
+                           force=out.force * g, torque=out.torque * g)
+
+
+def _release_guess(t, chans, f_hz: float, threshold: float):
+    """Where the inputs stop, from their running RMS over one stride (None if they never do):
+    the release is detected when every channel's RMS over the last stride is below
+    ``threshold`` times its RMS over the session's first half."""
+    window = max(3, int(round(1.0 / (f_hz * np.median(np.diff(t))))))
+    kernel = np.ones(window) / window
+    active = None
+    for _, tc, yc in chans:
+        y = np.interp(t, tc, yc)
+        level = np.sqrt(np.mean(y[: len(y) // 2] ** 2))
+        run = np.sqrt(np.convolve(y * y, kernel, mode='same')) / max(level, 1e-300)
+        if run[-window // 2 - 1] >= threshold:
+            return None
+        on = run >= 0.5  # half the driven level: the middle of the fade-out
+        active = on if active is None else active | on
+    if active is None or not active.any():
+        return None
+    return float(t[np.flatnonzero(active)[-1]])
 
 
 @dataclass
@@ -192,7 +262,35 @@ def fit_sines(t, alpha1, alpha2, force, params: IdentifyParams) -> SineFit:
             out.append((yc - p * np.sin(wt) - q * np.cos(wt)) / sig[i])
         return np.concatenate(out)
 
-    fit = least_squares(resid, x0, x_scale='jac')
+    t_all = np.asarray(t, dtype=float)
+    release = _release_guess(t_all, chans, f0, params.release_activity_threshold)
+    n_sine = len(x0)
+    if release is not None:
+        # inputs released: the envelope's start and ramp are fitted with the sinusoids; the
+        # raised cosine's middle is at the guess (half the driven level)
+        ramp0 = min(0.5 / f0, params.max_release_ramp_s)
+        x0 = np.concatenate([x0, [release - 0.5 * ramp0, ramp0]])
+
+    def resid_released(x):
+        if release is None:
+            return resid(x)
+        out = []
+        for i, (_, tc, yc) in enumerate(chans):
+            p, q = x[1 + 2 * i:3 + 2 * i]
+            wt = 2 * np.pi * x[0] * tc
+            g, _ = release_envelope(tc, x[n_sine], x[n_sine + 1])
+            out.append((yc - g * (p * np.sin(wt) + q * np.cos(wt))) / sig[i])
+        return np.concatenate(out)
+
+    if release is None:
+        fit = least_squares(resid, x0, x_scale='jac')
+    else:
+        lo = np.full(len(x0), -np.inf)
+        hi = np.full(len(x0), np.inf)
+        lo[n_sine:] = (t_all[0], 1e-3)
+        hi[n_sine:] = (t_all[-1], params.max_release_ramp_s)
+        fit = least_squares(resid_released, np.clip(x0, lo, hi), bounds=(lo, hi),
+                            x_scale='jac')
     r = fit.fun
     dof = max(1, len(r) - len(fit.x))
     cov = np.linalg.pinv(fit.jac.T @ fit.jac) * float(r @ r) / dof
@@ -211,7 +309,11 @@ def fit_sines(t, alpha1, alpha2, force, params: IdentifyParams) -> SineFit:
     for i, (name, tc, _) in enumerate(chans):
         rms[name] = float(sig[i] * math.sqrt(np.mean(r[offset:offset + len(tc)] ** 2)))
         offset += len(tc)
-    return SineFit(SineInputs(TA_Nm=0.0, **values), sigmas, rms)
+    if release is not None:
+        for k, name in enumerate(('release_s', 'ramp_s')):
+            values[name] = float(fit.x[n_sine + k])
+            sigmas[name] = float(math.sqrt(max(cov[n_sine + k, n_sine + k], 0.0)))
+    return SineFit(ReleasedSineInputs(TA_Nm=0.0, **values), sigmas, rms)
 
 
 def unit_generalized_forces(name: str, kin: Kinematics) -> np.ndarray:
@@ -330,12 +432,14 @@ class InertialCasterBoard(CasterBoard):
     exactly :class:`CasterBoard`.
     """
 
-    def __init__(self, board: BoardParams, effects=()):
+    def __init__(self, board: BoardParams, effects=(), creep_min_speed_mps: float = 0.0):
         effects = tuple(effects)
         self.inertial = tuple(e for e in effects if isinstance(e, WheelInertia))
-        self.slip = tuple(e for e in effects if isinstance(e, CorneringCompliance))
-        super().__init__(board, [e for e in effects
-                                 if not isinstance(e, (WheelInertia, CorneringCompliance))])
+        self.slip = tuple(e for e in effects if isinstance(e, (CorneringCompliance,
+                                                               LateralCreep, ContactLag)))
+        self.creep_min_speed_mps = creep_min_speed_mps
+        super().__init__(board, [e for e in effects if not isinstance(
+            e, (WheelInertia, CorneringCompliance, LateralCreep, ContactLag))])
 
     def derivative(self, state: np.ndarray, inp) -> np.ndarray:
         out = super().derivative(state, inp)
@@ -352,8 +456,12 @@ class InertialCasterBoard(CasterBoard):
             _, _, da, db = no_slip_coefficients(inp.alpha1, inp.alpha2, inp.dalpha1,
                                                 inp.dalpha2, self.board.half_wheelbase_m)
             kin.du, kin.da, kin.db = out[3], da, db
+            kin.dalpha1, kin.dalpha2 = inp.dalpha1, inp.dalpha2
             kin.force, kin.torque = inp.force, inp.torque
-            out[3] += sum(e.generalized_force(kin) for e in self.slip) / (m_eff + m_add)
+            q_slip = sum(e.generalized_force(kin, self.creep_min_speed_mps)
+                         if isinstance(e, LateralCreep) else e.generalized_force(kin)
+                         for e in self.slip)
+            out[3] += q_slip / (m_eff + m_add)
         return out
 
 
@@ -477,20 +585,24 @@ class Identifier:
         du, da1, da2 = (derivative(x, self.dt_frame, smooth) for x in masked)
         _, _, da, db = no_slip_coefficients(kin.alpha1, kin.alpha2, da1, da2, self.d)
         return {n: np.nan_to_num(np.where(self.valid, x, 0.0))
-                for n, x in (('du', du), ('da', da), ('db', db))}
+                for n, x in (('du', du), ('da', da), ('db', db), ('dalpha1', da1),
+                             ('dalpha2', da2))}
 
-    def slip_column(self, prep: Prepared, torque_amplitude: float, dt: float) -> np.ndarray:
-        """Whitened work of ``cornering_compliance`` per unit compliance (rad/N), J per rad/N:
-        ``-integral sum |s_i| N_i^2 dt``, the lateral forces with ``T = T_A sin(...)``."""
+    def slip_column(self, prep: Prepared, torque_amplitude: float, dt: float,
+                    name: str = 'compliance_rad_per_N') -> np.ndarray:
+        """Whitened work of a slip effect per unit of its compliance ``name``
+        (:data:`SLIP_POWER`): ``-integral sum |s_i| N_i^2 dt`` (J per rad/N) for
+        ``cornering_compliance``, ``-integral sum N_i^2 dt`` (J per m/(N s)) for
+        ``lateral_creep``; the lateral forces with ``T = T_A sin(...)``."""
         kin, t = prep.kin, self.t
         ok = np.isfinite(self.force)
         f_true = np.interp(t + dt, t[ok], self.force[ok])
-        s = self.sines.inputs
-        torque = torque_amplitude * np.sin(2 * np.pi * s.f_hz * (t + dt) + s.phiF_rad)
+        torque = torque_amplitude * self.torque_shape(t + dt)
         rates = replace(kin)
         rates.du, rates.da, rates.db = prep.rates['du'], prep.rates['da'], prep.rates['db']
+        rates.dalpha1, rates.dalpha2 = prep.rates['dalpha1'], prep.rates['dalpha2']
         rates.force, rates.torque = f_true, torque
-        power = np.where(self.valid, CorneringCompliance.slip_power_per_compliance(rates), 0.0)
+        power = np.where(self.valid, SLIP_POWER[name](rates), 0.0)
         return prep.whiten(-prep.windows.integrate(power))
 
     def _joint_u(self, obs: Observation, offset) -> list[np.ndarray]:
@@ -504,6 +616,13 @@ class Identifier:
             out.append(vel[:, 0] * c + vel[:, 1] * s)
         return out
 
+    def torque_shape(self, t) -> np.ndarray:
+        """``T / T_A`` at times ``t``: the force's sinusoid, times the release envelope if the
+        inputs were released (:class:`ReleasedSineInputs`)."""
+        s = self.sines.inputs
+        g, _ = s.envelope(t)
+        return np.sin(2 * np.pi * s.f_hz * np.asarray(t) + s.phiF_rad) * g
+
     def force_and_torque_columns(self, prep: Prepared, dt: float):
         """Whitened ``integral a F_true u dt`` and ``integral b sin(w (t + dt) + phi_F) u dt``.
 
@@ -513,30 +632,29 @@ class Identifier:
         kin, t = prep.kin, self.t
         ok = np.isfinite(self.force)
         f_true = np.interp(t + dt, t[ok], self.force[ok])
-        s = self.sines.inputs
-        shape = np.sin(2 * np.pi * s.f_hz * (t + dt) + s.phiF_rad)
+        shape = self.torque_shape(t + dt)
         w = prep.windows
         return (prep.whiten(w.integrate(kin.a * f_true * kin.u)),
                 prep.whiten(w.integrate(kin.b * shape * kin.u)))
 
     def _work(self, prep: Prepared, lin_names, lin_values, dt: float,
-              compliance: float = 0.0) -> np.ndarray:
+              slips: dict | None = None) -> np.ndarray:
         force_col, torque_col = self.force_and_torque_columns(prep, dt)
         r = prep.delta_energy - force_col
         for name, value in zip(lin_names, lin_values):
             r = r - value * (torque_col if name == 'T_A_Nm' else prep.columns[name])
-        if compliance:
-            r = r - compliance * self.slip_column(prep, lin_values[0], dt)
+        for name, value in (slips or {}).items():
+            if value:
+                r = r - value * self.slip_column(prep, lin_values[0], dt, name)
         return r
 
-    def _linear_solve(self, prep: Prepared, lin_names, dt: float, extra=None):
-        """Bounded linear least squares of the work residual; ``extra`` is an optional
-        nonnegative column appended (its coefficient last)."""
+    def _linear_solve(self, prep: Prepared, lin_names, dt: float, extra=()):
+        """Bounded linear least squares of the work residual; ``extra`` are optional
+        nonnegative columns appended (their coefficients last)."""
         force_col, torque_col = self.force_and_torque_columns(prep, dt)
         cols = [torque_col if n == 'T_A_Nm' else prep.columns[n] for n in lin_names]
         lower = [0.0 if n in NONNEGATIVE else -np.inf for n in lin_names]
-        if extra is not None:
-            cols, lower = cols + [extra], lower + [0.0]
+        cols, lower = cols + list(extra), lower + [0.0] * len(extra)
         sol = lsq_linear(np.stack(cols, 1), prep.delta_energy - force_col, bounds=(lower, np.inf))
         return sol.x, float(sol.cost * 2.0)
 
@@ -562,29 +680,33 @@ class Identifier:
             costs = [self._linear_solve(prep, lin_names, g)[1] for g in grid]
             dt = float(grid[int(np.argmin(costs))])
         lin0, _ = self._linear_solve(prep, lin_names, dt)
-        compliance0 = 0.0
-        if 'compliance_rad_per_N' in nonlin_names:
-            # seed: the slip column at the no-slip T_A, solved jointly with the linear parameters
-            both, _ = self._linear_solve(prep, lin_names, dt, self.slip_column(prep, lin0[0], dt))
-            lin0, compliance0 = both[:-1], float(both[-1])
+        slip_names = [n for n in nonlin_names if n in SLIP_POWER]
+        slip0 = {}
+        if slip_names:
+            # seed: the slip columns at the no-slip T_A, solved jointly with the linear parameters
+            both, _ = self._linear_solve(prep, lin_names, dt, [
+                self.slip_column(prep, lin0[0], dt, n) for n in slip_names])
+            lin0 = both[:len(lin_names)]
+            slip0 = dict(zip(slip_names, map(float, both[len(lin_names):])))
 
         def unpack(x):
             lin = x[:len(lin_names)]
             nl = dict(zip(nonlin_names, x[len(lin_names):]))
             return (lin, nl.get('dt_s', 0.0), (nl.get('offset_x_m', 0.0), nl.get('offset_y_m', 0.0)),
-                    nl.get('compliance_rad_per_N', 0.0))
+                    {n: nl[n] for n in slip_names})
 
         def fun(x):
-            lin, dt_x, off, comp = unpack(x)
+            lin, dt_x, off, slips = unpack(x)
             pr = self.prepare(off)
-            return np.concatenate([self._work(pr, lin_names, lin, dt_x, comp), pr.kinematic])
+            return np.concatenate([self._work(pr, lin_names, lin, dt_x, slips), pr.kinematic])
 
         bound = {'dt_s': (-p.max_time_offset_s, p.max_time_offset_s),
                  'offset_x_m': (-p.max_marker_offset_m, p.max_marker_offset_m),
                  'offset_y_m': (-p.max_marker_offset_m, p.max_marker_offset_m),
-                 'compliance_rad_per_N': (0.0, p.max_cornering_compliance_rad_per_n)}
-        start = {'dt_s': dt, 'offset_x_m': offset[0], 'offset_y_m': offset[1],
-                 'compliance_rad_per_N': compliance0}
+                 'compliance_rad_per_N': (0.0, p.max_cornering_compliance_rad_per_n),
+                 'k_creep_m_per_Ns': (0.0, p.max_lateral_creep_m_per_ns),
+                 'tau_s': (0.0, p.max_contact_lag_s)}
+        start = {'dt_s': dt, 'offset_x_m': offset[0], 'offset_y_m': offset[1], **slip0}
         x0 = np.concatenate([lin0, [start[n] for n in nonlin_names]])
         lower = ([0.0 if n in NONNEGATIVE else -np.inf for n in lin_names]
                  + [bound[n][0] for n in nonlin_names])
@@ -602,12 +724,12 @@ class Identifier:
         names = lin_names + nonlin_names
         dof = max(1, len(r) - len(names))
         cov = np.linalg.pinv(jac.T @ jac) * float(r @ r) / dof
-        lin, dt_x, off, comp = unpack(x)
+        lin, dt_x, off, slips = unpack(x)
         pr = self.prepare(off)
         values = dict(zip(names, map(float, x)))
         sigma = {n: float(math.sqrt(max(cov[i, i], 0.0))) for i, n in enumerate(names)}
         return ModelFit(tuple(kinds), values, sigma, cov, names,
-                        self._work(pr, lin_names, lin, dt_x, comp), pr.kinematic, self.board)
+                        self._work(pr, lin_names, lin, dt_x, slips), pr.kinematic, self.board)
 
     def force_residual(self, fit: ModelFit) -> np.ndarray:
         """The generalized-force residual of ``fit`` at every frame (NaN where unusable), N."""
@@ -626,8 +748,7 @@ class Identifier:
         dt = fit.values.get('dt_s', 0.0)
         ok = np.isfinite(self.force)
         f_true = np.interp(self.t + dt, self.t[ok], self.force[ok])
-        s = self.sines.inputs
-        torque = fit.values['T_A_Nm'] * np.sin(2 * np.pi * s.f_hz * (self.t + dt) + s.phiF_rad)
+        torque = fit.values['T_A_Nm'] * self.torque_shape(self.t + dt)
         rates = replace(kin)
         rates.du, rates.dalpha1, rates.dalpha2 = du, da1, da2  # for inertial effects
         rates.da, rates.db, rates.force, rates.torque = da, db, f_true, torque  # lateral forces
@@ -667,9 +788,10 @@ class Identifier:
             s = replace(s, TA_Nm=float(torque))
         w = 2 * np.pi * s.f_hz
         shifted = replace(s, phi1_rad=s.phi1_rad + w * t0, phi2_rad=s.phi2_rad + w * t0,
-                          phiF_rad=s.phiF_rad + w * t0)
+                          phiF_rad=s.phiF_rad + w * t0, release_s=s.release_s - t0)
         u0 = self.initial_speed(i0) if initial_speed is None else initial_speed
-        model = InertialCasterBoard(self.board, fit.effects())
+        model = InertialCasterBoard(self.board, fit.effects(),
+                                    self.params.lateral_creep_min_speed_mps)
         substeps = max(1, math.ceil(self.dt_frame * 120.0 - 1e-9))  # Ito's step: <= 1/120 s
         step = self.dt_frame / substeps
         traj = model.simulate(shifted, obs.t[-1] - t0, step,
