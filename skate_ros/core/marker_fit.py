@@ -349,6 +349,7 @@ class MarkerFit:
         if result is None:
             return
         p, chi2, parts, N, step = result
+        yield
         try:
             cov = np.linalg.inv(N)
         except np.linalg.LinAlgError:
@@ -447,8 +448,32 @@ class MarkerFit:
 
 
 
+class _Grid:
+    """A uniform integration grid over a window and the frames' places on it."""
+
+    def __init__(self, t: np.ndarray, substeps: int):
+        t_s, t_e = float(t[0]), float(t[-1])
+        h = (t_e - t_s) / (len(t) - 1) / substeps
+        n_grid = int(math.ceil((t_e - t_s) / h - 1e-9)) + 1
+        self.t = t_s + h * np.arange(n_grid)
+        pos = np.clip((t - t_s) / h, 0.0, n_grid - 1 - 1e-9)
+        self.i0 = pos.astype(int)
+        self.i1 = np.minimum(self.i0 + 1, n_grid - 1)
+        self.w1 = pos - self.i0
+
+    def at(self, z: np.ndarray) -> np.ndarray:
+        """Grid values (..., n_grid) at the frame times (linear interpolation)."""
+        return z[..., self.i0] * (1.0 - self.w1) + z[..., self.i1] * self.w1
+
+
 class _Window:
-    """One window's data, grid and measurement model (the residual and its Jacobian)."""
+    """One window's data, grids and measurement model (the residual and its Jacobian).
+
+    The residual is evaluated on the fine grid (``substeps`` per frame), the Jacobian on the
+    frame grid: a Jacobian only steers the steps and sets the sigmas, and there the 1-substep
+    quadrature's error (~1e-4 relative, measured as 0.015 in chi^2/dof) does not matter,
+    while its cost is halved (measured: the Jacobian is most of a fit).
+    """
 
     def __init__(self, data: np.ndarray, substeps: int, board: BoardParams,
                  sig_m: float, sig_f: float):
@@ -458,13 +483,9 @@ class _Window:
         self.t_s, self.t_e = float(t[0]), float(t[-1])
         self.t_c = 0.5 * (self.t_s + self.t_e)
         self.frame_dt = (self.t_e - self.t_s) / (n - 1)
-        h = self.frame_dt / substeps
-        n_grid = int(math.ceil((self.t_e - self.t_s) / h - 1e-9)) + 1
-        self.grid = self.t_s + h * np.arange(n_grid)
-        pos = np.clip((t - self.t_s) / h, 0.0, n_grid - 1 - 1e-9)
-        self.i0 = pos.astype(int)
-        self.i1 = np.minimum(self.i0 + 1, n_grid - 1)
-        self.w1 = pos - self.i0
+        self.fine = _Grid(t, substeps)
+        self.coarse = _Grid(t, 1)
+        self.grid = self.fine.t
         meas, force = data[:, 1:7], data[:, 7]
         self.force = force
         self.meas = meas
@@ -521,14 +542,10 @@ class _Window:
         self._root0 = float(root[0])
         sw, cw = np.sin(w * tc), np.cos(w * tc)
         h = float(self.grid[1] - self.grid[0])
-        terms = self._at(cumulative_simpson_uniform(
+        terms = self.fine.at(cumulative_simpson_uniform(
             np.stack([a * sw, a * cw, b * sw, b * cw]) / root, h))
-        target = self._at(root) * speed
+        target = self.fine.at(root) * speed
         return terms, target, np.isfinite(target)
-
-    def _at(self, z: np.ndarray) -> np.ndarray:
-        """Grid values (..., n_grid) at the frame times (linear interpolation)."""
-        return z[..., self.i0] * (1.0 - self.w1) + z[..., self.i1] * self.w1
 
     def _model(self, xs, ys, hs, fs):
         """Weighted model of the observations from the board state at the frame times."""
@@ -547,16 +564,21 @@ class _Window:
     def chi2(self, p: np.ndarray):
         """chi^2 at ``p``: (total, (markers, force), the (4, grid) trajectory x y heading u)."""
         x, y, hd, u, fg = (z[0] for z in predict(self.board, p[:, None], self.grid, self.t_c))
-        r = self.y - self._model(self._at(x), self._at(y), self._at(hd), self._at(fg))
+        at = self.fine.at
+        r = self.y - self._model(at(x), at(y), at(hd), at(fg))
+        self.residual = r
         return (*self._chi2(r), np.stack([x, y, hd, u]))
 
     def linearise(self, p: np.ndarray):
         """Generator (yields between stages): returns ``(J, r, chi2, parts)``, the weighted
-        Jacobian (n_obs, 12) and residual at ``p``."""
-        values, deriv = yield from jacobian_stages(self.board, p, self.grid, self.t_c)
-        xs, ys, hs, _, fs = self._at(values)
-        dx, dy, dh, _, df = self._at(deriv)                        # (12, n) each
-        r = self.y - self._model(xs, ys, hs, fs)
+        Jacobian (n_obs, 12) and the residual and chi^2 at ``p`` (fine grid)."""
+        chi2, parts, _ = self.chi2(p)
+        r = self.residual
+        yield
+        values, deriv = yield from jacobian_stages(self.board, p, self.coarse.t, self.t_c)
+        yield
+        dx, dy, dh, _, df = self.coarse.at(deriv)                  # (12, n) each
+        hs = self.coarse.at(values[2])
         c, s = np.cos(hs), np.sin(hs)
         (b0, b1), by = self.bx, self.by
         jac = np.stack([dx, dy, dx - (s * b0 + c * by) * dh, dy + (c * b0 - s * by) * dh,
@@ -565,4 +587,4 @@ class _Window:
         J = jac[:, self.mmask].T / self.sig_m
         if self.n_force:
             J = np.vstack([J, df[:, self.fmask].T / self.sig_f])
-        return (J, r, *self._chi2(r))
+        return J, r, chi2, parts
