@@ -6,8 +6,13 @@
     trial: 5                     # Table 1 row of config/ito_board.yaml driving the inputs
     duration_s: 4.0              # length of the recorded session ("a few seconds", < 1 MB)
     settle_s: 0.3                # before t = 0: wheels settle into the ground, inputs off
+    # Coast-down after duration_s (mujoco-session --coast): the rider lets go, the casters return
+    # straight and F_N, T fade out (all four inputs times a raised cosine over release_ramp_s,
+    # about one stride), then the board rolls on its own for the rest of coast_s.
+    coast_s: 0.0
+    release_ramp_s: 0.3
     rate_hz: 120.0               # mocap frame rate (Ito 2.3: 120 fps)
-    substeps_per_frame: 10       # MuJoCo step = 1/(rate * substeps) = 0.833 ms (stable contacts)
+    substeps_per_frame: 40       # MuJoCo step = 1/(rate * substeps) = 0.208 ms (docs/MUJOCO.md: the book)
     geometry:
       wheel_radius_m: 0.035      # a 70 mm urethane caster wheel
       fork_drop_m: 0.04          # steering joint (board underside) to wheel axle, vertical
@@ -37,7 +42,7 @@
     steering:
       # PD servo with velocity feed-forward: kp as a position actuator, kv as a velocity actuator
       # fed with d(alpha)/dt (implicit in MuJoCo's implicitfast integrator).
-      kp_nm_per_rad: 50.0        # sqrt(kp/I_steer) * step = 0.5 < 1: explicit part stable
+      kp_nm_per_rad: 50.0        # sqrt(kp/I_steer) * step = 0.125 < 1: explicit part stable
       kv_nms_per_rad: 0.5
     recording:
       marker_heights_m: {board: 0.10, front: 0.18, rear: 0.18}  # deck marker; toe markers

@@ -11,7 +11,9 @@ HELP = ('simulate the caster board in MuJoCo, write the session (C3D, CSV or MCA
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--trial', type=int, help='Table 1 trial (1-5); default from the config')
-    p.add_argument('--duration', type=float, help='session length, s')
+    p.add_argument('--duration', type=float, help='session length with the inputs on, s')
+    p.add_argument('--coast', type=float,
+                   help='then let go for this long (casters straight, no F_N, T), s')
     p.add_argument('--out', help='session file: .c3d, .csv, .mcap or a bag directory name')
     p.add_argument('--config', default='mujoco_board.yaml',
                    help='MuJoCo board parameters (config/mujoco_board.yaml)')
@@ -25,22 +27,23 @@ def run(args: argparse.Namespace) -> int:
     from ..mujoco_board.compare import ablations, compare
     from ..mujoco_board.model import MujocoBoardParams
     from ..mujoco_board.record import contact_summary, write_outputs
-    from ..mujoco_board.run import simulate
+    from ..mujoco_board.run import session_inputs, simulate
 
-    overrides = {k: v for k, v in (('trial', args.trial), ('duration_s', args.duration))
-                 if v is not None}
+    overrides = {k: v for k, v in (('trial', args.trial), ('duration_s', args.duration),
+                                   ('coast_s', args.coast)) if v is not None}
     params = MujocoBoardParams.from_config(args.config, **overrides)
     board = BoardParams.from_config()
-    inputs = SineInputs.from_trial(params.trial)
-    result = simulate(board, params, inputs)
+    table_row = SineInputs.from_trial(params.trial)
+    inputs, duration = session_inputs(params, table_row)
+    result = simulate(board, params, inputs, duration)
     report = {'trial': params.trial, 'comparison': compare(result, board, params, inputs).table(),
               'contact_summary': contact_summary(result), 'energy_J': result.ledger}
     if args.out:
-        session_path, truth_path = write_outputs(result, board, params, args.out, inputs,
+        session_path, truth_path = write_outputs(result, board, params, args.out, table_row,
                                                  params.trial)
         report['written'] = [str(session_path), str(truth_path)]
     if args.ablations:
-        report['ablations'] = ablations(board, params, inputs)
+        report['ablations'] = ablations(board, params, inputs, duration)
     if args.json:
         print(json.dumps(report, indent=1))
         return 0

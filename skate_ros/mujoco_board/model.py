@@ -96,6 +96,8 @@ class MujocoBoardParams:
     settle_s: float
     rate_hz: float
     substeps_per_frame: int
+    coast_s: float
+    release_ramp_s: float
     geometry: Geometry
     inertia: Inertia
     contact: Contact
@@ -103,7 +105,8 @@ class MujocoBoardParams:
     recording: Recording
 
     _TOP = {'trial': 'int>0', 'duration_s': 'positive', 'settle_s': 'nonnegative',
-            'rate_hz': 'positive', 'substeps_per_frame': 'int>0'}
+            'rate_hz': 'positive', 'substeps_per_frame': 'int>0', 'coast_s': 'nonnegative',
+            'release_ramp_s': 'positive'}
 
     @property
     def timestep_s(self) -> float:

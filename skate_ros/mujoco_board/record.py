@@ -97,6 +97,9 @@ def truth_dict(run: MujocoRun, board: BoardParams, params: MujocoBoardParams,
     return _num({
         'source': 'skate_ros.mujoco_board (MuJoCo); markers = board, front, rear sites',
         'table1_row': inputs.table_row() if inputs is not None else None,
+        # the coast-down (run.ReleasedInputs): inputs released at release_s, faded over ramp_s
+        'release': ({'release_s': params.duration_s, 'ramp_s': params.release_ramp_s,
+                     'coast_s': params.coast_s} if params.coast_s > 0 else None),
         'board': {'mass_kg': board.mass_kg, 'length_m': board.length_m,
                   'width_m': board.width_m, 'half_wheelbase_m': board.half_wheelbase_m,
                   'yaw_inertia_kgm2': board.inertia_kgm2,

@@ -40,6 +40,41 @@ class ConstantInputs:
                            torque=self.torque_nm * one)
 
 
+@dataclass(frozen=True)
+class ReleasedInputs:
+    """A rider who lets go at ``release_s``: every input (both steering angles, F_N, T) times a
+    raised cosine falling from 1 to 0 over ``ramp_s``, so the casters return straight and the
+    forces fade out smoothly; after that the board coasts. The steering rates include the
+    envelope's own derivative."""
+
+    inputs: Callable[[Any], InputSample]
+    release_s: float
+    ramp_s: float
+
+    def envelope(self, t):
+        x = np.clip((np.asarray(t, dtype=float) - self.release_s) / self.ramp_s, 0.0, 1.0)
+        inside = (x > 0.0) & (x < 1.0)
+        return (0.5 * (1.0 + np.cos(np.pi * x)),
+                np.where(inside, -0.5 * np.pi / self.ramp_s * np.sin(np.pi * x), 0.0))
+
+    def __call__(self, t) -> InputSample:
+        s = self.inputs(t)
+        g, dg = self.envelope(t)
+        return InputSample(alpha1=s.alpha1 * g, alpha2=s.alpha2 * g,
+                           dalpha1=s.dalpha1 * g + s.alpha1 * dg,
+                           dalpha2=s.dalpha2 * g + s.alpha2 * dg,
+                           force=s.force * g, torque=s.torque * g)
+
+
+def session_inputs(params: 'MujocoBoardParams', inputs):
+    """(inputs, total duration): with ``params.coast_s > 0`` the inputs are released at
+    ``duration_s`` and the session runs ``coast_s`` longer."""
+    if params.coast_s <= 0.0:
+        return inputs, params.duration_s
+    return (ReleasedInputs(inputs, params.duration_s, params.release_ramp_s),
+            params.duration_s + params.coast_s)
+
+
 @dataclass
 class MujocoRun:
     """What the MuJoCo board did, at the mocap frame times (arrays have N rows).

@@ -8,7 +8,7 @@ import pytest
 
 from skate_ros.core.caster import SineInputs
 from skate_ros.mujoco_board.model import GRAVITY_MPS2, mass_budget
-from skate_ros.mujoco_board.run import ConstantInputs, simulate
+from skate_ros.mujoco_board.run import ConstantInputs, ReleasedInputs, simulate
 
 MIN_ROLL_SPEED_MPS = 0.2  # slip angles are only defined while a wheel rolls
 
@@ -33,8 +33,9 @@ def test_trial5_rolls_without_blowing_up(trial5):
     _check_sane_run(run, min_travel_m=2.0)  # reduced model: 4.9 m in 4 s
     ledger = run.ledger
     # Energy book: input work - change of energy = what the constraints dissipated. The rest
-    # is the integrator's O(dt) bookkeeping error: measured 0.42 J of 3.98 J at 10 substeps,
-    # halving with each halving of the step; 20% bounds it.
+    # is the integrator's O(dt) bookkeeping error: on 10 s of trial 5 it measured 6.07, 2.84,
+    # 1.37, 0.68 J at 10, 20, 40, 80 substeps (docs/MUJOCO.md); at the configured 40, 0.10 J of
+    # 4.44 J over these 4 s. 20 % bounds it (10 substeps would still pass: 0.42 of 3.98 J).
     assert ledger['dissipated_total_J'] > 0
     assert abs(ledger['book_closure_J']) < 0.2 * ledger['dissipated_total_J']
 
@@ -84,3 +85,53 @@ def test_fixed_casters_circle_with_the_no_slip_radius(board, params):
     assert slip < math.radians(0.5)
     tolerance = d / math.sin(alpha) ** 2 * slip
     assert abs(radius - d / math.tan(alpha)) < tolerance
+
+
+def test_released_inputs_fade_out_with_consistent_rates():
+    """The coast-down's inputs: Ito's sinusoids times a raised cosine from 1 to 0 over the ramp;
+    the steering rates are the time derivatives of the angles (product rule)."""
+    inputs = ReleasedInputs(SineInputs.from_trial(5), release_s=1.0, ramp_s=0.3)
+    t = np.arange(0.0, 2.0, 1e-4)
+    inp = inputs(t)
+    plain = SineInputs.from_trial(5)(t)
+    before, after = t < 1.0, t > 1.3
+    assert np.array_equal(inp.alpha1[before], plain.alpha1[before])
+    for x in (inp.alpha1, inp.alpha2, inp.dalpha1, inp.force, inp.torque):
+        assert np.all(x[after] == 0.0)
+    # central differences at h = 0.1 ms: ~1e-5 rad/s on the smooth parts; at the ramp's ends
+    # the envelope's curvature jumps by pi^2 / (2 ramp^2) = 55 /s^2, times A ~ 0.4 rad, which
+    # a central difference turns into ~h * 22 / 4 = 5e-4 rad/s (2e-4 measured). 1e-3 bounds it
+    # and still catches a missing envelope-rate term (A pi / (2 ramp) ~ 2 rad/s).
+    for angle, rate in ((inp.alpha1, inp.dalpha1), (inp.alpha2, inp.dalpha2)):
+        numeric = np.gradient(angle, t)
+        assert np.max(np.abs(numeric[1:-1] - rate[1:-1])) < 1e-3
+
+
+def test_committed_coast_down_decelerates_by_axle_friction_only(board, params):
+    """test/data/mujoco/trial5_coast: 10 s of trial 5, then the inputs released over 0.3 s and
+    3 s of coasting. After the release the casters are straight and nothing pushes: the board
+    decelerates by the axle friction alone (as in the straight push), with no lateral slip."""
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / 'data' / 'mujoco' / 'trial5_coast.truth.json'
+    truth = json.loads(path.read_text())
+    s = {k: np.asarray(v, dtype=float) for k, v in truth['series'].items()}
+    rel = truth['release']
+    # from 0.1 s after the ramp: the steering servo's last 0.2 mrad settle in ~60 ms (measured)
+    coast = s['t_s'] >= rel['release_s'] + rel['ramp_s'] + 0.1
+    assert s['t_s'][coast][-1] - s['t_s'][coast][0] > 2.5  # 2.6 s of coasting
+    # zero up to float rounding (cos(pi) = -1 + 1e-16 at the ramp's end)
+    assert np.abs(s['F_N'][coast]).max() < 1e-9 and np.abs(s['T_Nm'][coast]).max() < 1e-9
+    # the servos hold 0 rad (< 1e-9 rad from 0.1 s after the ramp, measured) and nothing pushes
+    # sideways: the lateral slip decays from 2e-9 m/s to 1e-16 (driven: ~20 mm/s rms); 1e-6
+    for wheel in ('front', 'rear'):
+        assert np.abs(s[f'alpha_{wheel}_rad'][coast]).max() < 1e-6
+        assert np.abs(s[f'slip_lat_{wheel}_mps'][coast]).max() < 1e-6
+    slope = np.polyfit(s['t_s'][coast], s['u_mps'][coast], 1)[0]
+    budget = mass_budget(board, params)
+    r = params.geometry.wheel_radius_m
+    expected = (params.contact.rolling_resistance * board.mass_kg * GRAVITY_MPS2
+                / (board.mass_kg + 2 * budget.wheel_inertia_kgm2[1] / r ** 2))
+    # measured 0.04779 vs 0.04762 m/s^2 (0.4 %); 3 % as for the straight push
+    assert -slope == pytest.approx(expected, rel=0.03)
