@@ -98,6 +98,9 @@
       # Not used while the EKF's frequency is more than this many of its sigmas from the fit's:
       # the fit's window ended up to ~0.3 s ago, and a cadence change shows in the EKF first.
       max_ekf_disagreement: 4.0
+      # sd of the EKF's frequency over the window above this: the cadence moved inside it (a
+      # drift: one sinusoid would lag by fdot T / 2); as window_fit.fit_max_frequency_spread_hz
+      max_frequency_spread_hz: 0.01
     paper:
       fft_pad_factor: 1                    # 1 = the plain periodogram of the session
       bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)

@@ -47,8 +47,9 @@ from .params import from_mapping, load_ros_parameters, spec
 
 TWO_PI = 2.0 * math.pi
 N_PARAMS = 12
-# sample columns: t, centre xy, front xy, rear xy, F_N, EKF x y heading u, toe offset xy
-COLUMNS = 14
+# sample columns: t, centre xy, front xy, rear xy, F_N, EKF x y heading u, toe offset xy,
+# EKF frequency
+COLUMNS = 15
 COMPLEX_STEP = 1e-30        # any tiny h: no subtraction, so no round-off
 
 
@@ -68,6 +69,7 @@ class MarkerFitParams:
     max_chi2_ratio: float = field(metadata=spec('', 'positive'))
     max_step_sigma: float = field(metadata=spec('', 'positive'))
     max_ekf_disagreement: float = field(metadata=spec('', 'positive'))
+    max_frequency_spread_hz: float = field(metadata=spec('Hz', 'positive'))
 
     @classmethod
     def from_config(cls, path: str = 'estimator.yaml', **overrides) -> 'MarkerFitParams':
@@ -268,15 +270,17 @@ class MarkerFit:
         self.solution: MarkerFitSolution | None = None
         self._job = None
 
-    def push(self, t: float, markers: np.ndarray, force: float, ekf_state, offset) -> bool:
+    def push(self, t: float, markers: np.ndarray, force: float, ekf_state, offset,
+             ekf_frequency_hz: float) -> bool:
         """Store one frame (NaN markers or force are left out of the fit); True when a fit is due.
 
         Args:
             t: s since t = 0. markers: (3, 2) centre, front, rear (NaN rows if absent).
             force: F_N, N (NaN if absent). ekf_state: the EKF's (x, y, heading, u) now (the
             cold start's guess). offset: the toe-marker offset (board frame, m).
+            ekf_frequency_hz: the EKF's frequency now (the window's stationarity check).
         """
-        row = [t, *markers.ravel().tolist(), force, *ekf_state, *offset]
+        row = [t, *markers.ravel().tolist(), force, *ekf_state, *offset, ekf_frequency_hz]
         h = self._head
         self._buf[h] = row
         self._buf[h + self._cap] = row
@@ -369,8 +373,14 @@ class MarkerFit:
         length = w.t_e - w.t_s
         span_ok = (length >= self.p.min_window_s - 1.5 * w.frame_dt
                    and w.n_centre >= self.p.min_fill * length / w.frame_dt)
+        # stationarity: the EKF's frequency must have stayed put over the window. Under a
+        # drift one sinusoid fits a small-amplitude window well enough for chi^2 (measured:
+        # trials 3 and 4 at 0.05 Hz/s passed it) but lags by fdot T / 2 (30 mHz, measured);
+        # the same check as the window fit's
+        spread = float(np.std(data[:, 14]))
         valid = bool(span_ok and converged and ratio_m <= self.p.max_chi2_ratio
-                     and ratio_f <= self.p.max_chi2_ratio)
+                     and ratio_f <= self.p.max_chi2_ratio
+                     and spread <= self.p.max_frequency_spread_hz)
         # a window the model does not describe: the next one starts cold (from the guess),
         # not from this solution (it may sit in a wrong basin)
         fits = ratio_m <= self.p.max_chi2_ratio and ratio_f <= self.p.max_chi2_ratio
