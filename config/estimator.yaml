@@ -85,7 +85,7 @@
       max_samples: 1024                    # ring buffer: fit_window_s x the highest frame rate
       min_fill: 0.8                        # fraction of the window's frames with the centre marker
       cold_iterations: 6                   # Gauss-Newton steps at most from the guess
-      warm_iterations: 3                   # ... from the previous window's solution (usually 1)
+      warm_iterations: 4                   # ... from the previous window's solution (usually 1)
       stop_step_sigma: 0.1                 # stop once a step is below 0.1 sigma everywhere
       damping: 0.0                         # Levenberg damping (x diag of J^T J): none (Gauss-Newton)
                                            # until a step fails, then 1e-3 and up by 10x per failure
@@ -98,9 +98,15 @@
       # Not used while the EKF's frequency is more than this many of its sigmas from the fit's:
       # the fit's window ended up to ~0.3 s ago, and a cadence change shows in the EKF first.
       max_ekf_disagreement: 4.0
-      # sd of the EKF's frequency over the window above this: the cadence moved inside it (a
-      # drift: one sinusoid would lag by fdot T / 2); as window_fit.fit_max_frequency_spread_hz
+      # Score test for a frequency rate in the window (chi^2(1) at a constant cadence) above
+      # this: the cadence drifts and one sinusoid would lag by fdot T / 2. 10.8 = the 0.1 %
+      # tail; a 0.05 Hz/s drift scores in the thousands.
+      max_drift_chi2: 10.8
+      # sd of the EKF's frequency over the window above this (as window_fit's check): the
+      # cadence moved. Applied from settle_s after a (re)start: before, the EKF's own
+      # frequency is still settling (measured: its spread exceeded 10 mHz up to 3.5 s in).
       max_frequency_spread_hz: 0.01
+      settle_s: 4.0
     paper:
       fft_pad_factor: 1                    # 1 = the plain periodogram of the session
       bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)

@@ -87,7 +87,8 @@ class OnlineEstimator:
     def _new_marker_fit(self) -> MarkerFit:
         p = self.params
         return MarkerFit(self.marker_fit_params, self.board, p.fit_window_s, p.marker_noise_m,
-                         p.force_noise_n, p.frequency_min_hz, p.frequency_max_hz)
+                         p.force_noise_n, p.frequency_min_hz, p.frequency_max_hz,
+                         fit_offset=p.toe_marker_offset_sigma_m > 0)
 
     def reset(self) -> None:
         """Forget everything: the next usable frame starts a new session."""
@@ -270,7 +271,8 @@ class OnlineEstimator:
         if mfit is not None:
             diagnostics.update({'marker_fit_valid': bool(mfit.valid),
                                 'marker_fit_centre_s': mfit.centre_s,
-                                'marker_fit_chi2_ratio': mfit.chi2_ratio.tolist()})
+                                'marker_fit_chi2_ratio': mfit.chi2_ratio.tolist(),
+                                'marker_fit_drift_chi2': mfit.drift_chi2})
         return BoardEstimate(
             stamp_s=float(frame.stamp_s), frame_number=int(frame.frame_number),
             state=state, state_cov=state_cov,

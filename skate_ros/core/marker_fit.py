@@ -17,16 +17,17 @@ of ``grid_substeps`` points per frame interval by cumulative Simpson (scipy), ve
 time (a few dozen numpy calls per evaluation, no per-step loop), then read at the frame times
 by linear interpolation (error ~ x'' h^2 / 8, microns at 4 substeps).
 
-Parameters (12): ``f``, the phases ``theta_1, theta_2, theta_F`` at the window centre ``t_c``
-(uncorrelated there with ``f``), ``A1, A2, F_A, T_A``, and the board state ``x, y, heading, u``
-at the window's first sample (nuisance). The Jacobian comes from the complex step (Squire and
+Parameters (14): ``f``, the phases ``theta_1, theta_2, theta_F`` at the window centre ``t_c``
+(uncorrelated there with ``f``), ``A1, A2, F_A, T_A``, the board state ``x, y, heading, u``
+at the window's first sample and the toe-marker offset ``(ox, oy)`` (nuisance; held at the
+configured value when the estimator's offset is fixed). The Jacobian comes from the complex step (Squire and
 Trapp 1998): parameter j is perturbed by ``i h`` in column j, so one complex evaluation of 12
 columns gives the prediction (real part) and every derivative (imaginary part / h) to machine
 precision. Gauss-Newton with Levenberg damping, warm-started from the previous window.
 
 Measurement model: the centre marker at (x, y); each toe marker at its joint ``(+-d, 0)`` plus
-the toe-marker offset (the EKF's estimate, held fixed here) rotated by the heading; F_N when
-present. The window is the last ``window_s``, shorter after a (re)start or a detected change
+the toe-marker offset rotated by the heading; F_N when present. (With the offset held at the
+EKF's early estimate, the first windows after a start did not fit: chi^2/dof 1.15-1.3.) The window is the last ``window_s``, shorter after a (re)start or a detected change
 (from there it grows back; a fit needs ``min_window_s``). Validity: the window holds
 ``min_fill`` of its frames, the fit
 converged (last step below ``max_step_sigma`` of its own sigma) and the markers' reduced chi^2
@@ -46,7 +47,8 @@ from .errors import ParameterError
 from .params import from_mapping, load_ros_parameters, spec
 
 TWO_PI = 2.0 * math.pi
-N_PARAMS = 12
+N_DYN = 12                  # row (8) and board state at the window start (4)
+N_PARAMS = N_DYN + 2        # and the toe-marker offset (ox, oy), board frame
 # sample columns: t, centre xy, front xy, rear xy, F_N, EKF x y heading u, toe offset xy,
 # EKF frequency
 COLUMNS = 15
@@ -69,7 +71,9 @@ class MarkerFitParams:
     max_chi2_ratio: float = field(metadata=spec('', 'positive'))
     max_step_sigma: float = field(metadata=spec('', 'positive'))
     max_ekf_disagreement: float = field(metadata=spec('', 'positive'))
+    max_drift_chi2: float = field(metadata=spec('', 'positive'))
     max_frequency_spread_hz: float = field(metadata=spec('Hz', 'positive'))
+    settle_s: float = field(metadata=spec('s', 'nonnegative'))
 
     @classmethod
     def from_config(cls, path: str = 'estimator.yaml', **overrides) -> 'MarkerFitParams':
@@ -89,6 +93,7 @@ class MarkerFitSolution:
         sigma: (8,) their 1-sigma (phases at t = 0 carry ``2 pi t_c sigma_f``).
         centre_s, start_s: the window centre and first sample (s since t = 0).
         chi2_ratio: (2,) reduced chi^2 of the markers and of F_N (0 if no force in the window).
+        drift_chi2: the score test's statistic for a frequency rate (chi^2(1) if none).
         force_in_window: F_N samples entered the fit (else F_A from the dynamics alone).
         converged, valid: see the module docstring.
     """
@@ -98,6 +103,7 @@ class MarkerFitSolution:
     centre_s: float
     start_s: float
     chi2_ratio: np.ndarray
+    drift_chi2: float
     force_in_window: bool
     converged: bool
     valid: bool
@@ -163,13 +169,13 @@ def jacobian_stages(board: BoardParams, p: np.ndarray, t_grid: np.ndarray, t_cen
     complex step, whose complex transcendentals dominated (measured). Value and derivatives
     are integrated in one call per stage (calls, not flops, cost here).
     """
-    f, th1, th2, thf, A1, A2, fa, ta, x0, y0, h0, u0 = (float(v) for v in p)
+    f, th1, th2, thf, A1, A2, fa, ta, x0, y0, h0, u0 = (float(v) for v in p[:N_DYN])
     M, I, d = board.mass_kg, board.inertia_kgm2, board.half_wheelbase_m
     n = len(t_grid)
     w = TWO_PI * f
     tc = t_grid - t_centre
     h = float(t_grid[1] - t_grid[0])
-    z = np.zeros((N_PARAMS, n))
+    z = np.zeros((N_DYN, n))
     # the sinusoids: d arg/d f = 2 pi tc, d arg_k/d theta_k = 1
     arg1, arg2, argf = w * tc + th1, w * tc + th2, w * tc + thf
     s1, c1, s2, c2 = np.sin(arg1), np.cos(arg1), np.sin(arg2), np.cos(arg2)
@@ -207,7 +213,7 @@ def jacobian_stages(board: BoardParams, p: np.ndarray, t_grid: np.ndarray, t_cen
     yield
     c, s = np.cos(heading), np.sin(heading)
     ex, ey = c - a * s, s + a * c              # d(x, y)/dt over u
-    k = N_PARAMS + 1
+    k = N_DYN + 1
     rates = np.empty((2 * k, n))
     rates[0], rates[k] = u * ex, u * ey
     rates[1:k] = du * ex - u * (ey * dheading + da * s)
@@ -253,8 +259,9 @@ class MarkerFit:
 
     def __init__(self, params: MarkerFitParams, board: BoardParams, window_s: float,
                  marker_noise_m: float, force_noise_n: float,
-                 min_frequency_hz: float, max_frequency_hz: float):
+                 min_frequency_hz: float, max_frequency_hz: float, fit_offset: bool = True):
         self.p, self.board, self.window_s = params, board, window_s
+        self.fit_offset = fit_offset
         self.sig_m, self.sig_f = marker_noise_m, force_noise_n
         self.f_min, self.f_max = min_frequency_hz, max_frequency_hz
         self._cap = params.max_samples
@@ -287,7 +294,7 @@ class MarkerFit:
         self._head = (h + 1) % self._cap
         self._n = min(self._n + 1, self._cap)
         if self._first_t is None:
-            self._first_t = t
+            self._first_t = self._started_t = t
         self._frames += 1
         return self._frames >= self.p.fit_every_frames
 
@@ -352,7 +359,7 @@ class MarkerFit:
             result = yield from self._gauss_newton(w, p, self.p.cold_iterations)
         if result is None:
             return
-        p, chi2, parts, N, step = result
+        p, chi2, parts, N, step, J, r = result
         yield
         try:
             cov = np.linalg.inv(N)
@@ -373,13 +380,25 @@ class MarkerFit:
         length = w.t_e - w.t_s
         span_ok = (length >= self.p.min_window_s - 1.5 * w.frame_dt
                    and w.n_centre >= self.p.min_fill * length / w.frame_dt)
-        # stationarity: the EKF's frequency must have stayed put over the window. Under a
+        # stationarity: a score (Lagrange-multiplier) test for a frequency rate, i.e. the
+        # residual's correlation with the chirp direction d(model)/df * tc / 2, taken
+        # orthogonal to the fitted directions: chi^2(1) at a constant frequency. Under a
         # drift one sinusoid fits a small-amplitude window well enough for chi^2 (measured:
-        # trials 3 and 4 at 0.05 Hz/s passed it) but lags by fdot T / 2 (30 mHz, measured);
-        # the same check as the window fit's
-        spread = float(np.std(data[:, 14]))
+        # trials 3 and 4 at 0.05 Hz/s passed it) but lags by fdot T / 2 (30 mHz, measured).
+        # (The EKF's frequency spread, the window fit's check, also moves while the EKF is
+        # still settling: measured up to 3.5 s after a start.)
+        chirp = J[:, 0] * (0.5 * w.tc_rows)
+        across = chirp - J @ np.linalg.lstsq(N, J.T @ chirp, rcond=None)[0]
+        r = w.residual                      # at the solution (the last chi^2 evaluated)
+        drift_chi2 = float((across @ r) ** 2 / max(float(across @ across), 1e-300))
+        # and, once the EKF has settled (settle_s after the (re)start), its frequency must
+        # have stayed put: after a step the window restarts short, and a short window hides
+        # a drift from the score test (measured: 1.2-1.4 s windows at 0.05 Hz/s scored 0.4-2)
+        settled = data[:, 0] >= self._started_t + self.p.settle_s
+        spread = float(np.std(data[settled, 14])) if settled.sum() > 1 else 0.0
         valid = bool(span_ok and converged and ratio_m <= self.p.max_chi2_ratio
                      and ratio_f <= self.p.max_chi2_ratio
+                     and drift_chi2 <= self.p.max_drift_chi2
                      and spread <= self.p.max_frequency_spread_hz)
         # a window the model does not describe: the next one starts cold (from the guess),
         # not from this solution (it may sit in a wrong basin)
@@ -392,7 +411,8 @@ class MarkerFit:
             self._first_t = w.t_e - self.p.min_window_s
         self.solution = MarkerFitSolution(
             row=row, sigma=sigma, centre_s=w.t_c, start_s=w.t_s,
-            chi2_ratio=np.array([ratio_m, ratio_f]), force_in_window=w.n_force > 0,
+            chi2_ratio=np.array([ratio_m, ratio_f]), drift_chi2=drift_chi2,
+            force_in_window=w.n_force > 0,
             converged=converged, valid=valid)
 
     def _gauss_newton(self, w: '_Window', p: np.ndarray, iterations: int):
@@ -407,6 +427,8 @@ class MarkerFit:
             J, r, chi2, parts = yield from w.linearise(p)
             N = J.T @ J
             g = J.T @ r
+            if not self.fit_offset:                 # a configured offset: held (a stiff prior)
+                N[N_DYN:, N_DYN:] += np.eye(2) * 1e6 * np.trace(N)
             if not np.all(np.isfinite(N)):
                 return None
             while True:
@@ -431,7 +453,7 @@ class MarkerFit:
             sd = np.sqrt(np.maximum(np.diag(np.linalg.pinv(N)), 1e-300))
             if used <= self.p.damping and np.max(np.abs(step) / sd) <= self.p.stop_step_sigma:
                 break
-        return (p, chi2, parts, N, step) if step is not None else None
+        return (p, chi2, parts, N, step, J, r) if step is not None else None
 
     def _initial_guess(self, data, guess_row, t_s: float, t_c: float):
         """``(12 parameters, cold)`` for this window (None: no guess): from the previous
@@ -443,6 +465,8 @@ class MarkerFit:
                 p = p_old.copy()
                 p[1:4] = p_old[1:4] + TWO_PI * p_old[0] * (t_c - old_centre)   # new centre
                 p[8:12] = [float(np.interp(t_s, grid, z)) for z in traj]
+                if not self.fit_offset:
+                    p[N_DYN:] = data[-1, 12:14]
                 return p, False
         if guess_row is None or not np.all(np.isfinite(guess_row)):
             return None
@@ -454,6 +478,7 @@ class MarkerFit:
         p[:8] = g
         p[1:4] = g[1:4] + TWO_PI * g[0] * t_c          # phases at t = 0 -> at the centre
         p[8:12] = state
+        p[N_DYN:] = data[-1, 12:14]                    # the EKF's toe-marker offset
         return p, True
 
 
@@ -500,6 +525,11 @@ class _Window:
         self.force = force
         self.meas = meas
         self.tc_frames = t - self.t_c
+        # each observation's time from the centre, in the order of the residual
+        self.tc_rows = np.concatenate(
+            [np.repeat(self.tc_frames[:, None], 6, axis=1)[np.isfinite(meas)],
+             self.tc_frames[np.isfinite(force)] if np.isfinite(force).sum() >= 2 * N_PARAMS
+             else []])
         self.mmask = np.isfinite(meas)
         self.fmask = np.isfinite(force)
         self.n_markers = int(self.mmask.sum())
@@ -510,10 +540,7 @@ class _Window:
         self.y = np.concatenate([meas[self.mmask] / sig_m,
                                  force[self.fmask] / sig_f if self.n_force else []])
         self.sig_m, self.sig_f = sig_m, sig_f
-        offset = data[-1, 12:14]
-        d = board.half_wheelbase_m
-        self.bx = (d + offset[0], -d + offset[0])
-        self.by = float(offset[1])
+        self.d = board.half_wheelbase_m
 
     def inputs_from_speed(self, p: np.ndarray, speed: np.ndarray) -> np.ndarray:
         """``p`` with phi_F, F_A, T_A and u at the start solved from a speed series (the
@@ -557,12 +584,15 @@ class _Window:
         target = self.fine.at(root) * speed
         return terms, target, np.isfinite(target)
 
-    def _model(self, xs, ys, hs, fs):
-        """Weighted model of the observations from the board state at the frame times."""
+    def _model(self, xs, ys, hs, fs, offset):
+        """Weighted model of the observations from the board state at the frame times: the
+        centre marker at (x, y), each toe marker at its joint (+-d, 0) plus ``offset``
+        (board frame) rotated by the heading."""
         c, s = np.cos(hs), np.sin(hs)
-        (b0, b1), by = self.bx, self.by
-        model = np.stack([xs, ys, xs + c * b0 - s * by, ys + s * b0 + c * by,
-                          xs + c * b1 - s * by, ys + s * b1 + c * by], axis=-1)   # (n, 6)
+        ox, oy = offset
+        b0, b1 = self.d + ox, -self.d + ox
+        model = np.stack([xs, ys, xs + c * b0 - s * oy, ys + s * b0 + c * oy,
+                          xs + c * b1 - s * oy, ys + s * b1 + c * oy], axis=-1)   # (n, 6)
         out = model[self.mmask] / self.sig_m
         return np.concatenate([out, fs[self.fmask] / self.sig_f]) if self.n_force else out
 
@@ -575,7 +605,7 @@ class _Window:
         """chi^2 at ``p``: (total, (markers, force), the (4, grid) trajectory x y heading u)."""
         x, y, hd, u, fg = (z[0] for z in predict(self.board, p[:, None], self.grid, self.t_c))
         at = self.fine.at
-        r = self.y - self._model(at(x), at(y), at(hd), at(fg))
+        r = self.y - self._model(at(x), at(y), at(hd), at(fg), p[N_DYN:])
         self.residual = r
         return (*self._chi2(r), np.stack([x, y, hd, u]))
 
@@ -590,11 +620,19 @@ class _Window:
         dx, dy, dh, _, df = self.coarse.at(deriv)                  # (12, n) each
         hs = self.coarse.at(values[2])
         c, s = np.cos(hs), np.sin(hs)
-        (b0, b1), by = self.bx, self.by
-        jac = np.stack([dx, dy, dx - (s * b0 + c * by) * dh, dy + (c * b0 - s * by) * dh,
-                        dx - (s * b1 + c * by) * dh, dy + (c * b1 - s * by) * dh],
-                       axis=-1)                                    # (12, n, 6)
+        ox, oy = p[N_DYN:]
+        b0, b1 = self.d + ox, -self.d + ox
+        zero = np.zeros_like(hs)
+        # d(toe)/d(ox, oy) = R(heading) e_x, R(heading) e_y
+        d_ox = np.stack([zero, zero, c, s, c, s], axis=-1)[None]
+        d_oy = np.stack([zero, zero, -s, c, -s, c], axis=-1)[None]
+        jac = np.concatenate([
+            np.stack([dx, dy, dx - (s * b0 + c * oy) * dh, dy + (c * b0 - s * oy) * dh,
+                      dx - (s * b1 + c * oy) * dh, dy + (c * b1 - s * oy) * dh], axis=-1),
+            d_ox, d_oy])                                           # (14, n, 6)
         J = jac[:, self.mmask].T / self.sig_m
         if self.n_force:
-            J = np.vstack([J, df[:, self.fmask].T / self.sig_f])
+            Jf = np.zeros((N_PARAMS, self.n_force))
+            Jf[:N_DYN] = df[:, self.fmask]
+            J = np.vstack([J, Jf.T / self.sig_f])
         return J, r, chi2, parts
