@@ -423,6 +423,24 @@ class ModelFit:
         return {n: v[n] for n in names}, {n: s[n] for n in names}
 
 
+def _forward_jacobian(fun, x, f0, lower, upper, rel_step: float = 1e-4) -> np.ndarray:
+    """Forward-difference Jacobian of ``fun`` at ``x``, each step inside the bounds. Step
+    ``rel_step * max(|x_j|, 1e-3 * width_j)`` (width: the bounded range, else 1): linear
+    parameters are exact for any step, the nonlinear ones are fitted to ~1e-4 relative."""
+    x = np.asarray(x, dtype=float)
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    width = np.where(np.isfinite(upper - lower), upper - lower, 1.0)
+    cols = []
+    for j in range(len(x)):
+        h = rel_step * max(abs(x[j]), 1e-3 * width[j])
+        if x[j] + h > upper[j]:
+            h = -h
+        step = x.copy()
+        step[j] += h
+        cols.append((fun(step) - f0) / h)
+    return np.stack(cols, 1)
+
+
 class InertialCasterBoard(CasterBoard):
     """:class:`CasterBoard` that also integrates inertial effects (``wheel_inertia``).
 
@@ -655,8 +673,13 @@ class Identifier:
         cols = [torque_col if n == 'T_A_Nm' else prep.columns[n] for n in lin_names]
         lower = [0.0 if n in NONNEGATIVE else -np.inf for n in lin_names]
         cols, lower = cols + list(extra), lower + [0.0] * len(extra)
-        sol = lsq_linear(np.stack(cols, 1), prep.delta_energy - force_col, bounds=(lower, np.inf))
-        return sol.x, float(sol.cost * 2.0)
+        # columns scaled to unit norm (the slip columns are ~1e4 times the others; bounds at 0
+        # and inf are scale-free), the solution scaled back
+        design = np.stack(cols, 1)
+        norm = np.linalg.norm(design, axis=0)
+        norm = np.where(norm > 0.0, norm, 1.0)
+        sol = lsq_linear(design / norm, prep.delta_energy - force_col, bounds=(lower, np.inf))
+        return sol.x / norm, float(sol.cost * 2.0)
 
     # ---- the fit ---------------------------------------------------------------------------
     def fit(self, kinds=()) -> ModelFit:
@@ -714,7 +737,10 @@ class Identifier:
         x0 = np.clip(x0, lower, upper)
         if nonlin_names:
             sol = least_squares(fun, x0, bounds=(lower, upper), x_scale='jac', diff_step=1e-4)
-            x, jac = sol.x, sol.jac
+            # The covariance needs the plain Jacobian: least_squares' own is scaled by the
+            # distance to the bounds (Coleman-Li), which zeroes the column of a parameter at its
+            # bound and would report it as known exactly.
+            x, jac = sol.x, _forward_jacobian(fun, sol.x, sol.fun, lower, upper)
         else:
             x = x0
             _, torque_col = self.force_and_torque_columns(prep, 0.0)

@@ -192,107 +192,137 @@ def test_json_contract_is_exact():
     json.dumps(out)  # plain types only
 
 
+MUJOCO = DATA.parent / 'mujoco'
 MUJOCO_TRUTH = {'f_c': 0.12,      # Crr M g / 2 per wheel (docs/MUJOCO.md)
                 'm_w_kg': 0.075}  # J / r^2 = 9.19e-5 kg m^2 / (0.035 m)^2 per wheel
+# The truth's own uncertainty as a contact_lag: the energy book leaves the integrator's O(dt)
+# share unbooked (1.37 J of 34.1 J contact friction on 10 s, 0.10 of 2.86 J on 4 s: ~4 %).
+LAG_TRUTH_REL = 0.04
+# Without wheel_inertia in the model, the axle friction decelerates M + 2 m_w with a force the
+# model gives M: the fitted f_c is lower by 2 m_w / (M + 2 m_w) = 3 %.
+COULOMB_WITHOUT_SPIN_REL = 0.03
 
 
 @lru_cache(maxsize=None)
-def mujoco_result():
+def mujoco_result(name: str):
     from skate_ros.formats import read_session
-    return analyze_session(read_session(DATA.parent / 'mujoco' / 'trial5.c3d'))
+    return analyze_session(read_session(MUJOCO / f'{name}.c3d'))
 
 
-def test_mujoco_session_pins_what_analyze_finds():
-    """The independent MuJoCo board (test/data/mujoco, docs/MUJOCO.md): its truth is dry axle
-    friction (f_c = 0.12 N per wheel), lateral creep slip of the soft contacts (the largest
-    energy sink, 2.1 J of 4.0 J) and wheel spin inertia (0.075 kg per wheel). The loop finds one
-    speed-dependent resistance (viscous, tied with aero): a stand-in for axle friction plus creep
-    (the library has no slip term). Pinned here, discussed in docs/ANALYSIS.md."""
-    res = mujoco_result()
-    out = res.to_json()
-    assert [e['kind'] for e in out['effects']] == ['rolling_resistance_viscous']
-    # measured 0.184 +- 0.011 N s/m on this file; pinned to 3 sigma
-    assert out['effects'][0]['parameters']['c_v'] == pytest.approx(0.184, abs=0.03)
-    assert out['error_after']['travel_rms_m'] <= 0.5 * out['error_before']['travel_rms_m']
-    assert out['unexplained'] is False
-    # wheel_inertia was a candidate in every round and never significant
-    assert all(not r['wheel_inertia']['significant'] for r in res.rounds)
-
-
-def test_mujoco_axle_friction_and_wheel_inertia_are_consistent_but_unresolved():
-    """Fitted jointly with the viscous stand-in, Coulomb and wheel inertia agree with MuJoCo's
-    truth within 2 sigma, but 4 s of trial 5 cannot resolve them: sigma(m_w) is about the
-    truth itself (the spin energy is 3 % of the board's and changes with it)."""
-    idf = mujoco_result().identifier
-    fit = idf.fit(('rolling_resistance_coulomb', 'rolling_resistance_viscous', 'wheel_inertia'))
-    for name, truth in MUJOCO_TRUTH.items():
-        assert abs(fit.values[name] - truth) <= 2.0 * fit.sigma[name], (name, fit.values[name])
-    # the honest disagreement: neither is resolved at 2 sigma from zero
-    assert fit.values['f_c'] < 2.0 * fit.sigma['f_c']
-    assert fit.sigma['m_w_kg'] > 0.5 * MUJOCO_TRUTH['m_w_kg']
-
-
-def mujoco_truth_compliance(name: str) -> float:
-    """MuJoCo's energy-equivalent cornering compliance 1/C_alpha, rad/N: the contact-friction
-    energy of the truth book over ``integral sum |s_i| N_i^2 dt``, with N_i from the reduced
-    model's equations on the true states (they match MuJoCo's contact forces, test_effects)."""
+def mujoco_truth_lag(name: str) -> float:
+    """MuJoCo's energy-equivalent contact lag, s: the contact-friction energy of the truth book
+    over ``integral sum N_i s_i Omega_i dt``, with N_i from the reduced model's equations on the
+    true states (they match MuJoCo's contact forces, test_effects) and Omega_i = omega +
+    dalpha_i/dt the wheels' true turning rates."""
     from skate_ros.core.caster import BoardParams, no_slip_coefficients
     from skate_ros.core.effects import lateral_wheel_forces
-    truth = json.loads((DATA.parent / 'mujoco' / f'{name}.truth.json').read_text())
+    truth = json.loads((MUJOCO / f'{name}.truth.json').read_text())
     s = {k: np.asarray(v, dtype=float) for k, v in truth['series'].items()}
     t, u = s['t_s'], s['u_mps']
     a1, a2 = s['alpha_front_rad'], s['alpha_rear_rad']
     dt = t[1] - t[0]
+    da1, da2 = np.gradient(a1, dt), np.gradient(a2, dt)
     board = BoardParams.from_config()
-    a, b, da, db = no_slip_coefficients(a1, a2, np.gradient(a1, dt), np.gradient(a2, dt),
-                                        board.half_wheelbase_m)
+    a, b, da, db = no_slip_coefficients(a1, a2, da1, da2, board.half_wheelbase_m)
     n1, n2 = lateral_wheel_forces(board, u, np.gradient(u, dt), a1, a2, a, b, da, db,
                                   s['F_N'], s['T_Nm'])
-    power = np.abs(u / np.cos(a1)) * n1 ** 2 + np.abs(u / np.cos(a2)) * n2 ** 2
+    omega = s['omega_radps']
+    power = (n1 * u / np.cos(a1) * (omega + da1) + n2 * u / np.cos(a2) * (omega + da2))
     return truth['energy_J']['contact_friction_dissipated_J'] / np.trapezoid(power, t)
 
 
-@lru_cache(maxsize=None)
-def mujoco_long_result():
-    from skate_ros.formats import read_session
-    return analyze_session(read_session(DATA.parent / 'mujoco' / 'trial5_10s.c3d'))
+def check_lag(value: float, sigma: float, name: str) -> None:
+    """The fitted lag against the truth: 3 sigma of the fit plus the truth's own 4 %."""
+    truth = mujoco_truth_lag(name)
+    assert abs(value - truth) <= 3.0 * sigma + LAG_TRUTH_REL * truth, (value, sigma, truth)
 
 
-def test_mujoco_long_session_pins_what_analyze_finds():
-    """10 s of trial 5 (speed 0 -> 3.7 m/s): the loop adds aero_drag then viscous, a
-    misattribution (MuJoCo has no drag): the creep slip grows with the lateral forces, which
-    grow with u^2, and the work residual prefers c_d |u|^3 to the cornering-stiffness law
-    (LR 1393 vs 1216; MuJoCo's creep is closer to a slip *velocity* than a slip angle
-    proportional to the force, docs/ANALYSIS.md). Pinned, with cornering_compliance
-    significant in round 1 but not the winner."""
-    res = mujoco_long_result()
+def test_mujoco_coast_down_session_finds_the_contact_lag_and_the_axle_friction():
+    """test/data/mujoco/trial5_coast (10 s of trial 5, inputs released, 3 s coasting): MuJoCo's
+    own extra effects are found, no air drag. The lateral slip of its soft contacts follows the
+    wheels' turning (velocity direction ~2 ms behind the heading: docs/MUJOCO.md), which is
+    contact_lag, and the axle's dry friction is rolling_resistance_coulomb within 3 % of
+    Crr M g / 2. The coast-down is what rejects drag: c_d |u|^3 would decelerate the coasting
+    board, which only the axle friction does."""
+    res = mujoco_result('trial5_coast')
     out = res.to_json()
-    assert [e['kind'] for e in out['effects']] == ['aero_drag', 'rolling_resistance_viscous']
+    effects = {e['kind']: e for e in out['effects']}
+    assert sorted(effects) == ['contact_lag', 'rolling_resistance_coulomb']
+    lag = effects['contact_lag']
+    check_lag(lag['parameters']['tau_s'], lag['uncertainty']['tau_s'], 'trial5_coast')
+    coulomb = effects['rolling_resistance_coulomb']
+    f_c, sigma = coulomb['parameters']['f_c'], coulomb['uncertainty']['f_c']
+    # measured 0.1191 +- 0.0016 N
+    assert abs(f_c - MUJOCO_TRUTH['f_c']) <= (3.0 * sigma
+                                              + COULOMB_WITHOUT_SPIN_REL * MUJOCO_TRUTH['f_c'])
     first = res.rounds[0]
-    assert first['cornering_compliance']['significant']
-    assert first['aero_drag']['delta_bic'] > first['cornering_compliance']['delta_bic']
-    # measured c_d 0.103 +- 0.0055 kg/m; pinned to 3 sigma
-    assert out['effects'][0]['parameters']['c_d'] == pytest.approx(0.103, abs=0.017)
+    # round 1 without the axle friction: the slip laws are within 2 of each other (cornering
+    # 925.8, lag 923.8, creep 916.5) and far above drag (353.4); the exchange step then puts
+    # contact_lag in once Coulomb is there (dBIC 154)
+    assert first['aero_drag']['lr'] < 0.5 * first['contact_lag']['lr']
+    assert {'in': 'contact_lag', 'out': 'cornering_compliance'}.items() <= res.swaps[0].items()
+    assert out['unexplained'] is False and out['residual_white_after'] is True
+    before, after = out['error_before'], out['error_after']
+    # measured travel 384 -> 39 mm, position 728 -> 57 mm, yaw 41.5 -> 3.0 mrad, force residual
+    # 1.66 -> 1.37 N
+    for key in ('travel_rms_m', 'position_rms_m', 'yaw_rms_rad'):
+        assert after[key] <= 0.2 * before[key], key
+    assert after['force_residual_rms_N'] < before['force_residual_rms_N']
+
+
+def test_mujoco_coast_down_release_is_found_in_the_inputs():
+    """The rider lets go at 10 s over 0.3 s (truth JSON); the sinusoid fit finds both from the
+    markers and the force (measured 10.002 s, 0.298 s; 1-sigma 3.6 and 6.9 ms: 5 sigma)."""
+    sines = mujoco_result('trial5_coast').identifier.sines
+    release = json.loads((MUJOCO / 'trial5_coast.truth.json').read_text())['release']
+    assert sines.inputs.release_s == pytest.approx(release['release_s'],
+                                                   abs=5 * sines.sigma['release_s'])
+    assert sines.inputs.ramp_s == pytest.approx(release['ramp_s'], abs=5 * sines.sigma['ramp_s'])
+
+
+def test_mujoco_wheel_inertia_is_not_found():
+    """Honest miss: fitted with the lag and the axle friction on the coast-down session, the
+    wheels' spin inertia comes out at its bound 0 (+- 0.024 kg) against MuJoCo's 0.075 kg,
+    3 sigma below; on 4 s it is unresolved (0 +- 0.071). Something in MuJoCo's power balance the
+    library lacks cancels the spin energy's signature (docs/ANALYSIS.md). Pinned."""
+    idf = mujoco_result('trial5_coast').identifier
+    fit = idf.fit(('contact_lag', 'rolling_resistance_coulomb', 'wheel_inertia'))
+    assert fit.values['m_w_kg'] < MUJOCO_TRUTH['m_w_kg'] - 2.0 * fit.sigma['m_w_kg']
+    short = mujoco_result('trial5').identifier.fit(
+        ('contact_lag', 'rolling_resistance_coulomb', 'wheel_inertia'))
+    assert short.sigma['m_w_kg'] > 0.5 * MUJOCO_TRUTH['m_w_kg']  # not resolved in 4 s
+
+
+def test_mujoco_long_session_finds_the_contact_lag_not_drag():
+    """10 s of trial 5 without the coast-down (speed 0 -> 3.6 m/s): contact_lag alone, its round-1
+    BIC 43 above aero_drag's (distinguishable: > 6); the axle friction is not significant
+    without a coast (LR 7.7; jointly f_c = 0.16 +- 0.05, consistent with 0.12 but unresolved)."""
+    res = mujoco_result('trial5_10s')
+    out = res.to_json()
+    assert [e['kind'] for e in out['effects']] == ['contact_lag']
+    lag = out['effects'][0]
+    check_lag(lag['parameters']['tau_s'], lag['uncertainty']['tau_s'], 'trial5_10s')
+    first = res.rounds[0]
+    assert first['contact_lag']['delta_bic'] - first['aero_drag']['delta_bic'] > 6.0
+    assert not res.rounds[1]['rolling_resistance_coulomb']['significant']
+    fit = res.identifier.fit(('contact_lag', 'rolling_resistance_coulomb'))
+    assert abs(fit.values['f_c'] - MUJOCO_TRUTH['f_c']) <= 2.0 * fit.sigma['f_c']
+    assert fit.values['f_c'] < 4.0 * fit.sigma['f_c']  # 3.1 sigma from 0: not resolved
+    # measured travel 322 -> 14 mm, position 453 -> 34 mm, yaw 33.9 -> 3.5 mrad
+    for key in ('travel_rms_m', 'position_rms_m', 'yaw_rms_rad'):
+        assert out['error_after'][key] <= 0.2 * out['error_before'][key], key
+
+
+def test_mujoco_short_session_cannot_tell_the_lag_from_speed_laws():
+    """4 s of trial 5 (speed < 2.4 m/s): one speed-dependent loss, and the loop says it cannot
+    tell which (contact_lag LR 166.6, viscous 165.7, aero 163.1: within 6 BIC). Fitted alone,
+    contact_lag still lands on MuJoCo's lag (2.04 +- 0.10 ms against 2.13)."""
+    res = mujoco_result('trial5')
+    out = res.to_json()
+    tie = {'contact_lag', 'rolling_resistance_viscous', 'aero_drag'}
+    assert len(out['effects']) == 1 and out['effects'][0]['kind'] in tie
+    assert any(tie <= set(group) for group in res.not_distinguishable)
+    fit = res.identifier.fit(('contact_lag',))
+    check_lag(fit.values['tau_s'], fit.sigma['tau_s'], 'trial5')
     assert out['error_after']['travel_rms_m'] <= 0.5 * out['error_before']['travel_rms_m']
-
-
-@pytest.mark.parametrize('name', ['trial5', 'trial5_10s'])
-def test_mujoco_cornering_compliance_matches_the_creep_energy(name):
-    """Fitted alone, cornering_compliance recovers MuJoCo's energy-equivalent C_alpha (3716 and
-    5858 N/rad on the 4 s and 10 s sessions; fitted 3925 and 6341: +6 %, +8 %). 20 %: the fit
-    also pays the axle and steering friction and the unbooked integrator loss the truth
-    ratio leaves out (1.4 J of 4.0 J in 4 s), and the truth itself moves by 58 % between the
-    sessions (the law is not exact), so only the right size is claimed. On the long session its
-    forward simulation beats the loop's aero + viscous model (position 17.5 vs 30.8 mm)."""
-    res = mujoco_result() if name == 'trial5' else mujoco_long_result()
-    idf = res.identifier
-    fit = idf.fit(('cornering_compliance',))
-    params, sigma = fit.effect_parameters('cornering_compliance')
-    truth = 1.0 / mujoco_truth_compliance(name)
-    assert params['C_alpha_N_per_rad'] == pytest.approx(truth, rel=0.2)
-    assert sigma['C_alpha_N_per_rad'] < 0.1 * params['C_alpha_N_per_rad']  # resolved
-    if name == 'trial5_10s':
-        from skate_ros.core.analysis import SelectionParams, _report
-        rep = _report(idf, fit, SelectionParams.from_config())
-        assert rep.errors['position_rms_m'] < res.after.errors['position_rms_m']
-        assert rep.errors['position_rms_m'] < 0.1 * res.before.errors['position_rms_m']
+    assert out['unexplained'] is False

@@ -84,3 +84,42 @@ def test_lateral_wheel_forces_match_the_mujoco_contact_forces():
         assert np.corrcoef(np.abs(model), contact)[0, 1] > 0.99
         assert np.sqrt(np.mean(model ** 2)) == pytest.approx(np.sqrt(np.mean(contact ** 2)),
                                                              rel=0.03)
+
+
+def _slip_kinematics():
+    """KIN plus the rates and inputs the slip effects need (arbitrary but consistent values)."""
+    from dataclasses import replace
+    kin = replace(KIN)
+    kin.du, kin.dalpha1, kin.dalpha2 = (RNG.uniform(-2.0, 2.0, N) for _ in range(3))
+    _, _, kin.da, kin.db = no_slip_coefficients(A1, A2, kin.dalpha1, kin.dalpha2,
+                                                BOARD.half_wheelbase_m)
+    kin.force, kin.torque = RNG.uniform(-40.0, 40.0, N), RNG.uniform(-5.0, 5.0, N)
+    return kin
+
+
+def test_slip_effects_dissipate_force_times_slip_velocity():
+    """lateral_creep and contact_lag: the generalized force times u is the lateral force at
+    each wheel times its slip velocity (k N_i, resp. tau s_i (omega + dalpha_i/dt)), with the
+    lateral forces recomputed here from the board's y and yaw equations."""
+    from skate_ros.core.effects import ContactLag, LateralCreep
+    kin = _slip_kinematics()
+    m, inertia, d = BOARD.mass_kg, BOARD.inertia_kgm2, BOARD.half_wheelbase_m
+    # the joints' lateral force sum and moment balance the board's y and yaw equations
+    lat = m * (kin.a * kin.du + U * kin.da + kin.b * U * U) - kin.force
+    yaw = (inertia * (kin.b * kin.du + U * kin.db) - kin.torque) / d
+    n1 = (lat + yaw) / (2 * np.cos(A1))
+    n2 = (lat - yaw) / (2 * np.cos(A2))
+    creep = LateralCreep(k_creep_m_per_Ns=8e-4)
+    assert np.allclose(creep.generalized_force(kin) * U, -8e-4 * (n1 ** 2 + n2 ** 2),
+                       rtol=1e-12, atol=1e-12)
+    lag = ContactLag(tau_s=2e-3)
+    slip1, slip2 = 2e-3 * S1 * (OMEGA + kin.dalpha1), 2e-3 * S2 * (OMEGA + kin.dalpha2)
+    assert np.allclose(lag.generalized_force(kin) * U, -(n1 * slip1 + n2 * slip2),
+                       rtol=1e-12, atol=1e-12)
+    # below the regularising speed the creep power is scaled by (u / speed)^2
+    slow = creep.generalized_force(kin, min_speed_mps=10.0) * U
+    assert np.allclose(slow, -8e-4 * (n1 ** 2 + n2 ** 2) * (U / 10.0) ** 2, rtol=1e-12)
+    for effect in (creep, lag):
+        assert effect_from_dict(effect.as_dict()) == effect
+    with pytest.raises(ParameterError, match='contact_lag needs'):
+        lag.generalized_force(KIN)

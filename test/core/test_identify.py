@@ -130,3 +130,57 @@ def test_cornering_compliance_dissipates_its_slip_power():
     # 1/C_alpha (measured 9.5e-4 J of 0.77 J, 0.12 %); 1 % of the dissipated energy bounds it
     # and still catches a missing or doubled term (100 %).
     assert np.max(np.abs(energy - energy[0] - work)) < 0.01 * lost
+
+
+def test_contact_lag_dissipates_its_slip_power():
+    """InertialCasterBoard with contact_lag: the board's kinetic energy changes by the input
+    work minus ``integral tau sum N_i s_i Omega_i dt`` (N_i recomputed from the trajectory's own
+    du/dt), as for cornering_compliance."""
+    from scipy.integrate import cumulative_simpson
+
+    from skate_ros.core.caster import BoardParams, effective_mass, no_slip_coefficients
+    from skate_ros.core.effects import ContactLag, lateral_wheel_forces
+    from skate_ros.core.identify import InertialCasterBoard
+
+    board = BoardParams.from_config()
+    lag = ContactLag(2.1e-3)  # the MuJoCo board's (docs/MUJOCO.md)
+    inputs = SineInputs.from_trial(5)
+    step = 1.0 / 1200.0
+    traj = InertialCasterBoard(board, [lag]).simulate(inputs, 2.0, step, (0, 0, 0, 0.5))
+    inp = traj.inputs
+    a, b, da, db = no_slip_coefficients(inp.alpha1, inp.alpha2, inp.dalpha1, inp.dalpha2,
+                                        board.half_wheelbase_m)
+    n1, n2 = lateral_wheel_forces(board, traj.u, np.gradient(traj.u, step), inp.alpha1,
+                                  inp.alpha2, a, b, da, db, inp.force, inp.torque)
+    omega = b * traj.u
+    power = -lag.tau_s * (n1 * traj.u / np.cos(inp.alpha1) * (omega + inp.dalpha1)
+                          + n2 * traj.u / np.cos(inp.alpha2) * (omega + inp.dalpha2))
+    energy = 0.5 * effective_mass(board, a, b) * traj.u ** 2
+    work = cumulative_simpson((a * inp.force + b * inp.torque) * traj.u + power, dx=step,
+                              initial=0.0)
+    lost = -cumulative_simpson(power, dx=step, initial=0.0)[-1]
+    assert lost > 0.1  # it dissipates (1.18 J over 2 s measured)
+    # N_i at the du/dt without slip: second order in tau (measured 0.06 % of the loss); 1 %
+    # still catches a missing or doubled term
+    assert np.max(np.abs(energy - energy[0] - work)) < 0.01 * lost
+
+
+def test_released_inputs_are_found_and_absent_ones_are_not():
+    """A rider who lets go: the sinusoids times a raised cosine from release_s over ramp_s.
+    The fit finds both (0.01 rad, 1 N noise); on a session driven to its end it finds no
+    release (release_s stays inf: Ito's inputs exactly)."""
+    from skate_ros.core.identify import ReleasedSineInputs
+    truth = ReleasedSineInputs(**{k: getattr(SineInputs.from_trial(5), k)
+                                  for k in SineInputs.__dataclass_fields__},
+                               release_s=3.0, ramp_s=0.3)
+    t = np.arange(720) / 120
+    inp = truth(t)
+    rng = np.random.default_rng(5)
+    fit = fit_sines(t, inp.alpha1 + rng.normal(0, 0.01, 720), inp.alpha2 + rng.normal(0, 0.01, 720),
+                    inp.force + rng.normal(0, 1.0, 720), IdentifyParams.from_config())
+    # ~360 driven samples per channel: measured 2.995 +- 0.0037 s, 0.310 +- 0.0071 s; 5 sigma
+    assert fit.inputs.release_s == pytest.approx(3.0, abs=5 * fit.sigma['release_s'])
+    assert fit.inputs.ramp_s == pytest.approx(0.3, abs=5 * fit.sigma['ramp_s'])
+    assert fit.sigma['release_s'] < 0.02
+    assert fit.inputs.A1_rad == pytest.approx(truth.A1_rad, abs=3e-3)
+    assert math.isinf(Identifier(session()).sines.inputs.release_s)
