@@ -314,7 +314,7 @@ def test_mujoco_long_session_finds_the_contact_lag_not_drag():
 
 
 def test_mujoco_short_session_cannot_tell_the_lag_from_speed_laws():
-    """4 s of trial 5 (speed < 2.4 m/s): one speed-dependent loss, and the loop says it cannot
+    """4 s of trial 5 (speed < 2.0 m/s): one speed-dependent loss, and the loop says it cannot
     tell which (contact_lag LR 166.6, viscous 165.7, aero 163.1: within 6 BIC). Fitted alone,
     contact_lag still lands on MuJoCo's lag (2.04 +- 0.10 ms against 2.13)."""
     res = mujoco_result('trial5')
