@@ -12,27 +12,27 @@ same-phase assumption) made from everything the markers say.
 Model (MODEL.md section 1, ``Q_extra = 0``): with ``m = m_eff(a, b)``, ``dm/dt = 2 (M a a' + I
 b b')``, so the power balance ``m u' = a F_N + b T - (M a a' + I b b') u`` is exactly
 ``d(sqrt(m) u)/dt = (a F_N + b T) / sqrt(m)``. Given the row, every input is known at every
-instant, so ``u``, ``theta``, ``x``, ``y`` are cumulative integrals: evaluated on a uniform grid
-of ``grid_substeps`` points per frame interval by cumulative Simpson (scipy), vectorised over
-time (a few dozen numpy calls per evaluation, no per-step loop), then read at the frame times
-by linear interpolation (error ~ x'' h^2 / 8, microns at 4 substeps).
+instant, so ``u``, ``theta``, ``x``, ``y`` are cumulative integrals: cumulative Simpson on a
+uniform grid of ``grid_substeps`` points per frame interval, vectorised over time (a few dozen
+numpy calls per evaluation, no per-step loop), read at the frame times by linear interpolation.
 
 Parameters (14): ``f``, the phases ``theta_1, theta_2, theta_F`` at the window centre ``t_c``
 (uncorrelated there with ``f``), ``A1, A2, F_A, T_A``, the board state ``x, y, heading, u``
 at the window's first sample and the toe-marker offset ``(ox, oy)`` (nuisance; held at the
-configured value when the estimator's offset is fixed). The Jacobian comes from the complex step (Squire and
-Trapp 1998): parameter j is perturbed by ``i h`` in column j, so one complex evaluation of 12
-columns gives the prediction (real part) and every derivative (imaginary part / h) to machine
-precision. Gauss-Newton with Levenberg damping, warm-started from the previous window.
+configured value when the estimator's offset is fixed: with it held at the EKF's early
+estimate, the first windows after a start did not fit, chi^2/dof 1.15-1.3). Jacobian: forward
+mode written out (:func:`jacobian_stages`), checked against the complex-step derivative of
+:func:`predict`. Gauss-Newton, damped only after a failed step, warm-started from the previous
+window's solution.
 
 Measurement model: the centre marker at (x, y); each toe marker at its joint ``(+-d, 0)`` plus
-the toe-marker offset rotated by the heading; F_N when present. (With the offset held at the
-EKF's early estimate, the first windows after a start did not fit: chi^2/dof 1.15-1.3.) The window is the last ``window_s``, shorter after a (re)start or a detected change
-(from there it grows back; a fit needs ``min_window_s``). Validity: the window holds
-``min_fill`` of its frames, the fit
-converged (last step below ``max_step_sigma`` of its own sigma) and the markers' reduced chi^2
-is below ``max_chi2_ratio`` (a window that one sinusoid does not describe: a step, a drift,
-an effect the model lacks).
+the offset rotated by the heading; F_N when present. The window is the last ``window_s``,
+shorter after a (re)start or a detected change (from there it grows back; a fit needs
+``min_window_s``). Validity: the window holds ``min_fill`` of its frames; the fit converged
+(last step below ``max_step_sigma`` of its own sigma); the markers' and the force's reduced
+chi^2 are below ``max_chi2_ratio`` (one sinusoid does not describe the window: a step, an
+effect the model lacks); a score test finds no frequency rate, and the EKF's frequency stayed
+put (a drift).
 """
 from __future__ import annotations
 
@@ -52,7 +52,6 @@ N_PARAMS = N_DYN + 2        # and the toe-marker offset (ox, oy), board frame
 # sample columns: t, centre xy, front xy, rear xy, F_N, EKF x y heading u, toe offset xy,
 # EKF frequency
 COLUMNS = 15
-COMPLEX_STEP = 1e-30        # any tiny h: no subtraction, so no round-off
 
 
 @dataclass(frozen=True)
@@ -329,10 +328,11 @@ class MarkerFit:
                 self._job = None
 
     def _fit_steps(self, guess_row):
-        """Generator: the fit in stages (each a few hundred microseconds here); ``solution``
-        is updated at the end. One Gauss-Newton step per window when warm (the window moves
-        by ``fit_every_frames``, the optimum by a fraction of a sigma), ``cold_iterations``
-        from ``guess_row`` (a row referred to t = 0: the window fit's or the EKF's)."""
+        """Generator: the fit in stages (one per frame); ``solution`` is updated at the end.
+        Warm: at most ``warm_iterations`` Gauss-Newton steps from the previous window's
+        solution (usually one: the window moves by ``fit_every_frames``, the optimum by a
+        fraction of a sigma); cold: ``cold_iterations`` from ``guess_row`` (a row referred to
+        t = 0: the one reported now)."""
         self._frames = 0
         data = np.array(self.samples())          # a copy: pushes continue while staged
         n = len(data)
@@ -351,11 +351,10 @@ class MarkerFit:
             p = w.inputs_from_speed(p, data[:, 11])
             result = yield from self._gauss_newton(w, p, self.p.cold_iterations)
         else:
-            # without F_N, F_A reaches the markers only through the dynamics, where its
-            # signature is close to T_A's: chi^2 has several valleys along (F_A, T_A, phi_F)
-            # (measured: starts from the EKF's row or a phi_F x F_A grid settled 4-16 sigma
-            # off in F_A). The estimator reports F_A, T_A, phi_F as unobserved then; the
-            # kinematic part of the row is still this fit's.
+            # without F_N, F_A reaches the markers only through u(t), where (F_A, T_A,
+            # phi_F) have two solutions of equal chi^2 (docs/ESTIMATION.md, measured on
+            # trials 3 and 5): the estimator reports them as unobserved then; the kinematic
+            # part of the row is still this fit's.
             result = yield from self._gauss_newton(w, p, self.p.cold_iterations)
         if result is None:
             return
@@ -544,13 +543,13 @@ class _Window:
 
     def inputs_from_speed(self, p: np.ndarray, speed: np.ndarray) -> np.ndarray:
         """``p`` with phi_F, F_A, T_A and u at the start solved from a speed series (the
-        EKF's) and F_N, given p's frequency, wheel-angle phases and amplitudes.
+        EKF's) and the force samples, given p's frequency, wheel-angle phases and amplitudes
+        (needs F_N in the window).
 
-        With ``sf = sin(w tc + theta_F) = sin(w tc) cos theta_F + cos(w tc) sin theta_F`` the
-        power balance ``sqrt(m) u = sqrt(m_0) u_0 + int (a F_N + b T) / sqrt(m)`` is linear in
-        ``sqrt(m_0) u_0`` and the four products ``(F_A, T_A) x (cos, sin) theta_F``: one
-        least-squares solve. With F_N, F_A and theta_F come from the force samples (linear in
-        sin/cos) and only u_0 and T_A from the speed (needs F_N in the window).
+        F_A and theta_F: linear least squares of F_N on sin/cos(w tc). Then, with
+        ``sf = sin(w tc) cos theta_F + cos(w tc) sin theta_F``, the power balance
+        ``sqrt(m) u = sqrt(m_0) u_0 + int (a F_N + b T) / sqrt(m)`` is linear in
+        ``sqrt(m_0) u_0`` and T_A: a second least-squares solve.
         """
         terms, target, ok = self._speed_regression(p, speed)
         w = TWO_PI * p[0]
