@@ -117,11 +117,26 @@ def _report(idf: Identifier, fit: ModelFit, sel: SelectionParams) -> ModelReport
     return ModelReport(fit, torque, u0, sim, errors, tests, force_residual, white)
 
 
+class _FitCache:
+    """Fits by the set of their effects: the exchange passes and the next round re-try many of
+    the same models (a fit does not depend on the order of its effects)."""
+
+    def __init__(self, idf: Identifier):
+        self.idf, self.fits = idf, {}
+
+    def __call__(self, kinds) -> ModelFit:
+        key = frozenset(kinds)
+        if key not in self.fits:
+            self.fits[key] = self.idf.fit(tuple(kinds))
+        return self.fits[key]
+
+
 def exchange_effects(idf: Identifier, current: ModelFit, say: Progress, swaps: list,
-                     max_exchanges: int) -> ModelFit:
+                     max_exchanges: int, fit=None) -> ModelFit:
     """Exchange members of ``current`` for outside candidates while that lowers the BIC
     (each accepted exchange is appended to ``swaps``). Only models of two or more effects:
     with one, round 1 already compared it with every alternative."""
+    fit = fit or idf.fit
     for _ in range(max_exchanges):
         if len(current.kinds) < 2:
             return current
@@ -130,7 +145,7 @@ def exchange_effects(idf: Identifier, current: ModelFit, say: Progress, swaps: l
         for i, member in enumerate(current.kinds):
             for kind in outside:
                 say(f'exchange: trying {kind} for {member}')
-                trial = idf.fit(current.kinds[:i] + current.kinds[i + 1:] + (kind,))
+                trial = fit(current.kinds[:i] + current.kinds[i + 1:] + (kind,))
                 if trial.bic() < best_bic:
                     best, best_bic, best_pair = trial, trial.bic(), (member, kind)
         if best is None:
@@ -149,7 +164,8 @@ def select_effects(idf: Identifier, sel: SelectionParams, progress: Progress | N
     pairs); accepted exchanges are appended to ``swaps`` if given."""
     say = progress or (lambda _msg: None)
     swaps = [] if swaps is None else swaps
-    current = idf.fit(())
+    fit = _FitCache(idf)
+    current = fit(())
     rounds, ambiguous = [], []
     for round_no in range(1, sel.max_rounds + 1):
         remaining = [k for k in CANDIDATE_KINDS if k not in current.kinds]
@@ -159,7 +175,7 @@ def select_effects(idf: Identifier, sel: SelectionParams, progress: Progress | N
         scores, fits = {}, {}
         for kind in remaining:
             say(f'round {round_no}: trying {kind}')
-            trial = idf.fit(current.kinds + (kind,))
+            trial = fit(current.kinds + (kind,))
             lr = max(0.0, 2.0 * (trial.log_likelihood() - current.log_likelihood()))
             dk = trial.n_parameters - current.n_parameters
             p = float(stats.chi2.sf(lr, dk))
@@ -180,7 +196,7 @@ def select_effects(idf: Identifier, sel: SelectionParams, progress: Progress | N
             say(f'round {round_no}: {best} not distinguishable from {close} on this session')
         say(f'round {round_no}: adding {best} (LR {scores[best]["lr"]:.1f}, '
             f'p {scores[best]["p_value"]:.2g}, dBIC {scores[best]["delta_bic"]:.1f})')
-        current = exchange_effects(idf, fits[best], say, swaps, sel.max_rounds)
+        current = exchange_effects(idf, fits[best], say, swaps, sel.max_rounds, fit)
     return current, rounds, ambiguous
 
 

@@ -144,11 +144,18 @@ def noise_levels(session: Session, params: IdentifyParams, roles=ROLES) -> tuple
 
 def release_envelope(t, release_s: float, ramp_s: float):
     """The inputs' amplitude when the rider lets go: 1 before ``release_s``, a raised cosine
-    down to 0 over ``ramp_s``, 0 after. Returns ``(g, dg/dt)`` (arrays like ``t``)."""
+    down to 0 over ``ramp_s``, 0 after. Returns ``(g, dg/dt)`` (arrays like ``t``; floats for a
+    scalar ``t``)."""
+    ramp = max(ramp_s, 1e-9)
+    if np.ndim(t) == 0:  # the forward simulation's scalar steps: plain floats are 10x faster
+        if not math.isfinite(release_s):
+            return 1.0, 0.0
+        x = min(max((float(t) - release_s) / ramp, 0.0), 1.0)
+        dg = -0.5 * math.pi / ramp * math.sin(math.pi * x) if 0.0 < x < 1.0 else 0.0
+        return 0.5 * (1.0 + math.cos(math.pi * x)), dg
     t = np.asarray(t, dtype=float)
     if not math.isfinite(release_s):
         return np.ones_like(t), np.zeros_like(t)
-    ramp = max(ramp_s, 1e-9)
     x = np.clip((t - release_s) / ramp, 0.0, 1.0)
     inside = (x > 0.0) & (x < 1.0)
     g = 0.5 * (1.0 + np.cos(np.pi * x))
