@@ -92,21 +92,27 @@
       # Markers' chi^2/dof above this: one sinusoid does not describe the window (a step, a
       # drift, an effect the model lacks) and the fit is not used. Its sd at 2 s x 120 Hz x 6
       # dof is sqrt(2/1434) = 0.037; converged fits on simulated sessions give 0.95-1.0, so
-      # 1.5 is ~13 sd above; real markers whose noise is not quite the configured one still pass.
-      max_chi2_ratio: 1.5
+      # 1.25 is ~7 sd above (1.5 let short windows under a 0.05 Hz/s drift through, measured).
+      # Real markers: set online.marker_noise_m to the system's noise (Motive reports it).
+      max_chi2_ratio: 1.25
       max_step_sigma: 0.5                  # converged (valid): last step below 0.5 sigma everywhere
-      # Not used while the EKF's frequency is more than this many of its sigmas from the fit's:
-      # the fit's window ended up to ~0.3 s ago, and a cadence change shows in the EKF first.
+      # The fits (window and markers) describe windows that ended up to ~0.3 s ago, as an
+      # average over them. Not used while the EKF's frequency is more than this many of its
+      # sigmas away (a step since: it shows in the EKF first) ...
       max_ekf_disagreement: 4.0
+      # ... or while the EKF's frequency rate times (now - window centre), the average's lag
+      # under a drift, exceeds this: the rate's noise at a constant cadence is 0.007-0.008
+      # Hz/s RMS (measured, trials 1, 3, 4), i.e. ~10 mHz RMS over the ~1.2 s, so 35 mHz is
+      # ~3.5 sd (20 mHz dropped to the EKF's row on 5 % of frames); 0.05 Hz/s gives 40-60 mHz.
+      max_drift_lag_hz: 0.035
       # Score test for a frequency rate in the window (chi^2(1) at a constant cadence) above
       # this: the cadence drifts and one sinusoid would lag by fdot T / 2. 10.8 = the 0.1 %
       # tail; a 0.05 Hz/s drift scores in the thousands.
       max_drift_chi2: 10.8
-      # sd of the EKF's frequency over the window above this (as window_fit's check): the
-      # cadence moved. Applied from settle_s after a (re)start: before, the EKF's own
-      # frequency is still settling (measured: its spread exceeded 10 mHz up to 3.5 s in).
-      max_frequency_spread_hz: 0.01
-      settle_s: 4.0
+      # A window that does not fit restarts the window min_window_s back (a step), unless a
+      # frequency rate explains this share of its excess chi^2 (a drift: restarting would give
+      # short windows, which hide a drift from the score test, measured 0.4-2 at 1.2-1.4 s).
+      drift_share: 0.5
     paper:
       fft_pad_factor: 1                    # 1 = the plain periodogram of the session
       bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)

@@ -227,15 +227,18 @@ class OnlineEstimator:
         sd = np.sqrt(np.maximum(P.diagonal(), 0.0))
         win = self._window_step(t, x, P, force, coasting, status_override is not None)
         row_source = 'ekf'
-        # both fits are of windows that ended up to ~0.3 s ago (fit_every_frames and the
-        # stages): a cadence change since shows in the EKF first, so the EKF must agree
-        f_ekf, f_tol = x[IW] / TWO_PI, \
-            self.marker_fit_params.max_ekf_disagreement * math.sqrt(P[IW, IW]) / TWO_PI
+        mp = self.marker_fit_params
+        f_ekf = x[IW] / TWO_PI
+        f_tol = mp.max_ekf_disagreement * math.sqrt(P[IW, IW]) / TWO_PI
         if win is not None and win.valid and abs(win.row[0] - f_ekf) <= f_tol:
             fit, fit_sigma = self._window_row(win, fit, fit_sigma)
             row_source = 'window'
         mfit = self._marker_fit_step(t, x, force, fit, status_override is not None)
-        if mfit is not None and mfit.valid and abs(mfit.row[0] - f_ekf) <= f_tol:
+        # both fits describe windows that ended up to ~0.3 s ago, as an average over them: a
+        # step since shows in the EKF's frequency first, and under a drift (the EKF's rate
+        # state) the average lags by fdot (t - t_c)
+        if mfit is not None and mfit.valid and abs(mfit.row[0] - f_ekf) <= f_tol \
+                and abs(x[IWD] / TWO_PI) * (t - mfit.centre_s) <= mp.max_drift_lag_hz:
             fit, fit_sigma = canonical_row(mfit.row), mfit.sigma.copy()
             row_source = 'markers'
         force_sigma, torque_sigma = float(sd[IF]), float(sd[IF + 2])

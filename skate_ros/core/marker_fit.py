@@ -70,9 +70,9 @@ class MarkerFitParams:
     max_chi2_ratio: float = field(metadata=spec('', 'positive'))
     max_step_sigma: float = field(metadata=spec('', 'positive'))
     max_ekf_disagreement: float = field(metadata=spec('', 'positive'))
+    max_drift_lag_hz: float = field(metadata=spec('Hz', 'positive'))
     max_drift_chi2: float = field(metadata=spec('', 'positive'))
-    max_frequency_spread_hz: float = field(metadata=spec('Hz', 'positive'))
-    settle_s: float = field(metadata=spec('s', 'nonnegative'))
+    drift_share: float = field(metadata=spec('', 'positive'))
 
     @classmethod
     def from_config(cls, path: str = 'estimator.yaml', **overrides) -> 'MarkerFitParams':
@@ -390,20 +390,16 @@ class MarkerFit:
         across = chirp - J @ np.linalg.lstsq(N, J.T @ chirp, rcond=None)[0]
         r = w.residual                      # at the solution (the last chi^2 evaluated)
         drift_chi2 = float((across @ r) ** 2 / max(float(across @ across), 1e-300))
-        # and, once the EKF has settled (settle_s after the (re)start), its frequency must
-        # have stayed put: after a step the window restarts short, and a short window hides
-        # a drift from the score test (measured: 1.2-1.4 s windows at 0.05 Hz/s scored 0.4-2)
-        settled = data[:, 0] >= self._started_t + self.p.settle_s
-        spread = float(np.std(data[settled, 14])) if settled.sum() > 1 else 0.0
         valid = bool(span_ok and converged and ratio_m <= self.p.max_chi2_ratio
                      and ratio_f <= self.p.max_chi2_ratio
-                     and drift_chi2 <= self.p.max_drift_chi2
-                     and spread <= self.p.max_frequency_spread_hz)
+                     and drift_chi2 <= self.p.max_drift_chi2)
         # a window the model does not describe: the next one starts cold (from the guess),
         # not from this solution (it may sit in a wrong basin)
         fits = ratio_m <= self.p.max_chi2_ratio and ratio_f <= self.p.max_chi2_ratio
         self._warm = (w.grid, w.chi2(p)[2], p, w.t_c) if fits else None
-        if not fits and length > self.p.min_window_s:
+        excess = chi2 - (w.n_obs - N_PARAMS)
+        drifting = drift_chi2 >= self.p.drift_share * max(excess, 0.0)
+        if not fits and length > self.p.min_window_s and not drifting:
             # a change inside the window (a step, a new cadence): the next windows start
             # min_window_s back and grow to window_s again, so the new regime is fitted
             # after min_window_s instead of a whole window
