@@ -43,8 +43,8 @@ import numpy as np
 from scipy.integrate import cumulative_simpson
 
 from .caster import BoardParams, effective_mass, no_slip_coefficients
-from .errors import ParameterError
-from .params import from_mapping, load_ros_parameters, spec
+from .params import section_from_config, spec
+from .ring import SampleRing
 
 TWO_PI = 2.0 * math.pi
 N_DYN = 12                  # row (8) and board state at the window start (4)
@@ -76,10 +76,7 @@ class MarkerFitParams:
 
     @classmethod
     def from_config(cls, path: str = 'estimator.yaml', **overrides) -> 'MarkerFitParams':
-        raw = load_ros_parameters(path)
-        if 'marker_fit' not in raw:
-            raise ParameterError(f'{path}: no section marker_fit')
-        return from_mapping(cls, {**raw['marker_fit'], **overrides}, f'{path}: marker_fit')
+        return section_from_config(cls, path, 'marker_fit', overrides)
 
 
 @dataclass
@@ -263,14 +260,13 @@ class MarkerFit:
         self.fit_offset = fit_offset
         self.sig_m, self.sig_f = marker_noise_m, force_noise_n
         self.f_min, self.f_max = min_frequency_hz, max_frequency_hz
-        self._cap = params.max_samples
-        # each sample written at i and i + capacity: the newest n are one contiguous slice
-        self._buf = np.full((2 * self._cap, COLUMNS), np.nan)
+        self._ring = SampleRing(params.max_samples, COLUMNS)
         self.clear()
 
     def clear(self) -> None:
         """Forget the samples and the warm start (a restart of the filter)."""
-        self._n = self._head = self._frames = 0
+        self._ring.clear()
+        self._frames = 0
         self._first_t: float | None = None
         self._warm: tuple | None = None   # (grid, (4, n) trajectory, params, centre)
         self.solution: MarkerFitSolution | None = None
@@ -287,11 +283,7 @@ class MarkerFit:
             ekf_frequency_hz: the EKF's frequency now (the window's stationarity check).
         """
         row = [t, *markers.ravel().tolist(), force, *ekf_state, *offset, ekf_frequency_hz]
-        h = self._head
-        self._buf[h] = row
-        self._buf[h + self._cap] = row
-        self._head = (h + 1) % self._cap
-        self._n = min(self._n + 1, self._cap)
+        self._ring.push(row)
         if self._first_t is None:
             self._first_t = self._started_t = t
         self._frames += 1
@@ -299,13 +291,10 @@ class MarkerFit:
 
     def samples(self) -> np.ndarray:
         """(n, COLUMNS) the samples inside the window, oldest first (a view)."""
-        end = self._head + self._cap
-        data = self._buf[end - self._n:end]
-        if not self._n:
+        data = self._ring.newest()
+        if not len(data):
             return data
-        start = max(data[-1, 0] - self.window_s, self._first_t)
-        first = int(np.searchsorted(data[:, 0], start, side='left'))
-        return data[first:]
+        return self._ring.since(max(data[-1, 0] - self.window_s, self._first_t))
 
     # ---- the fit -------------------------------------------------------------------------------
     def fit(self, guess_row: np.ndarray | None) -> MarkerFitSolution | None:

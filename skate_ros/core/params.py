@@ -167,3 +167,11 @@ def from_mapping(cls: type[T], mapping: Mapping[str, Any], where: str = '') -> T
 def with_overrides(obj: T, where: str = '', **overrides: Any) -> T:
     """A copy of parameter set ``obj`` with ``overrides`` applied and validated again."""
     return from_mapping(type(obj), {**dataclasses.asdict(obj), **overrides}, where)
+
+
+def section_from_config(cls, path: str | os.PathLike, section: str, overrides: Mapping):
+    """``cls`` from section ``section`` of the YAML file ``path`` with keyword overrides."""
+    raw = load_ros_parameters(path)
+    if section not in raw:
+        raise ParameterError(f'{path}: no section {section}')
+    return from_mapping(cls, {**raw[section], **overrides}, f'{path}: {section}')

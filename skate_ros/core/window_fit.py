@@ -38,7 +38,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ParameterError
-from .params import from_mapping, load_ros_parameters, spec
+from .params import section_from_config, spec
+from .ring import SampleRing
 
 TWO_PI = 2.0 * math.pi
 N_CHANNELS = 3               # alpha_1, -alpha_2, F_N
@@ -69,10 +70,7 @@ class WindowFitParams:
     @classmethod
     def from_config(cls, path: str = 'estimator.yaml', **overrides) -> 'WindowFitParams':
         """Section ``window_fit`` of ``path`` with keyword overrides."""
-        raw = load_ros_parameters(path)
-        if 'window_fit' not in raw:
-            raise ParameterError(f'{path}: no section window_fit')
-        return from_mapping(cls, {**raw['window_fit'], **overrides}, f'{path}: window_fit')
+        return section_from_config(cls, path, 'window_fit', overrides)
 
 
 @dataclass
@@ -117,18 +115,14 @@ class WindowFit:
                  min_frequency_hz: float, max_frequency_hz: float):
         self.p, self.window_s = params, window_s
         self.w_min, self.w_max = TWO_PI * min_frequency_hz, TWO_PI * max_frequency_hz
-        # each sample is written twice, at i and i + capacity, so that the newest n samples
-        # are always one contiguous slice (no copy, no index arithmetic per fit)
-        self._cap = params.fit_max_samples
-        self._buf = np.full((2 * self._cap, COLUMNS), np.nan)
+        self._ring = SampleRing(params.fit_max_samples, COLUMNS)
         k = N_CHANNELS
         self._ia, self._ib = 1 + 2 * np.arange(k), 2 + 2 * np.arange(k)
         self.clear()
 
     def clear(self) -> None:
         """Forget the samples and the warm start (a restart of the filter)."""
-        self._n = 0              # samples stored (<= capacity)
-        self._head = 0           # next write position
+        self._ring.clear()
         self._frames = 0         # pushes since the last fit
         self._first_t: float | None = None
         self._warm: tuple[float, np.ndarray] | None = None   # (w, (K, 2) amplitudes at t = 0)
@@ -146,11 +140,7 @@ class WindowFit:
             ekf_frequency_hz: the EKF's frequency at this frame (the stationarity check).
         """
         row = (t, alpha1, -alpha2, force, var1, var2, var_force, ekf_frequency_hz)
-        buf, h = self._buf, self._head
-        buf[h] = row
-        buf[h + self._cap] = row
-        self._head = (h + 1) % self._cap
-        self._n = min(self._n + 1, self._cap)
+        self._ring.push(row)
         if self._first_t is None:
             self._first_t = t
         self._frames += 1
@@ -158,12 +148,10 @@ class WindowFit:
 
     def samples(self) -> np.ndarray:
         """(n, COLUMNS) the stored samples inside the window, oldest first (a view)."""
-        end = self._head + self._cap
-        data = self._buf[end - self._n:end]
-        if not self._n:
+        data = self._ring.newest()
+        if not len(data):
             return data
-        first = int(np.searchsorted(data[:, 0], data[-1, 0] - self.window_s, side='right'))
-        return data[first:]
+        return self._ring.since(data[-1, 0] - self.window_s, strict=True)
 
     def fit(self, w_guess: float) -> WindowSolution | None:
         """Fit the window now (warm-started; cold from ``w_guess``, rad/s).
@@ -202,7 +190,7 @@ class WindowFit:
         data = self.samples()
         p, k = self.p, N_CHANNELS
         n = len(data)
-        if n < 2 * COLUMNS or n > self._cap - STAGES_MAX:
+        if n < 2 * COLUMNS or n > self._ring.capacity - STAGES_MAX:
             return
         t = data[:, 0]
         t0, t1 = float(t[0]), float(t[-1])
