@@ -23,7 +23,7 @@ from .caster import BoardParams, CasterBoard, IntegrationParams, SineInputs
 from .errors import DataError, ParameterError
 from .interfaces import SINE_FIT_KEYS, Session
 from .observe import ObserveParams, observe, resample_to_grid
-from .params import from_mapping, load_ros_parameters, spec
+from .params import section_from_config, spec
 from .sinefit import canonical_row
 
 TWO_PI = 2.0 * math.pi
@@ -47,10 +47,7 @@ class PaperParams:
 
     @classmethod
     def from_config(cls, path: str = 'estimator.yaml', **overrides) -> 'PaperParams':
-        raw = load_ros_parameters(path)
-        if 'paper' not in raw:
-            raise ParameterError(f'{path}: no section paper')
-        return from_mapping(cls, {**raw['paper'], **overrides}, f'{path}: paper')
+        return section_from_config(cls, path, 'paper', overrides)
 
 
 @dataclass
