@@ -283,8 +283,9 @@ def test_mujoco_coast_down_release_is_found_in_the_inputs():
 def test_mujoco_wheel_inertia_is_not_found():
     """Honest miss: fitted with the lag and the axle friction on the coast-down session, the
     wheels' spin inertia comes out at its bound 0 (+- 0.024 kg) against MuJoCo's 0.075 kg,
-    3 sigma below; on 4 s it is unresolved (0 +- 0.071). Something in MuJoCo's power balance the
-    library lacks cancels the spin energy's signature (docs/ANALYSIS.md). Pinned."""
+    3 sigma below; on 4 s it is unresolved (0 +- 0.071). Let negative, the fit asks for
+    -0.14 +- 0.024 kg: something in MuJoCo's power balance the library lacks has the opposite
+    signature (docs/ANALYSIS.md). Pinned."""
     idf = mujoco_result('trial5_coast').identifier
     fit = idf.fit(('contact_lag', 'rolling_resistance_coulomb', 'wheel_inertia'))
     assert fit.values['m_w_kg'] < MUJOCO_TRUTH['m_w_kg'] - 2.0 * fit.sigma['m_w_kg']
