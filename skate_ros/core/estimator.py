@@ -64,8 +64,10 @@ class OnlineEstimator:
     @classmethod
     def from_config(cls, path: str = ESTIMATOR_CONFIG, board: BoardParams | None = None,
                     **overrides: Any) -> 'OnlineEstimator':
-        """Build from ``path`` (sections ``online`` and ``window_fit``; a file without
-        ``window_fit`` takes the package's) with keyword overrides of their keys."""
+        """Build from ``path`` (sections ``online``, ``window_fit`` and ``marker_fit``; a
+        file without the last two takes the package's) with keyword overrides of their keys:
+        a key goes to the first section that has it (window_fit, marker_fit, online), and
+        ``window_fit={...}`` / ``marker_fit={...}`` address one section explicitly."""
         raw = load_ros_parameters(path)
         if 'online' not in raw:
             raise ParameterError(f'{path}: no section online')
@@ -73,6 +75,7 @@ class OnlineEstimator:
         for name, kind in (('window_fit', WindowFitParams), ('marker_fit', MarkerFitParams)):
             keys = {f.name for f in dataclasses.fields(kind)}
             mine = {k: v for k, v in overrides.items() if k in keys}
+            mine.update(overrides.pop(name, {}))
             overrides = {k: v for k, v in overrides.items() if k not in keys}
             sections.append(from_mapping(kind, {**raw[name], **mine}, f'{path}: {name}')
                             if name in raw else kind.from_config(**mine))

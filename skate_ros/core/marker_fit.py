@@ -147,7 +147,11 @@ def predict_with_jacobian(board: BoardParams, p: np.ndarray, t_grid: np.ndarray,
     Returns:
         (values, derivatives): values (5, n) x, y, heading, u, force; derivatives (5, 12, n).
     """
-    stages = jacobian_stages(board, p, t_grid, t_centre)
+    return _drain(jacobian_stages(board, p, t_grid, t_centre))
+
+
+def _drain(stages):
+    """Run a staged computation (a generator) to its end; its return value."""
     while True:
         try:
             next(stages)
@@ -376,9 +380,11 @@ class MarkerFit:
         # (The EKF's frequency spread, the window fit's check, also moves while the EKF is
         # still settling: measured up to 3.5 s after a start.)
         chirp = J[:, 0] * (0.5 * w.tc_rows)
-        across = chirp - J @ np.linalg.lstsq(N, J.T @ chirp, rcond=None)[0]
-        r = w.residual                      # at the solution (the last chi^2 evaluated)
+        across = chirp - J @ np.linalg.solve(N, J.T @ chirp)
+        w.chi2(p)                           # the residual at the solution (cached)
+        r = w.residual
         drift_chi2 = float((across @ r) ** 2 / max(float(across @ across), 1e-300))
+        yield
         valid = bool(span_ok and converged and ratio_m <= self.p.max_chi2_ratio
                      and ratio_f <= self.p.max_chi2_ratio
                      and drift_chi2 <= self.p.max_drift_chi2)
@@ -390,9 +396,10 @@ class MarkerFit:
         drifting = drift_chi2 >= self.p.drift_share * max(excess, 0.0)
         if not fits and length > self.p.min_window_s and not drifting:
             # a change inside the window (a step, a new cadence): the next windows start
-            # min_window_s back and grow to window_s again, so the new regime is fitted
-            # after min_window_s instead of a whole window
-            self._first_t = w.t_e - self.p.min_window_s
+            # here and grow to window_s again, so the new regime is fitted after
+            # min_window_s instead of a whole window (starting further back let windows
+            # with a sliver of the old regime through: f 4.5 sigma off, measured)
+            self._first_t = w.t_e
         self.solution = MarkerFitSolution(
             row=row, sigma=sigma, centre_s=w.t_c, start_s=w.t_s,
             chi2_ratio=np.array([ratio_m, ratio_f]), drift_chi2=drift_chi2,
@@ -424,7 +431,7 @@ class MarkerFit:
                 trial = p + step
                 trial[0] = min(max(trial[0], self.f_min), self.f_max)
                 yield
-                chi2_t, parts_t, _ = w.chi2(trial)
+                chi2_t, parts_t, _ = yield from w.chi2_stages(trial)
                 if chi2_t <= chi2 * (1.0 + 1e-9):
                     p, chi2, parts = trial, chi2_t, parts_t
                     lam = max(0.3 * lam, self.p.damping)
@@ -434,7 +441,7 @@ class MarkerFit:
                     return None
             # a small step only means convergence if it was (nearly) Gauss-Newton's own,
             # not one shortened by a raised damping
-            sd = np.sqrt(np.maximum(np.diag(np.linalg.pinv(N)), 1e-300))
+            sd = np.sqrt(np.maximum(np.diag(np.linalg.inv(N)), 1e-300))
             if used <= self.p.damping and np.max(np.abs(step) / sd) <= self.p.stop_step_sigma:
                 break
         return (p, chi2, parts, N, step, J, r) if step is not None else None
@@ -525,6 +532,8 @@ class _Window:
                                  force[self.fmask] / sig_f if self.n_force else []])
         self.sig_m, self.sig_f = sig_m, sig_f
         self.d = board.half_wheelbase_m
+        self._last = None                     # (p, chi2 result, residual) of the last point
+        self._all_markers = bool(self.mmask.all())
 
     def inputs_from_speed(self, p: np.ndarray, speed: np.ndarray) -> np.ndarray:
         """``p`` with phi_F, F_A, T_A and u at the start solved from a speed series (the
@@ -586,17 +595,29 @@ class _Window:
         return cm + cf, (cm, cf)
 
     def chi2(self, p: np.ndarray):
-        """chi^2 at ``p``: (total, (markers, force), the (4, grid) trajectory x y heading u)."""
+        """chi^2 at ``p``: (total, (markers, force), the (4, grid) trajectory x y heading u).
+        Sets ``residual``; the last point's result is reused (Gauss-Newton asks again for the
+        point it just accepted)."""
+        return _drain(self.chi2_stages(p))
+
+    def chi2_stages(self, p: np.ndarray):
+        """Generator form of :meth:`chi2` (two stages: the trajectory, then the residual)."""
+        if self._last is not None and np.array_equal(self._last[0], p):
+            self.residual = self._last[2]
+            return self._last[1]
         x, y, hd, u, fg = (z[0] for z in predict(self.board, p[:, None], self.grid, self.t_c))
+        yield
         at = self.fine.at
         r = self.y - self._model(at(x), at(y), at(hd), at(fg), p[N_DYN:])
         self.residual = r
-        return (*self._chi2(r), np.stack([x, y, hd, u]))
+        out = (*self._chi2(r), np.stack([x, y, hd, u]))
+        self._last = (p.copy(), out, r)
+        return out
 
     def linearise(self, p: np.ndarray):
         """Generator (yields between stages): returns ``(J, r, chi2, parts)``, the weighted
         Jacobian (n_obs, 12) and the residual and chi^2 at ``p`` (fine grid)."""
-        chi2, parts, _ = self.chi2(p)
+        chi2, parts, _ = yield from self.chi2_stages(p)
         r = self.residual
         yield
         values, deriv = yield from jacobian_stages(self.board, p, self.coarse.t, self.t_c)
@@ -606,17 +627,23 @@ class _Window:
         c, s = np.cos(hs), np.sin(hs)
         ox, oy = p[N_DYN:]
         b0, b1 = self.d + ox, -self.d + ox
-        zero = np.zeros_like(hs)
-        # d(toe)/d(ox, oy) = R(heading) e_x, R(heading) e_y
-        d_ox = np.stack([zero, zero, c, s, c, s], axis=-1)[None]
-        d_oy = np.stack([zero, zero, -s, c, -s, c], axis=-1)[None]
-        jac = np.concatenate([
-            np.stack([dx, dy, dx - (s * b0 + c * oy) * dh, dy + (c * b0 - s * oy) * dh,
-                      dx - (s * b1 + c * oy) * dh, dy + (c * b1 - s * oy) * dh], axis=-1),
-            d_ox, d_oy])                                           # (14, n, 6)
-        J = jac[:, self.mmask].T / self.sig_m
+        # toe markers: d/d(ox, oy) = R(heading) e_x, R(heading) e_y; the centre: 0
+        n = len(hs)
+        jac = np.empty((N_PARAMS, n, 6))                          # d(marker coordinate)/dp
+        jac[:N_DYN, :, 0], jac[:N_DYN, :, 1] = dx, dy
+        jac[:N_DYN, :, 2] = dx - (s * b0 + c * oy) * dh
+        jac[:N_DYN, :, 3] = dy + (c * b0 - s * oy) * dh
+        jac[:N_DYN, :, 4] = dx - (s * b1 + c * oy) * dh
+        jac[:N_DYN, :, 5] = dy + (c * b1 - s * oy) * dh
+        yield
+        jac[N_DYN:, :, :2] = 0.0
+        jac[N_DYN, :, 2::2], jac[N_DYN, :, 3::2] = c[:, None], s[:, None]
+        jac[N_DYN + 1, :, 2::2], jac[N_DYN + 1, :, 3::2] = -s[:, None], c[:, None]
+        jac *= 1.0 / self.sig_m
+        J = np.empty((self.n_obs, N_PARAMS))
+        J[:self.n_markers] = (jac.reshape(N_PARAMS, -1) if self._all_markers
+                              else jac[:, self.mmask]).T
         if self.n_force:
-            Jf = np.zeros((N_PARAMS, self.n_force))
-            Jf[:N_DYN] = df[:, self.fmask]
-            J = np.vstack([J, Jf.T / self.sig_f])
+            J[self.n_markers:, :N_DYN] = df[:, self.fmask].T / self.sig_f
+            J[self.n_markers:, N_DYN:] = 0.0
         return J, r, chi2, parts
