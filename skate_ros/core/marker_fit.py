@@ -109,35 +109,38 @@ def predict(board: BoardParams, params: np.ndarray, t_grid: np.ndarray, t_centre
     """The model's board state on ``t_grid`` for each column of ``params``.
 
     Args:
-        params: (12, K) real or complex (the parameter vector per column).
+        params: (12+, K) real or complex (the parameter vector per column).
         t_grid: (n,) uniform times (s since t = 0), ``t_grid[0]`` the state's instant.
         t_centre: the instant the phases refer to.
 
     Returns:
         (x, y, heading, u, force), each (K, n).
     """
+    return _drain(predict_stages(board, params, t_grid, t_centre))
+
+
+def predict_stages(board: BoardParams, params: np.ndarray, t_grid: np.ndarray,
+                   t_centre: float):
+    """Generator form of :func:`predict` (two stages)."""
     f, th1, th2, thf, a1, a2, fa, ta, x0, y0, h0, u0 = (params[i][:, None] for i in range(12))
     w = TWO_PI * f
     tc = (t_grid - t_centre)[None, :]
-    arg1, arg2, argf = w * tc + th1, w * tc + th2, w * tc + thf
-    al1, al2 = a1 * np.sin(arg1), -a2 * np.sin(arg2)
-    da1, da2 = a1 * w * np.cos(arg1), -a2 * w * np.cos(arg2)
-    sf = np.sin(argf)
+    al1, al2 = a1 * np.sin(w * tc + th1), -a2 * np.sin(w * tc + th2)
+    sf = np.sin(w * tc + thf)
     force = fa * sf
-    a, b, _, _ = no_slip_coefficients(al1, al2, da1, da2, board.half_wheelbase_m)
+    # only a, b enter the sqrt(m) u form (the angles' rates are inside d(sqrt m)/dt)
+    a, b, _, _ = no_slip_coefficients(al1, al2, 0.0, 0.0, board.half_wheelbase_m)
     root_m = np.sqrt(effective_mass(board, a, b))
     h = float(t_grid[1] - t_grid[0])
-
-    def integral(z):
-        return cumulative_simpson_uniform(z, h)
     # d(sqrt(m) u)/dt = (a F + b T) / sqrt(m): the power balance, exactly
-    mom = root_m[:, :1] * u0 + integral((a * force + b * ta * sf) / root_m)
+    mom = root_m[:, :1] * u0 + cumulative_simpson_uniform((a * force + b * ta * sf) / root_m, h)
     u = mom / root_m
-    heading = h0 + integral(b * u)
+    yield
+    heading = h0 + cumulative_simpson_uniform(b * u, h)
     c, s = np.cos(heading), np.sin(heading)
-    x = x0 + integral(u * (c - a * s))
-    y = y0 + integral(u * (s + a * c))
-    return x, y, heading, u, force
+    k = len(u)
+    xy = cumulative_simpson_uniform(np.concatenate([u * (c - a * s), u * (s + a * c)]), h)
+    return x0 + xy[:k], y0 + xy[k:], heading, u, force
 
 
 def predict_with_jacobian(board: BoardParams, p: np.ndarray, t_grid: np.ndarray,
@@ -605,7 +608,8 @@ class _Window:
         if self._last is not None and np.array_equal(self._last[0], p):
             self.residual = self._last[2]
             return self._last[1]
-        x, y, hd, u, fg = (z[0] for z in predict(self.board, p[:, None], self.grid, self.t_c))
+        traj = yield from predict_stages(self.board, p[:, None], self.grid, self.t_c)
+        x, y, hd, u, fg = (z[0] for z in traj)
         yield
         at = self.fine.at
         r = self.y - self._model(at(x), at(y), at(hd), at(fg), p[N_DYN:])
