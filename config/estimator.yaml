@@ -84,17 +84,20 @@
                                            # model error of 0.015 in chi^2/dof, 2 and 4 agree
       max_samples: 1024                    # ring buffer: fit_window_s x the highest frame rate
       min_fill: 0.8                        # fraction of the window's frames with the centre marker
-      cold_iterations: 6                   # Gauss-Newton steps at most from the guess
+      cold_iterations: 12                  # Gauss-Newton steps at most from the guess (6 stopped
+                                           # 2 deg short at low speed after a start, measured)
       warm_iterations: 4                   # ... from the previous window's solution (usually 1)
       stop_step_sigma: 0.1                 # stop once a step is below 0.1 sigma everywhere
       damping: 0.0                         # Levenberg damping (x diag of J^T J): none (Gauss-Newton)
                                            # until a step fails, then 1e-3 and up by 10x per failure
-      # Markers' chi^2/dof above this: one sinusoid does not describe the window (a step, a
-      # drift, an effect the model lacks) and the fit is not used. Its sd at 2 s x 120 Hz x 6
-      # dof is sqrt(2/1434) = 0.037; converged fits on simulated sessions give 0.95-1.0, so
-      # 1.25 is ~7 sd above (1.5 let short windows under a 0.05 Hz/s drift through, measured).
-      # Real markers: set online.marker_noise_m to the system's noise (Motive reports it).
-      max_chi2_ratio: 1.25
+      # chi^2/dof (markers; force) above 1 + chi2_floor + max_chi2_sigmas sqrt(2/dof): one
+      # sinusoid does not describe the window (a step, a drift, an effect the model lacks) and
+      # the fit is not used. At 2 s x 120 Hz: markers 1434 dof (sd 0.037) -> 1.24, force 241
+      # dof (sd 0.091) -> 1.51; a fixed 1.25 rejected good 1-s windows on the force's noise
+      # (1.24 at the truth, measured). Converged fits give 0.95-1.0 on simulated sessions;
+      # real markers: set online.marker_noise_m to the system's noise (Motive reports it).
+      max_chi2_sigmas: 5.0
+      chi2_floor: 0.05                     # quadrature, interpolation and timing (~0.015 measured)
       max_step_sigma: 0.5                  # converged (valid): last step below 0.5 sigma everywhere
       # The fits (window and markers) describe windows that ended up to ~0.3 s ago, as an
       # average over them. Not used while the EKF's frequency is more than this many of its
@@ -105,6 +108,10 @@
       # Hz/s RMS (measured, trials 1, 3, 4), i.e. ~10 mHz RMS over the ~1.2 s, so 35 mHz is
       # ~3.5 sd (20 mHz dropped to the EKF's row on 5 % of frames); 0.05 Hz/s gives 40-60 mHz.
       max_drift_lag_hz: 0.035
+      # (and the EKF leads the fit by half of it in the rate's direction, and its rate is this
+      # many of its sigmas: an EKF settling after a start, or overshooting, moves like a drift
+      # but is unsure of its rate)
+      drift_rate_sigmas: 2.0
       # Score test for a frequency rate in the window (chi^2(1) at a constant cadence) above
       # this: the cadence drifts and one sinusoid would lag by fdot T / 2. 10.8 = the 0.1 %
       # tail; a 0.05 Hz/s drift scores in the thousands.

@@ -240,8 +240,18 @@ class OnlineEstimator:
         # both fits describe windows that ended up to ~0.3 s ago, as an average over them: a
         # step since shows in the EKF's frequency first, and under a drift (the EKF's rate
         # state) the average lags by fdot (t - t_c)
+        # and the EKF must lead the fit in the rate's direction, as a drift makes it: while the
+        # EKF settles after a start its rate is its own convergence (0.4 Hz on trial 4, the
+        # EKF starting at 2.9 Hz), which moves it *towards* the fit, not away
+        drifting = False
+        if mfit is not None:
+            rate_hz = x[IWD] / TWO_PI
+            lead = (f_ekf - mfit.row[0]) * math.copysign(1.0, rate_hz)
+            drifting = abs(rate_hz) * (t - mfit.centre_s) > mp.max_drift_lag_hz and \
+                lead > 0.5 * mp.max_drift_lag_hz and \
+                abs(x[IWD]) > mp.drift_rate_sigmas * math.sqrt(P[IWD, IWD])
         if mfit is not None and mfit.valid and abs(mfit.row[0] - f_ekf) <= f_tol \
-                and abs(x[IWD] / TWO_PI) * (t - mfit.centre_s) <= mp.max_drift_lag_hz:
+                and not drifting:
             fit, fit_sigma = canonical_row(mfit.row), mfit.sigma.copy()
             row_source = 'markers'
         force_sigma, torque_sigma = float(sd[IF]), float(sd[IF + 2])

@@ -30,8 +30,8 @@ the offset rotated by the heading; F_N when present. The window is the last ``wi
 shorter after a (re)start or a detected change (from there it grows back; a fit needs
 ``min_window_s``). Validity: the window holds ``min_fill`` of its frames; the fit converged
 (last step below ``max_step_sigma`` of its own sigma); the markers' and the force's reduced
-chi^2 are below ``max_chi2_ratio`` (one sinusoid does not describe the window: a step, an
-effect the model lacks); a score test finds no frequency rate, and the EKF's frequency stayed
+chi^2 are within ``max_chi2_sigmas`` of 1 (one sinusoid does not describe the window: a step,
+an effect the model lacks); a score test finds no frequency rate, and the EKF's frequency stayed
 put (a drift).
 """
 from __future__ import annotations
@@ -67,10 +67,12 @@ class MarkerFitParams:
     warm_iterations: int = field(metadata=spec('', 'int>0'))
     stop_step_sigma: float = field(metadata=spec('', 'positive'))
     damping: float = field(metadata=spec('', 'nonnegative'))
-    max_chi2_ratio: float = field(metadata=spec('', 'positive'))
+    max_chi2_sigmas: float = field(metadata=spec('', 'positive'))
+    chi2_floor: float = field(metadata=spec('', 'nonnegative'))
     max_step_sigma: float = field(metadata=spec('', 'positive'))
     max_ekf_disagreement: float = field(metadata=spec('', 'positive'))
     max_drift_lag_hz: float = field(metadata=spec('Hz', 'positive'))
+    drift_rate_sigmas: float = field(metadata=spec('', 'positive'))
     max_drift_chi2: float = field(metadata=spec('', 'positive'))
     drift_share: float = field(metadata=spec('', 'positive'))
 
@@ -372,6 +374,11 @@ class MarkerFit:
         sigma = np.sqrt(np.maximum(np.diag(G @ cov @ G.T), 0.0))
         ratio_m = parts[0] / max(w.n_markers - N_PARAMS, 1)
         ratio_f = parts[1] / w.n_force if w.n_force else 0.0
+        # chi^2/dof within max_chi2_sigmas of its sd sqrt(2/dof) of 1 (plus the model floor):
+        # the window is described by one sinusoid (not: a step, an effect the model lacks)
+        fits = all(ratio <= 1.0 + self.p.chi2_floor + self.p.max_chi2_sigmas * math.sqrt(2.0 / dof)
+                   for ratio, dof in ((ratio_m, max(w.n_markers - N_PARAMS, 1)),
+                                      (ratio_f, max(w.n_force, 1))))
         length = w.t_e - w.t_s
         span_ok = (length >= self.p.min_window_s - 1.5 * w.frame_dt
                    and w.n_centre >= self.p.min_fill * length / w.frame_dt)
@@ -388,12 +395,9 @@ class MarkerFit:
         r = w.residual
         drift_chi2 = float((across @ r) ** 2 / max(float(across @ across), 1e-300))
         yield
-        valid = bool(span_ok and converged and ratio_m <= self.p.max_chi2_ratio
-                     and ratio_f <= self.p.max_chi2_ratio
-                     and drift_chi2 <= self.p.max_drift_chi2)
+        valid = bool(span_ok and converged and fits and drift_chi2 <= self.p.max_drift_chi2)
         # a window the model does not describe: the next one starts cold (from the guess),
         # not from this solution (it may sit in a wrong basin)
-        fits = ratio_m <= self.p.max_chi2_ratio and ratio_f <= self.p.max_chi2_ratio
         self._warm = (w.grid, w.chi2(p)[2], p, w.t_c) if fits else None
         excess = chi2 - (w.n_obs - N_PARAMS)
         drifting = drift_chi2 >= self.p.drift_share * max(excess, 0.0)

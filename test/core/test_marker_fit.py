@@ -136,7 +136,9 @@ def test_a_frequency_step_inside_the_window_is_not_valid():
     _, sol, _ = _fit_session(sim, inputs=inputs.base)
     # one sinusoid cannot describe both halves: markers far from the model (chi^2/dof >> 1)
     assert sol is not None and not sol.valid
-    assert sol.chi2_ratio[0] > MarkerFitParams.from_config().max_chi2_ratio
+    p = MarkerFitParams.from_config()
+    dof = 6 * 241 - 14
+    assert sol.chi2_ratio[0] > 1.0 + p.chi2_floor + p.max_chi2_sigmas * math.sqrt(2.0 / dof)
 
 
 def test_occlusions_and_a_missing_force_channel_are_left_out():
