@@ -200,6 +200,22 @@ def lateral_wheel_forces(board, u, du, alpha1, alpha2, a, b, da, db, force, torq
     return 0.5 * (lat + yaw) / np.cos(alpha1), 0.5 * (lat - yaw) / np.cos(alpha2)
 
 
+def kinematics_wheel_forces(kin, kind: str, extra: tuple = ()):
+    """:func:`lateral_wheel_forces` from a kinematics record, for the slip effects.
+
+    Raises:
+        ParameterError: the record lacks what the forces (or ``extra``, more fields the
+            effect ``kind`` needs) depend on: du/dt, the steering rates and the inputs.
+    """
+    missing = [n for n in ('du', 'da', 'db', *extra, 'force', 'torque')
+               if getattr(kin, n, None) is None]
+    if missing:
+        raise ParameterError(f'{kind} needs {missing} on the kinematics (the lateral wheel '
+                             'forces depend on du/dt, the steering rates and the inputs)')
+    return lateral_wheel_forces(kin.board, kin.u, kin.du, kin.alpha1, kin.alpha2, kin.a,
+                                kin.b, kin.da, kin.db, kin.force, kin.torque)
+
+
 @dataclass(frozen=True)
 class CorneringCompliance(Effect):
     """Lateral slip of the wheels: slip angle ``beta_i = N_i / C_alpha`` (cornering stiffness).
@@ -220,14 +236,7 @@ class CorneringCompliance(Effect):
     @staticmethod
     def slip_power_per_compliance(kin):
         """``sum |s_i| N_i^2``, W per (rad/N): the dissipated power times ``C_alpha``."""
-        missing = [n for n in ('du', 'da', 'db', 'force', 'torque')
-                   if getattr(kin, n, None) is None]
-        if missing:
-            raise ParameterError(f'cornering_compliance needs {missing} on the kinematics '
-                                 '(the lateral wheel forces depend on du/dt, the steering '
-                                 'rates and the inputs)')
-        n1, n2 = lateral_wheel_forces(kin.board, kin.u, kin.du, kin.alpha1, kin.alpha2, kin.a,
-                                      kin.b, kin.da, kin.db, kin.force, kin.torque)
+        n1, n2 = kinematics_wheel_forces(kin, 'cornering_compliance')
         s1, s2 = np.abs(kin.u / np.cos(kin.alpha1)), np.abs(kin.u / np.cos(kin.alpha2))
         return s1 * n1 ** 2 + s2 * n2 ** 2
 
@@ -268,14 +277,7 @@ class LateralCreep(Effect):
     @staticmethod
     def creep_power_per_compliance(kin):
         """``N_1^2 + N_2^2``, W per (m/(N s)): the dissipated power over ``k``."""
-        missing = [n for n in ('du', 'da', 'db', 'force', 'torque')
-                   if getattr(kin, n, None) is None]
-        if missing:
-            raise ParameterError(f'lateral_creep needs {missing} on the kinematics (the '
-                                 'lateral wheel forces depend on du/dt, the steering rates '
-                                 'and the inputs)')
-        n1, n2 = lateral_wheel_forces(kin.board, kin.u, kin.du, kin.alpha1, kin.alpha2, kin.a,
-                                      kin.b, kin.da, kin.db, kin.force, kin.torque)
+        n1, n2 = kinematics_wheel_forces(kin, 'lateral_creep')
         return n1 ** 2 + n2 ** 2
 
     def generalized_force(self, kin, min_speed_mps: float = 0.0):
@@ -318,13 +320,7 @@ class ContactLag(Effect):
     def lag_force_per_time(kin):
         """``sum N_i Omega_i / cos(alpha_i)``, N per s: the power over ``tau u`` (finite at
         ``u = 0``: the slip velocity is proportional to the rolling speed)."""
-        missing = [n for n in ('du', 'da', 'db', 'dalpha1', 'dalpha2', 'force', 'torque')
-                   if getattr(kin, n, None) is None]
-        if missing:
-            raise ParameterError(f'contact_lag needs {missing} on the kinematics (the lateral '
-                                 'wheel forces and the wheels\' turning rates)')
-        n1, n2 = lateral_wheel_forces(kin.board, kin.u, kin.du, kin.alpha1, kin.alpha2, kin.a,
-                                      kin.b, kin.da, kin.db, kin.force, kin.torque)
+        n1, n2 = kinematics_wheel_forces(kin, 'contact_lag', ('dalpha1', 'dalpha2'))
         omega = kin.b * kin.u
         return (n1 * (omega + kin.dalpha1) / np.cos(kin.alpha1)
                 + n2 * (omega + kin.dalpha2) / np.cos(kin.alpha2))

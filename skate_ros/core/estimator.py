@@ -330,7 +330,7 @@ class OnlineEstimator:
             return None
         mf = self.marker_fit
         due = mf.push(t, self._markers_now, force, (x[0], x[1], x[2], x[3]),
-                      (x[IOX], x[IOY]), float(x[IW]) / TWO_PI)
+                      (x[IOX], x[IOY]))
         mf.advance()
         if due:
             mf.start(row)

@@ -49,9 +49,8 @@ from .ring import SampleRing
 TWO_PI = 2.0 * math.pi
 N_DYN = 12                  # row (8) and board state at the window start (4)
 N_PARAMS = N_DYN + 2        # and the toe-marker offset (ox, oy), board frame
-# sample columns: t, centre xy, front xy, rear xy, F_N, EKF x y heading u, toe offset xy,
-# EKF frequency
-COLUMNS = 15
+# sample columns: t, centre xy, front xy, rear xy, F_N, EKF x y heading u, toe offset xy
+COLUMNS = 14
 
 
 @dataclass(frozen=True)
@@ -281,20 +280,18 @@ class MarkerFit:
         self.solution: MarkerFitSolution | None = None
         self._job = None
 
-    def push(self, t: float, markers: np.ndarray, force: float, ekf_state, offset,
-             ekf_frequency_hz: float) -> bool:
+    def push(self, t: float, markers: np.ndarray, force: float, ekf_state, offset) -> bool:
         """Store one frame (NaN markers or force are left out of the fit); True when a fit is due.
 
         Args:
             t: s since t = 0. markers: (3, 2) centre, front, rear (NaN rows if absent).
             force: F_N, N (NaN if absent). ekf_state: the EKF's (x, y, heading, u) now (the
             cold start's guess). offset: the toe-marker offset (board frame, m).
-            ekf_frequency_hz: the EKF's frequency now (the window's stationarity check).
         """
-        row = [t, *markers.ravel().tolist(), force, *ekf_state, *offset, ekf_frequency_hz]
+        row = [t, *markers.ravel().tolist(), force, *ekf_state, *offset]
         self._ring.push(row)
         if self._first_t is None:
-            self._first_t = self._started_t = t
+            self._first_t = t
         self._frames += 1
         return self._frames >= self.p.fit_every_frames
 
@@ -523,11 +520,6 @@ class _Window:
         self.force = force
         self.meas = meas
         self.tc_frames = t - self.t_c
-        # each observation's time from the centre, in the order of the residual
-        self.tc_rows = np.concatenate(
-            [np.repeat(self.tc_frames[:, None], 6, axis=1)[np.isfinite(meas)],
-             self.tc_frames[np.isfinite(force)] if np.isfinite(force).sum() >= 2 * N_PARAMS
-             else []])
         self.mmask = np.isfinite(meas)
         self.fmask = np.isfinite(force)
         self.n_markers = int(self.mmask.sum())
@@ -535,6 +527,10 @@ class _Window:
         # too few force samples to weigh (a dropout window): the markers alone
         self.n_force = int(self.fmask.sum()) if self.fmask.sum() >= 2 * N_PARAMS else 0
         self.n_obs = self.n_markers + self.n_force
+        # each observation's time from the centre, in the order of the residual
+        self.tc_rows = np.concatenate(
+            [np.repeat(self.tc_frames[:, None], 6, axis=1)[self.mmask],
+             self.tc_frames[self.fmask] if self.n_force else []])
         self.y = np.concatenate([meas[self.mmask] / sig_m,
                                  force[self.fmask] / sig_f if self.n_force else []])
         self.sig_m, self.sig_f = sig_m, sig_f

@@ -58,8 +58,6 @@ def _fit_session(sim, params=None, force=True, inputs=None):
     """Feed the session's markers (and the true state, as the EKF's) to a MarkerFit; fit the
     last window from a guess off the truth (``inputs``: the row, if not the session's)."""
     p = params or MarkerFitParams.from_config()
-    row = inputs or sim.inputs
-    frequency = getattr(sim.inputs, 'frequency', lambda t: row.f_hz)   # the EKF's, ideally
     fit = MarkerFit(p, BOARD, 2.0, NOISE_M, NOISE_F, 0.5, 8.0)
     s, tr = sim.session, sim.truth
     t = s.t - s.t[0]
@@ -70,7 +68,7 @@ def _fit_session(sim, params=None, force=True, inputs=None):
         state = np.interp(s.t[k], tr.t, tr.x), np.interp(s.t[k], tr.t, tr.y), \
             np.interp(s.t[k], tr.t, tr.theta), np.interp(s.t[k], tr.t, tr.u)
         fit.push(float(t[k]), markers, float(s.force_n[k]) if force else math.nan, state,
-                 (0.0, 0.0), float(frequency(s.t[k])))
+                 (0.0, 0.0))
     truth = np.array([getattr(inputs or sim.inputs, k) for k in ('f_hz', 'phi1_rad', 'phi2_rad',
                                                         'phiF_rad', 'A1_rad', 'A2_rad',
                                                         'FA_N', 'TA_Nm')])
