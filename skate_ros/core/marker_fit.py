@@ -45,6 +45,7 @@ from scipy.integrate import cumulative_simpson
 from .caster import BoardParams, effective_mass, no_slip_coefficients
 from .params import section_from_config, spec
 from .ring import SampleRing
+from .staged import StagedFit, drain
 
 TWO_PI = 2.0 * math.pi
 N_DYN = 12                  # row (8) and board state at the window start (4)
@@ -117,7 +118,7 @@ def predict(board: BoardParams, params: np.ndarray, t_grid: np.ndarray, t_centre
     Returns:
         (x, y, heading, u, force), each (K, n).
     """
-    return _drain(predict_stages(board, params, t_grid, t_centre))
+    return drain(predict_stages(board, params, t_grid, t_centre))
 
 
 def predict_stages(board: BoardParams, params: np.ndarray, t_grid: np.ndarray,
@@ -151,16 +152,7 @@ def predict_with_jacobian(board: BoardParams, p: np.ndarray, t_grid: np.ndarray,
     Returns:
         (values, derivatives): values (5, n) x, y, heading, u, force; derivatives (5, 12, n).
     """
-    return _drain(jacobian_stages(board, p, t_grid, t_centre))
-
-
-def _drain(stages):
-    """Run a staged computation (a generator) to its end; its return value."""
-    while True:
-        try:
-            next(stages)
-        except StopIteration as done:
-            return done.value
+    return drain(jacobian_stages(board, p, t_grid, t_centre))
 
 
 def jacobian_stages(board: BoardParams, p: np.ndarray, t_grid: np.ndarray, t_centre: float):
@@ -250,7 +242,7 @@ def cumulative_simpson_uniform(z: np.ndarray, h: float) -> np.ndarray:
     return out
 
 
-class MarkerFit:
+class MarkerFit(StagedFit):
     """Ring buffer of the last ``window_s`` of raw samples and the output-error fit.
 
     Args:
@@ -305,22 +297,8 @@ class MarkerFit:
     # ---- the fit -------------------------------------------------------------------------------
     def fit(self, guess_row: np.ndarray | None) -> MarkerFitSolution | None:
         """Fit the current window now (all stages)."""
-        self._job = None
-        for _ in self._fit_steps(guess_row):
-            pass
+        self._run_now(guess_row)
         return self.solution
-
-    def start(self, guess_row: np.ndarray | None) -> None:
-        """Begin a staged fit (one stage per :meth:`advance`), unless one is running."""
-        if self._job is None:
-            self._job = self._fit_steps(guess_row)
-
-    def advance(self) -> None:
-        if self._job is not None:
-            try:
-                next(self._job)
-            except StopIteration:
-                self._job = None
 
     def _fit_steps(self, guess_row):
         """Generator: the fit in stages (one per frame); ``solution`` is updated at the end.
@@ -601,7 +579,7 @@ class _Window:
         """chi^2 at ``p``: (total, (markers, force), the (4, grid) trajectory x y heading u).
         Sets ``residual``; the last point's result is reused (Gauss-Newton asks again for the
         point it just accepted)."""
-        return _drain(self.chi2_stages(p))
+        return drain(self.chi2_stages(p))
 
     def chi2_stages(self, p: np.ndarray):
         """Generator form of :meth:`chi2` (two stages: the trajectory, then the residual)."""

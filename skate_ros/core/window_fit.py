@@ -40,6 +40,7 @@ import numpy as np
 from .errors import ParameterError
 from .params import section_from_config, spec
 from .ring import SampleRing
+from .staged import StagedFit
 
 TWO_PI = 2.0 * math.pi
 N_CHANNELS = 3               # alpha_1, -alpha_2, F_N
@@ -102,7 +103,7 @@ class WindowSolution:
     valid: bool
 
 
-class WindowFit:
+class WindowFit(StagedFit):
     """Ring buffer of the last ``window_s`` of samples and the shared-frequency fit.
 
     Args:
@@ -159,26 +160,8 @@ class WindowFit:
         Returns:
             the new solution, or None if too few data (``solution`` is then unchanged).
         """
-        self._job = None
-        steps = self._fit_steps(w_guess)
-        for _ in steps:
-            pass
+        self._run_now(w_guess)
         return self._last
-
-    def start(self, w_guess: float) -> None:
-        """Begin a fit of the current window, run in stages by :meth:`advance` (one stage
-        per frame keeps every frame's cost low; the solution lags by a few frames). A fit
-        still running is left to finish (a later due frame starts the next one)."""
-        if self._job is None:
-            self._job = self._fit_steps(w_guess)
-
-    def advance(self) -> None:
-        """Run the next stage of a started fit (nothing if none is running)."""
-        if self._job is not None:
-            try:
-                next(self._job)
-            except StopIteration:
-                self._job = None
 
     def _fit_steps(self, w_guess: float):
         """The fit as a generator: it yields between stages; at the end ``solution`` (and

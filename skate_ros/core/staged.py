@@ -1,0 +1,42 @@
+"""Computations run in stages, one per frame, so that no frame carries a whole fit."""
+from __future__ import annotations
+
+
+def drain(stages):
+    """Run a staged computation (a generator) to its end; its return value."""
+    while True:
+        try:
+            next(stages)
+        except StopIteration as done:
+            return done.value
+
+
+class StagedFit:
+    """A fit written as the generator ``_fit_steps(guess)`` (it yields between stages), run
+    either at once or one stage per :meth:`advance`. Subclasses set ``_job = None`` when they
+    clear."""
+
+    _job = None
+
+    def start(self, guess) -> None:
+        """Begin a fit of the current window, run in stages by :meth:`advance` (one stage per
+        frame keeps every frame's cost low; the solution lags by a few frames). A fit still
+        running is left to finish (a later due frame starts the next one)."""
+        if self._job is None:
+            self._job = self._fit_steps(guess)
+
+    def advance(self) -> None:
+        """Run the next stage of a started fit (nothing if none is running)."""
+        if self._job is not None:
+            try:
+                next(self._job)
+            except StopIteration:
+                self._job = None
+
+    def _run_now(self, guess) -> None:
+        """Drop a running fit and run a new one to its end."""
+        self._job = None
+        drain(self._fit_steps(guess))
+
+    def _fit_steps(self, guess):
+        raise NotImplementedError
