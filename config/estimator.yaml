@@ -76,6 +76,10 @@
       # Cramer-Rao bound of the window (benchmarks/accuracy.py); it supplies the Table 1 row
       # (T_A included) once valid, else the window fit's or the EKF's row is reported.
       fit_every_frames: 24                 # 5 Hz at 120 Hz: cost, not accuracy (staged per frame)
+      # A fit on a window a k-th of fit_window_s (after a start or a change) runs k stages per
+      # frame, at most this many: its stages cost about a k-th each, plus a fixed part (numpy
+      # calls). Measured (trial 3, 20 seeds, worst cold start): 1 -> 2.02 s, 2 -> see README
+      max_stages_per_frame: 2
       # Shortest window fitted: after a (re)start, or after a window the model did not fit
       # (a step: the next windows start this far back and grow to fit_window_s). 1 s holds 3
       # cycles at Ito's 3 Hz; its bound is 2^1.5 = 2.8x the 2-s one for f, 1.4x for amplitudes.
@@ -86,6 +90,10 @@
       min_fill: 0.8                        # fraction of the window's frames with the centre marker
       cold_iterations: 12                  # Gauss-Newton steps at most from the guess (6 stopped
                                            # 2 deg short at low speed after a start, measured)
+      # Cold fits with F_N take f from the force samples' periodogram peak within this of the
+      # reported f: the EKF's f was 0.05-0.3 Hz off in the first second (trials 3, 4, measured);
+      # 0.6 Hz covers Ito's 2.5-3.1 Hz from the EKF's 2.9 Hz start
+      cold_frequency_span_hz: 0.6
       warm_iterations: 4                   # ... from the previous window's solution (usually 1)
       stop_step_sigma: 0.1                 # stop once a step is below 0.1 sigma everywhere
       damping: 0.0                         # Levenberg damping (x diag of J^T J): none (Gauss-Newton)
@@ -99,6 +107,10 @@
       max_chi2_sigmas: 5.0
       chi2_floor: 0.05                     # quadrature, interpolation and timing (~0.015 measured)
       max_step_sigma: 0.5                  # converged (valid): last step below 0.5 sigma everywhere
+      # A fit that only ran out of iterations (it fits, no drift) keeps the last valid row for
+      # at most this many fits in a row (0.2 s each at 24 frames): windows growing after a start
+      # move their optimum by a few sigma, and warm_iterations fell short there (trial 3)
+      max_held_fits: 2
       # The fits (window and markers) describe windows that ended up to ~0.3 s ago, as an
       # average over them. Not used while the EKF's frequency is more than this many of its
       # sigmas away (a step since: it shows in the EKF first) ...
@@ -112,6 +124,10 @@
       # many of its sigmas: an EKF settling after a start, or overshooting, moves like a drift
       # but is unsure of its rate)
       drift_rate_sigmas: 2.0
+      # ... and the EKF leads by at least this share of rate x (now - centre): a drift makes the
+      # two agree (lead/lag ~1 +- 0.2 at 0.05 Hz/s from the rate's 0.007 Hz/s and the EKF's
+      # 4 mHz noise); an EKF overshooting after a start showed 21 mHz against 170 (trial 4)
+      drift_lead_share: 0.5
       # Score test for a frequency rate in the window (chi^2(1) at a constant cadence) above
       # this: the cadence drifts and one sinusoid would lag by fdot T / 2. 10.8 = the 0.1 %
       # tail; a 0.05 Hz/s drift scores in the thousands.

@@ -247,8 +247,11 @@ class OnlineEstimator:
         if mfit is not None:
             rate_hz = x[IWD] / TWO_PI
             lead = (f_ekf - mfit.row[0]) * math.copysign(1.0, rate_hz)
-            drifting = abs(rate_hz) * (t - mfit.centre_s) > mp.max_drift_lag_hz and \
-                lead > 0.5 * mp.max_drift_lag_hz and \
+            lag = abs(rate_hz) * (t - mfit.centre_s)      # the fit's lag, were it a drift
+            # (and the fit lags by a good share of that: an EKF overshooting while it settles
+            # has a rate 3x what the fit's lag shows, 0.17 Hz/s against 21 mHz, trial 4)
+            drifting = lag > mp.max_drift_lag_hz and \
+                lead > max(0.5 * mp.max_drift_lag_hz, mp.drift_lead_share * lag) and \
                 abs(x[IWD]) > mp.drift_rate_sigmas * math.sqrt(P[IWD, IWD])
         if mfit is not None and mfit.valid and abs(mfit.row[0] - f_ekf) <= f_tol \
                 and not drifting:

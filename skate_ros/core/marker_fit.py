@@ -59,20 +59,24 @@ class MarkerFitParams:
     """``config/estimator.yaml`` section ``marker_fit`` (see the comments there)."""
 
     fit_every_frames: int = field(metadata=spec('', 'int>0'))
+    max_stages_per_frame: int = field(metadata=spec('', 'int>0'))
     min_window_s: float = field(metadata=spec('s', 'positive'))
     grid_substeps: int = field(metadata=spec('', 'int>0'))
     max_samples: int = field(metadata=spec('', 'int>0'))
     min_fill: float = field(metadata=spec('', 'positive'))
     cold_iterations: int = field(metadata=spec('', 'int>0'))
+    cold_frequency_span_hz: float = field(metadata=spec('Hz', 'positive'))
     warm_iterations: int = field(metadata=spec('', 'int>0'))
     stop_step_sigma: float = field(metadata=spec('', 'positive'))
     damping: float = field(metadata=spec('', 'nonnegative'))
     max_chi2_sigmas: float = field(metadata=spec('', 'positive'))
     chi2_floor: float = field(metadata=spec('', 'nonnegative'))
     max_step_sigma: float = field(metadata=spec('', 'positive'))
+    max_held_fits: int = field(metadata=spec('', 'int>=0'))
     max_ekf_disagreement: float = field(metadata=spec('', 'positive'))
     max_drift_lag_hz: float = field(metadata=spec('Hz', 'positive'))
     drift_rate_sigmas: float = field(metadata=spec('', 'positive'))
+    drift_lead_share: float = field(metadata=spec('', 'positive'))
     max_drift_chi2: float = field(metadata=spec('', 'positive'))
     drift_share: float = field(metadata=spec('', 'positive'))
 
@@ -270,6 +274,8 @@ class MarkerFit(StagedFit):
         self._first_t: float | None = None
         self._warm: tuple | None = None   # (grid, (4, n) trajectory, params, centre)
         self.solution: MarkerFitSolution | None = None
+        self._acquired = False            # a valid window since the (re)start
+        self._held = 0                    # unconverged fits since the valid solution kept
         self._job = None
 
     def push(self, t: float, markers: np.ndarray, force: float, ekf_state, offset) -> bool:
@@ -312,13 +318,33 @@ class MarkerFit(StagedFit):
         if n < 4 * N_PARAMS:
             return
         w = _Window(data, self.p.grid_substeps, self.board, self.sig_m, self.sig_f)
+        # a stage costs about its window's length: a window a k-th of the full one runs k
+        # stages per frame, at most max_stages_per_frame (a stage's fixed cost: numpy calls)
+        self._stages_per_advance = min(self.p.max_stages_per_frame, max(1, int(
+            self.window_s / (w.t_e - w.t_s + w.frame_dt))))
         guess = self._initial_guess(data, guess_row, w.t_s, w.t_c)
         if guess is None:
             return
         p, cold = guess
         if not cold:
             result = yield from self._gauss_newton(w, p, self.p.warm_iterations)
+            if result is not None and not self._small_step(result):
+                # a window grown after a start moves its optimum by a few sigma, more than
+                # warm_iterations cover along its ridges (measured, trial 3): go on, as cold
+                result = yield from self._gauss_newton(
+                    w, result[0], self.p.cold_iterations - self.p.warm_iterations)
         elif w.n_force:
+            # the EKF's frequency can be 0.05-0.3 Hz off in the first second (measured, trials
+            # 3 and 4): f from the force samples instead (their periodogram peak near it), the
+            # wheel-angle phases kept at the newest sample, where the EKF knows them
+            f_old = p[0]
+            p[0] = w.frequency_from_force(f_old, self.p.cold_frequency_span_hz, self.f_min,
+                                          self.f_max)
+            p[1:3] += TWO_PI * (f_old - p[0]) * (w.t_e - w.t_c)
+            angles = w.wheel_angles_from_markers(p, data[-1, 12:14])
+            if angles is not None:
+                p = angles
+            yield
             # the EKF's T_A can be far off: u_0 and T_A from its speed (linear given the
             # kinematics and the force samples' F_A, phi_F), then Gauss-Newton
             p = w.inputs_from_speed(p, data[:, 11])
@@ -376,12 +402,25 @@ class MarkerFit(StagedFit):
         self._warm = (w.grid, w.chi2(p)[2], p, w.t_c) if fits else None
         excess = chi2 - (w.n_obs - N_PARAMS)
         drifting = drift_chi2 >= self.p.drift_share * max(excess, 0.0)
-        if not fits and length > self.p.min_window_s and not drifting:
-            # a change inside the window (a step, a new cadence): the next windows start
+        self._acquired = self._acquired or valid
+        if not fits and length > self.p.min_window_s and not drifting and self._acquired:
+            # a change inside the window (a step, a new cadence; only once a window was
+            # valid since the start: before that a misfit is a wrong basin from a rough guess,
+            # and restarting the window would only delay the first valid row, measured 1.3 s
+            # on trial 3): the next windows start
             # here and grow to window_s again, so the new regime is fitted after
             # min_window_s instead of a whole window (starting further back let windows
             # with a sliver of the old regime through: f 4.5 sigma off, measured)
             self._first_t = w.t_e
+        if (not converged and fits and span_ok and drift_chi2 <= self.p.max_drift_chi2
+                and self.solution is not None and self.solution.valid
+                and self._held < self.p.max_held_fits):
+            # only the iterations ran out (a window grown after a start moves its optimum by
+            # a few sigma): nothing against the data, so the last valid row stays (the
+            # estimator's EKF and drift guards still apply to it); measured on trial 3
+            self._held += 1
+            return
+        self._held = 0
         self.solution = MarkerFitSolution(
             row=row, sigma=sigma, centre_s=w.t_c, start_s=w.t_s,
             chi2_ratio=np.array([ratio_m, ratio_f]), drift_chi2=drift_chi2,
@@ -395,8 +434,10 @@ class MarkerFit(StagedFit):
         non-finite system)."""
         lam = self.p.damping
         step = None
-        for _ in range(iterations):
-            yield
+        for k in range(iterations):
+            if k == 0:
+                yield           # later iterations: the accepted point's chi^2 is cached, so
+                                # linearise's first stage is the Jacobian's
             J, r, chi2, parts = yield from w.linearise(p)
             N = J.T @ J
             g = J.T @ r
@@ -427,6 +468,12 @@ class MarkerFit(StagedFit):
             if used <= self.p.damping and np.max(np.abs(step) / sd) <= self.p.stop_step_sigma:
                 break
         return (p, chi2, parts, N, step, J, r) if step is not None else None
+
+    def _small_step(self, result) -> bool:
+        """Gauss-Newton's last step below ``max_step_sigma`` of the sigmas (converged)."""
+        N, step = result[3], result[4]
+        sd = np.sqrt(np.maximum(np.diag(np.linalg.inv(N)), 1e-300))
+        return bool(np.max(np.abs(step) / sd) <= self.p.max_step_sigma)
 
     def _initial_guess(self, data, guess_row, t_s: float, t_c: float):
         """``(12 parameters, cold)`` for this window (None: no guess): from the previous
@@ -539,6 +586,72 @@ class _Window:
         (m0u0, ta), *_ = np.linalg.lstsq(X[ok], rest[ok], rcond=None)
         out[3], out[6], out[7] = thf, fa, ta
         out[11] = m0u0 / self._root0
+        return out
+
+    def frequency_from_force(self, f_guess: float, span_hz: float, f_min: float,
+                             f_max: float) -> float:
+        """The frequency within ``span_hz`` of ``f_guess`` whose sinusoid explains most of
+        the force samples (least squares in sin/cos at each f: the periodogram peak of an
+        unevenly complete window), on a grid of an eighth of the window's resolution 1/T,
+        refined by the parabola through the best three points."""
+        fm = self.fmask
+        tc, y = self.tc_frames[fm], self.force[fm]
+        step = 1.0 / (8.0 * (self.t_e - self.t_s))
+        lo, hi = max(f_guess - span_hz, f_min), min(f_guess + span_hz, f_max)
+        grid = np.arange(lo, hi + 0.5 * step, step)
+        if len(grid) < 3:
+            return f_guess
+        arg = TWO_PI * grid[:, None] * tc[None, :]
+        s, c = np.sin(arg), np.cos(arg)
+        ss, cc, sc = (s * s).sum(1), (c * c).sum(1), (s * c).sum(1)
+        sy, cy = s @ y, c @ y
+        det = ss * cc - sc * sc
+        # explained sum of squares of the 2-parameter least-squares fit at each f
+        power = (cc * sy * sy - 2.0 * sc * sy * cy + ss * cy * cy) / np.maximum(det, 1e-300)
+        k = int(np.clip(np.argmax(power), 1, len(grid) - 2))
+        p0, p1, p2 = power[k - 1:k + 2]
+        curv = p0 - 2.0 * p1 + p2
+        shift = 0.5 * (p0 - p2) / curv if curv < 0 else 0.0
+        return float(grid[k] + np.clip(shift, -1.0, 1.0) * step)
+
+    def wheel_angles_from_markers(self, p: np.ndarray, offset) -> np.ndarray | None:
+        """``p`` with A1, A2 and the wheel-angle phases at the centre solved, given p's
+        frequency, from the toe markers' velocities (None: too few samples).
+
+        No slip: a caster joint moves along its wheel, so in the board frame its velocity is
+        ``u (1, tan alpha_i)``. ``tan alpha_i`` is taken as the sinusoid itself (a guess:
+        tan 0.37 rad is 5 % above 0.37), and ``v_lat = v_long (c sin + c' cos)(w tc)`` is
+        linear in (c, c'): the slow samples weigh little there, so rest is not singular.
+        The EKF's angles, the alternative, were 2-4 deg against a true 12 deg at 1 s into
+        trial 4 (measured); a cold fit from them ended in a wrong basin (chi^2/dof 3.6).
+        """
+        t = self.tc_frames
+        front, rear = self.meas[:, 2:4], self.meas[:, 4:6]
+        axis = front - rear
+        heading = np.arctan2(axis[:, 1], axis[:, 0])
+        c, s = np.cos(heading), np.sin(heading)
+        ox, oy = offset
+        # the joints: markers minus the rotated offset
+        shift = np.stack([c * ox - s * oy, s * ox + c * oy], axis=1)
+        k = 2                                      # central difference over +-2 frames
+        if len(t) < 4 * k + 4:
+            return None
+        dt = t[2 * k:] - t[:-2 * k]
+        e_long = np.stack([c, s], axis=1)[k:-k]
+        e_lat = np.stack([-s, c], axis=1)[k:-k]
+        arg = TWO_PI * p[0] * t[k:-k]
+        basis = np.stack([np.sin(arg), np.cos(arg)], axis=1)
+        out = p.copy()
+        for joint, (ia, ith, sign) in ((front - shift, (4, 1, 1.0)), (rear - shift, (5, 2, -1.0))):
+            v = (joint[2 * k:] - joint[:-2 * k]) / dt[:, None]
+            v_long, v_lat = (v * e_long).sum(1), (v * e_lat).sum(1)
+            ok = np.isfinite(v_long) & np.isfinite(v_lat)
+            if ok.sum() < 8:
+                return None
+            (c1, c2), *_ = np.linalg.lstsq(basis[ok] * v_long[ok, None], v_lat[ok], rcond=None)
+            # alpha_1 = A1 sin(w tc + th1); alpha_2 = -A2 sin(w tc + th2)
+            out[ia] = math.hypot(c1, c2)
+            out[ith] = math.atan2(sign * c2, sign * c1)
         return out
 
     def _speed_regression(self, p: np.ndarray, speed: np.ndarray):

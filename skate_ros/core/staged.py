@@ -17,6 +17,9 @@ class StagedFit:
     clear."""
 
     _job = None
+    # stages run per advance(): a fit on a short window (after a start or a change) may run
+    # several, since a stage's cost scales with the window's length
+    _stages_per_advance = 1
 
     def start(self, guess) -> None:
         """Begin a fit of the current window, run in stages by :meth:`advance` (one stage per
@@ -26,8 +29,11 @@ class StagedFit:
             self._job = self._fit_steps(guess)
 
     def advance(self) -> None:
-        """Run the next stage of a started fit (nothing if none is running)."""
-        if self._job is not None:
+        """Run the next ``_stages_per_advance`` stages of a started fit (nothing if none is
+        running)."""
+        for _ in range(self._stages_per_advance):
+            if self._job is None:
+                return
             try:
                 next(self._job)
             except StopIteration:
