@@ -227,3 +227,22 @@ def test_table_row_comes_from_the_marker_fit_once_valid():
     assert np.all(np.abs(err) < 3 * last.fit_sigma), (err, last.fit_sigma)
     # the window fit is still there as the fallback, and valid on this session
     assert last.diagnostics['window_valid']
+
+
+@pytest.mark.parametrize('trial, seed', [(3, 5), (3, 13), (4, 3), (4, 5)])
+def test_cold_start_from_rest_converges_within_two_seconds(trial, seed):
+    """The issue's target, on the sessions that missed it before (traced: the EKF's row of
+    the first second put the marker fit's cold start in a wrong basin, or its warm fits ran
+    out of iterations while the window grew)."""
+    sim = simulate_session(RiderParams.from_config(trial=trial, seed=seed, duration_s=5.0))
+    _, outs = _run(sim)
+    truth = _truth_row(sim.inputs)
+    t = sim.session.t - sim.session.t[0]
+    late = [o for o, tt in zip(outs, t) if o is not None and tt >= 2.0]
+    # from 2 s on, every frame reports the marker fit's row (the maximum-likelihood one) ...
+    assert {o.diagnostics['row_source'] for o in late} == {'markers'}
+    # ... within 4.5 of its own sigma (the window's bound): ~15 distinct solutions x 5
+    # entries, so the largest of ~75 normal draws (4.5 sd: 5e-4 for any of them)
+    cols = [0, 4, 5, 6, 7]                  # f, A1, A2, F_A, T_A (the phases carry f's error)
+    z = np.array([np.abs(row_error(o.fit, truth)[cols]) / o.fit_sigma[cols] for o in late])
+    assert z.max() < 4.5, z.max(axis=0)

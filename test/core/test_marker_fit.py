@@ -153,3 +153,40 @@ def test_occlusions_and_a_missing_force_channel_are_left_out():
     # the kinematic entries do not need F_N: within 4 of their sigma
     for k in (0, 1, 2, 4, 5):
         assert abs(err[k]) < 4 * sol.sigma[k], (k, err[k], sol.sigma[k])
+
+
+def test_the_force_frequency_is_within_the_sinusoids_bound():
+    sim = simulate_session(RiderParams.from_config(trial=4, seed=3, duration_s=0.65))
+    fit, _, truth = _fit_session(sim)
+    from skate_ros.core.marker_fit import _Window
+    w = _Window(np.array(fit.samples()), 2, BOARD, NOISE_M, NOISE_F)
+    f = w.frequency_from_force(2.9, 0.6, 0.5, 8.0)
+    # Cramer-Rao bound of one sinusoid's frequency (amplitude A, noise s, N samples over T):
+    # sd = sqrt(12) s / (2 pi A T sqrt(N)); the grid (1/8 of 1/T) and its parabola add a
+    # small fraction of that; 4 sd
+    n, span = len(w.force), w.t_e - w.t_s
+    bound = math.sqrt(12) * NOISE_F / (2 * math.pi * abs(truth[6]) * span * math.sqrt(n))
+    assert abs(f - truth[0]) < 4 * bound, (f - truth[0], bound)
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3, 4, 5])
+def test_the_wheel_angle_guess_from_the_toe_markers(seed):
+    """The cold guess's wheel angles, over the first second from rest (trial 3)."""
+    sim = simulate_session(RiderParams.from_config(trial=3, seed=seed, duration_s=1.05))
+    fit, _, truth = _fit_session(sim)
+    from skate_ros.core.marker_fit import _Window
+    w = _Window(np.array(fit.samples()), 2, BOARD, NOISE_M, NOISE_F)
+    p = np.zeros(14)
+    p[0] = truth[0]
+    out = w.wheel_angles_from_markers(p, (0.0, 0.0))
+    assert out is not None
+    # noise: 0.5 mm over +-2 frames is 21 mm/s per velocity sample, against a joint speed of
+    # ~0.25 m/s over 120 samples (every other one independent): sd of (c, c') ~0.9 deg
+    sd = math.radians(0.9)
+    for k, ph in ((4, 1), (5, 2)):
+        # tan(A) is fitted as the angle's sinusoid: up to tan(A)/A - 1 above (8 % at 21 deg)
+        bias = math.tan(truth[k]) - truth[k]
+        assert abs(out[k] - truth[k]) < bias + 4 * sd, (k, out[k], truth[k])
+        # the phase at the window centre: that noise over the amplitude
+        centre = truth[ph] + 2 * math.pi * truth[0] * w.t_c
+        assert abs(math.remainder(out[ph] - centre, 2 * math.pi)) < 4 * sd / truth[k]
