@@ -132,6 +132,11 @@
       # this: the cadence drifts and one sinusoid would lag by fdot T / 2. 10.8 = the 0.1 %
       # tail; a 0.05 Hz/s drift scores in the thousands.
       max_drift_chi2: 10.8
+      # f of successive converged windows (they share most of their data) differing by more
+      # than this many of their sigmas combined: the cadence moves (a drift the score test
+      # misses on small-amplitude windows). At a constant cadence the largest of 875 pairs was
+      # 1.8 (trials 1, 3, 4, 5, 5 seeds); a 0.05 Hz/s drift gave a median of 4-36 (measured)
+      max_frequency_move_sigmas: 3.0
       # A window that does not fit restarts the window min_window_s back (a step), unless a
       # frequency rate explains this share of its excess chi^2 (a drift: restarting would give
       # short windows, which hide a drift from the score test, measured 0.4-2 at 1.2-1.4 s).

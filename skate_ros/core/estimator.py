@@ -291,7 +291,8 @@ class OnlineEstimator:
             diagnostics.update({'marker_fit_valid': bool(mfit.valid),
                                 'marker_fit_centre_s': mfit.centre_s,
                                 'marker_fit_chi2_ratio': mfit.chi2_ratio.tolist(),
-                                'marker_fit_drift_chi2': mfit.drift_chi2})
+                                'marker_fit_drift_chi2': mfit.drift_chi2,
+                                'marker_fit_frequency_move_z': mfit.frequency_move_z})
         return BoardEstimate(
             stamp_s=float(frame.stamp_s), frame_number=int(frame.frame_number),
             state=state, state_cov=state_cov,

@@ -78,6 +78,7 @@ class MarkerFitParams:
     drift_rate_sigmas: float = field(metadata=spec('', 'positive'))
     drift_lead_share: float = field(metadata=spec('', 'positive'))
     max_drift_chi2: float = field(metadata=spec('', 'positive'))
+    max_frequency_move_sigmas: float = field(metadata=spec('', 'positive'))
     drift_share: float = field(metadata=spec('', 'positive'))
 
     @classmethod
@@ -96,6 +97,8 @@ class MarkerFitSolution:
         centre_s, start_s: the window centre and first sample (s since t = 0).
         chi2_ratio: (2,) reduced chi^2 of the markers and of F_N (0 if no force in the window).
         drift_chi2: the score test's statistic for a frequency rate (chi^2(1) if none).
+        frequency_move_z: |f - f of the previous converged window| over their sigmas combined
+            (0 when there is none since a restart).
         force_in_window: F_N samples entered the fit (else F_A from the dynamics alone).
         converged, valid: see the module docstring.
     """
@@ -106,6 +109,7 @@ class MarkerFitSolution:
     start_s: float
     chi2_ratio: np.ndarray
     drift_chi2: float
+    frequency_move_z: float
     force_in_window: bool
     converged: bool
     valid: bool
@@ -276,6 +280,7 @@ class MarkerFit(StagedFit):
         self.solution: MarkerFitSolution | None = None
         self._acquired = False            # a valid window since the (re)start
         self._held = 0                    # unconverged fits since the valid solution kept
+        self._last_converged = None       # (f, sigma_f, window start) of the last converged fit
         self._job = None
 
     def push(self, t: float, markers: np.ndarray, force: float, ekf_state, offset) -> bool:
@@ -396,22 +401,36 @@ class MarkerFit(StagedFit):
         r = w.residual
         drift_chi2 = float((across @ r) ** 2 / max(float(across @ across), 1e-300))
         yield
-        valid = bool(span_ok and converged and fits and drift_chi2 <= self.p.max_drift_chi2)
+        # the cadence moving between fits: successive converged windows (no restart between)
+        # overlap by most of their data, so their f differ by less than the two sigmas
+        # combined at a constant cadence (at most 1.8 of it over 875 pairs, trials 1, 3, 4, 5,
+        # measured), while a drift moves f by fdot x 0.2 s per fit: a drift the score test
+        # misses on a small-amplitude window (trials 3, 4) shows here
+        move_z = 0.0
+        last = self._last_converged
+        if converged and fits and last is not None and w.t_s >= last[2] - 1e-9:
+            move_z = abs(row[0] - last[0]) / math.hypot(sigma[0], last[1])
+        if converged and fits:
+            self._last_converged = (row[0], sigma[0], w.t_s)
+        moving = move_z > self.p.max_frequency_move_sigmas
+        valid = bool(span_ok and converged and fits and drift_chi2 <= self.p.max_drift_chi2
+                     and not moving)
         # a window the model does not describe: the next one starts cold (from the guess),
         # not from this solution (it may sit in a wrong basin)
         self._warm = (w.grid, w.chi2(p)[2], p, w.t_c) if fits else None
         excess = chi2 - (w.n_obs - N_PARAMS)
-        drifting = drift_chi2 >= self.p.drift_share * max(excess, 0.0)
+        drifting = drift_chi2 >= self.p.drift_share * max(excess, 0.0) or moving
         self._acquired = self._acquired or valid
         if not fits and length > self.p.min_window_s and not drifting and self._acquired:
             # a change inside the window (a step, a new cadence; only once a window was
             # valid since the start: before that a misfit is a wrong basin from a rough guess,
-            # and restarting the window would only delay the first valid row, measured 1.3 s
-            # on trial 3): the next windows start
+            # and restarting the window delayed the first valid row by 1 s, trial 3 seed 5):
+            # the next windows start
             # here and grow to window_s again, so the new regime is fitted after
             # min_window_s instead of a whole window (starting further back let windows
             # with a sliver of the old regime through: f 4.5 sigma off, measured)
             self._first_t = w.t_e
+            self._last_converged = None
         if (not converged and fits and span_ok and drift_chi2 <= self.p.max_drift_chi2
                 and self.solution is not None and self.solution.valid
                 and self._held < self.p.max_held_fits):
@@ -424,7 +443,7 @@ class MarkerFit(StagedFit):
         self.solution = MarkerFitSolution(
             row=row, sigma=sigma, centre_s=w.t_c, start_s=w.t_s,
             chi2_ratio=np.array([ratio_m, ratio_f]), drift_chi2=drift_chi2,
-            force_in_window=w.n_force > 0,
+            force_in_window=w.n_force > 0, frequency_move_z=move_z,
             converged=converged, valid=valid)
 
     def _gauss_newton(self, w: '_Window', p: np.ndarray, iterations: int):

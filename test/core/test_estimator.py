@@ -63,10 +63,13 @@ def test_long_gap_restarts_cleanly():
     assert all(_finite(o) for o in outs)
 
 
-def test_frequency_drift_is_followed_without_lag():
-    base = SineInputs.from_trial(5)
+@pytest.mark.parametrize('trial', [3, 4, 5])
+def test_frequency_drift_is_followed_without_lag(trial):
+    # trials 3 and 4 (small amplitudes): drifting marker-fit windows passed the score test and
+    # lagged by 47-59 mHz until the between-fits frequency test (benchmarks/accuracy.py)
+    base = SineInputs.from_trial(trial)
     inputs = ChirpInputs(base, drift_hz_per_s=0.05)
-    sim = simulate_session(RiderParams.from_config(duration_s=8.0), inputs=inputs)
+    sim = simulate_session(RiderParams.from_config(trial=trial, duration_s=10.0), inputs=inputs)
     _, outs = _run(sim)
     t = sim.session.t
     late = [(inputs.frequency(tt) - o.fit[0], o.fit_sigma[0]) for o, tt in zip(outs, t)
