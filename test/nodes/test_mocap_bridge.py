@@ -41,11 +41,15 @@ def test_simulated_source_publishes_every_frame_with_labels(ros, tmp_path):
     got = np.array([f.positions for f in frames])
     assert np.allclose(got, sim.session.markers, atol=1e-12)  # FLOAT64 on the wire: exact
     stamps = np.array([f.stamp_s for f in frames])
-    # Stamps follow the capture times, mapped by the running-minimum clock offset: they step
-    # only when that minimum improves (scheduling jitter of the first frames, well under
-    # 0.5 ms here), never by the receive-time jitter of each frame.
-    assert np.allclose(np.diff(stamps), 1 / 120, atol=5e-4)
-    assert np.median(np.abs(np.diff(stamps) - 1 / 120)) < 1e-6
+    # Stamps follow the capture times, mapped by the running-minimum clock offset. Within its
+    # 240-frame window that offset only falls (the first frames' scheduling delay: above
+    # 0.5 ms under load, measured), by at most max_slew = half a frame interval per frame, so
+    # the stamps advance by 1/120 s except while it falls, by at least half of that, never
+    # back, and never by the receive-time jitter of each frame.
+    # (float64 epoch seconds resolve 2.4e-7 s at 1.7e9 s: 5e-7 of round-off either side)
+    steps = np.diff(stamps)
+    assert np.all(steps >= 0.5 / 120 - 5e-7) and np.all(steps <= 1 / 120 + 5e-7), steps
+    assert np.median(np.abs(steps - 1 / 120)) < 1e-6
     assert len(sink.messages['/mocap/force']) == 121
 
 
