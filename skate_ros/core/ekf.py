@@ -26,12 +26,13 @@ explains the measurements) the frequency and frequency-rate noise variances are 
 step (the oscillators absorb the phase error frame by frame, so the per-frame innovations stay
 white; the rate state does the re-locking); it is a guard against gross mismatch.
 
-The filter math is written out here, filterpy's ExtendedKalmanFilter no longer being called
-(its per-call overhead, argument handling, ``eye``/``diag`` re-allocations and Joseph-form
-products, was about a third of the per-frame cost; on this machine every small numpy call
-costs 1-3 us, so calls, not flops, set the cost): predict ``P = F P F' + Q``; one batch update
-``K = P H' S^-1``, ``P = P - K H P`` re-symmetrised (the Joseph form's two extra 16x16
-products dropped); work arrays preallocated; analytic Jacobian.
+The covariance steps are filterpy's (``filterpy.kalman.predict`` for ``P = F P F' + Q`` and
+``filterpy.kalman.update``, Joseph form, for the batch update, fed the linearised measurement
+``z - h(x) + H x``). Its ``ExtendedKalmanFilter`` class is not used: its per-call overhead
+(argument handling, ``eye``/``diag`` re-allocations) was about a third of the per-frame cost in
+session 1, while these two functions cost 16 and 63 us against 9 and 45 us written out
+(measured, 16 states, 7 rows). The mean is propagated by RK4 and the Jacobian is analytic; the
+gates share one ``P H'``.
 
 Because every input is an oscillator at the one tracked frequency, this filter is also the
 sinusoid fit: ``(a1, r1/omega_f)`` is ``A1 (sin th1, cos th1)`` and so on (see sinefit.py).
@@ -42,6 +43,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from filterpy.kalman import predict as kalman_predict
+from filterpy.kalman import update as kalman_update
 
 from .caster import BoardParams
 from .errors import ParameterError
@@ -143,6 +146,7 @@ class BoardEKF:
         self.r_force = params.force_noise_n ** 2
         # preallocated work arrays
         self._eye = np.eye(N_STATE)
+        self._Q = np.zeros((N_STATE, N_STATE))              # process noise (diagonal)
         self._A = np.zeros((N_STATE, N_STATE))
         for i, j in OSCILLATORS:
             self._A[i, j] = 1.0                     # q' = r
@@ -286,9 +290,8 @@ class BoardEKF:
             if qs != 1.0:
                 q[IW] *= qs
                 q[IWD] *= qs
-            P = F @ kf.P @ F.T                                  # P = F P F' + Q
-            P.flat[::N_STATE + 1] += q * h
-            kf.P = P
+            self._Q.flat[::N_STATE + 1] = q * h
+            _, kf.P = kalman_predict(kf.x, kf.P, F, self._Q)   # P = F P F' + Q
             self._clamp()
 
     def _q_parts(self):
@@ -397,21 +400,20 @@ class BoardEKF:
         elif rejected:
             self.consecutive_rejections += rejected
         if rows:
-            # one batch update; numpy calls, not flops, dominate at this size (symmetric form
-            # P - K S K', cheaper than Joseph's three products; P is re-symmetrised)
-            PHs = PHt if len(rows) == MAX_ROWS else PHt[:, rows]     # P H'
-            S = S_all if len(rows) == MAX_ROWS else S_all[rows][:, rows]
-            S.flat[::len(rows) + 1] += rv[rows]             # S = H P H' + R
-            try:
-                S_inv = np.linalg.inv(S)
-            except np.linalg.LinAlgError:  # degenerate covariance: keep the prior, say so
+            # one batch update (filterpy, Joseph form) of the linearised measurement:
+            # z - h(x) = (z - h(x) + H x) - H x
+            Hs = H[rows]
+            z_lin = yv[rows] + Hs @ x
+            x_new, P_new = kalman_update(x, P, z_lin, np.diag(rv[rows]), Hs)
+            # (a NaN or an inf anywhere makes the sum non-finite: one check, not two scans)
+            if not math.isfinite(float(x_new.sum()) + float(P_new.sum())):
+                # a degenerate covariance (filterpy divides elementwise when inv fails):
+                # keep the prior, say so
                 self.singular_updates += 1
                 return {'markers_used': 0, 'rejected': rejected, 'nis': float('nan'),
                         'singular': True}
-            K = PHs @ S_inv                                 # K = P H' S^-1
-            kf.x = x + K @ yv[rows]                         # x = x + K (z - h(x))
-            P = P - K @ PHs.T                               # P = P - K H P  (= P - K S K')
-            kf.P = 0.5 * (P + P.T)
+            kf.x = x_new
+            kf.P = 0.5 * (P_new + P_new.T)
             self._clamp()
         return {'markers_used': used, 'rejected': rejected,
                 'nis': nis / (2 * used) if used else float('nan')}
