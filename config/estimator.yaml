@@ -48,6 +48,10 @@
       gate_chi2_marker: 16.0               # chi2(2) tail 3.4e-4
       gate_chi2_force: 12.0                # chi2(1) tail 5.3e-4
       max_consecutive_rejections: 60       # then restart (0.5 s at 120 Hz)
+      # A speed above this (or a wheel angle at 90 deg, or a non-finite state) means the filter
+      # diverged, not that the rider is fast (Rosatello's highest wobble speed is 14.8 m/s): it
+      # restarts. Seen after a 0.36-s time jump forward: u 1112 m/s, then P overflowed.
+      max_plausible_speed_mps: 30.0
       # Timing.
       restart_gap_s: 1.0                   # a gap longer than this restarts the filter cleanly
       reorder_tolerance_s: 0.5             # an older frame within this is dropped; beyond, restart

@@ -91,6 +91,7 @@ class OnlineParams:
     gate_chi2_marker: float = field(metadata=spec('', 'positive'))
     gate_chi2_force: float = field(metadata=spec('', 'positive'))
     max_consecutive_rejections: int = field(metadata=spec('', 'int>0'))
+    max_plausible_speed_mps: float = field(metadata=spec('m/s', 'positive'))
     restart_gap_s: float = field(metadata=spec('s', 'positive'))
     reorder_tolerance_s: float = field(metadata=spec('s', 'nonnegative'))
     max_step_s: float = field(metadata=spec('s', 'positive'))
@@ -309,6 +310,16 @@ class BoardEKF:
             self._qp = (qc, qw)
         return self._qp
 
+    def plausible(self) -> bool:
+        """The state is inside the physical envelope: finite, |u| below
+        ``max_plausible_speed_mps``, wheel angles below 90 deg (the no-slip tan is singular
+        there). Outside, the filter has diverged (a time jump it integrated across, measured:
+        u 1112 m/s two frames after one) and must restart, not coast on."""
+        x = self.kf.x
+        return bool(math.isfinite(float(x.sum()) + float(self.kf.P.sum()))
+                    and abs(x[IU]) <= self.p.max_plausible_speed_mps
+                    and abs(x[IA1]) < 0.5 * math.pi and abs(x[IA2]) < 0.5 * math.pi)
+
     def _clamp(self) -> None:
         x = self.kf.x
         x[IW] = min(max(x[IW], self.w_min), self.w_max)
@@ -368,7 +379,11 @@ class BoardEKF:
             yx, yy = mx - zl[r], my - zl[r + 1]
             sxx, sxy, syy = S_m[r][r] + r_m, S_m[r][r + 1], S_m[r + 1][r + 1] + r_m
             # d^2 = y' S^-1 y with the 2x2 inverse written out
-            d2 = (syy * yx * yx - 2.0 * sxy * yx * yy + sxx * yy * yy) / (sxx * syy - sxy * sxy)
+            det = sxx * syy - sxy * sxy
+            # (det > r^2 in exact arithmetic; 0 or NaN only when P has blown up: rejected, and
+            # the estimator's envelope check restarts the filter)
+            d2 = (syy * yx * yx - 2.0 * sxy * yx * yy + sxx * yy * yy) / det if det > 0.0 \
+                else math.inf
             if not d2 <= p.gate_chi2_marker:
                 rejected += 1
                 continue
@@ -404,7 +419,9 @@ class BoardEKF:
             # z - h(x) = (z - h(x) + H x) - H x
             Hs = H[rows]
             z_lin = yv[rows] + Hs @ x
-            x_new, P_new = kalman_update(x, P, z_lin, np.diag(rv[rows]), Hs)
+            with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+                # (filterpy divides elementwise when inv fails: caught just below)
+                x_new, P_new = kalman_update(x, P, z_lin, np.diag(rv[rows]), Hs)
             # (a NaN or an inf anywhere makes the sum non-finite: one check, not two scans)
             if not math.isfinite(float(x_new.sum()) + float(P_new.sum())):
                 # a degenerate covariance (filterpy divides elementwise when inv fails):

@@ -204,6 +204,10 @@ class OnlineEstimator:
         if info.get('singular'):
             self.counts['singular_updates'] = self.counts.get('singular_updates', 0) + 1
             self._restart(stamp, new_session=False)   # a degenerate covariance: start over
+        elif not self.ekf.plausible():
+            # diverged (e.g. integrated across a time jump): start over from the next frames
+            self.counts['implausible_states'] = self.counts.get('implausible_states', 0) + 1
+            self._restart(stamp, new_session=False)
         elif self.ekf.consecutive_rejections >= p.max_consecutive_rejections:
             self._restart(stamp, new_session=False)   # the filter lost the board: start over
         return estimate

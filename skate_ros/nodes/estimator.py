@@ -8,7 +8,9 @@ estimate that is not finite is dropped and counted.
 from __future__ import annotations
 
 import json
+import os
 import time
+import traceback
 
 import numpy as np
 
@@ -121,7 +123,9 @@ class Estimator(Node):
         except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
             # a numerical failure must not take the node down: start the filter over
             self.counts['internal_errors'] = self.counts.get('internal_errors', 0) + 1
-            self.last_error = f'estimator reset after {type(exc).__name__}: {exc}'
+            where = traceback.extract_tb(exc.__traceback__)[-1]   # for a bug report
+            self.last_error = (f'estimator reset after {type(exc).__name__}: {exc} '
+                               f'({os.path.basename(where.filename)}:{where.lineno})')
             self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
             self.estimator.reset()
             return

@@ -249,3 +249,32 @@ def test_cold_start_from_rest_converges_within_two_seconds(trial, seed):
     cols = [0, 4, 5, 6, 7]                  # f, A1, A2, F_A, T_A (the phases carry f's error)
     z = np.array([np.abs(row_error(o.fit, truth)[cols]) / o.fit_sigma[cols] for o in late])
     assert z.max() < 4.5, z.max(axis=0)
+
+
+@pytest.mark.parametrize('back_s', [0.354, 0.2])
+def test_stamps_that_jump_back_then_forward_never_diverge(back_s):
+    """A clock that jumps back by less than the reorder tolerance for 0.6 s and then forward
+    again (a mocap PC's clock corrected twice): the frames in between carry wrong stamps. The
+    filter rejects, restarts, and must never integrate across the jump into a diverged state
+    (measured before the envelope check: u 1112 m/s two frames after the jump, then P
+    overflowed and a gate divided by zero)."""
+    sim = simulate_session(RiderParams.from_config(trial=5, duration_s=8.0))
+    rng = np.random.default_rng(0)
+    est = OnlineEstimator.from_config()
+    outs = []
+    for f, tt in zip(sim.session.frames(), sim.session.t):
+        if rng.random() < 0.3:
+            continue                                   # drops, as on an overloaded link
+        if 3.0 <= tt < 3.6:
+            f.stamp_s -= back_s
+        outs.append((tt, est.update(f)))
+    assert all(_finite(o) for _, o in outs)
+    limit = est.params.max_plausible_speed_mps
+    assert all(abs(o.state[3]) <= limit for _, o in outs if o is not None)
+    # and it has found the board again: the speed within 5 of its own sigma for the last 2 s
+    # (truth from the simulation; the sigma is the filter's)
+    truth_u = np.interp([tt for tt, _ in outs], sim.truth.t, sim.truth.u)
+    late = [(o.state[3] - u, math.sqrt(o.state_cov[3, 3])) for (tt, o), u in zip(outs, truth_u)
+            if o is not None and tt >= 6.0]
+    err, sd = np.array(late).T
+    assert np.all(np.abs(err) < 5 * sd), np.max(np.abs(err) / sd)
