@@ -127,7 +127,8 @@ def summarize(result, truth, server, sim) -> dict:
                     'mocap_frame_to_warning_received': percentiles_ms(w['latency_s']
                                                                       for w in obs.warnings),
                     'bridge_mid_exposure_to_publish_p99_ms': bridge.get('latency_ms_p99'),
-                    'estimator_update_cost_p99_ms': estimator.get('update_cost_ms_p99')},
+                    'estimator_update_cost_p99_ms': estimator.get('update_cost_ms_p99'),
+                    'estimator_fit_stage_cost_p99_ms': estimator.get('fit_stage_cost_ms_p99')},
         'estimates_vs_truth': compare_with_truth(obs, truth),
         'warnings': {'count': {levels[k]: sum(1 for w in obs.warnings if w['level'] == k)
                                for k in levels},
@@ -150,7 +151,8 @@ def print_summary(s: dict) -> None:
         print(f"latency mocap mid-exposure -> warning published: p50 {m2w['p50_ms']:.2f} ms, "
               f"p99 {m2w['p99_ms']:.2f} ms (n = {m2w['n']}); as received here: p50 "
               f"{rec['p50_ms']:.2f} ms, p99 {rec['p99_ms']:.2f} ms")
-    print(f"estimator update cost p99: {lat['estimator_update_cost_p99_ms']} ms")
+    print(f"estimator update cost p99: {lat['estimator_update_cost_p99_ms']} ms (EKF, before "
+          f"publishing; the fits' stage after it: {lat['estimator_fit_stage_cost_p99_ms']} ms)")
     if 'fit' in est:
         print('\nTable 1 row at the end      estimate    1-sigma     truth')
         for k, v in est['fit'].items():

@@ -57,6 +57,7 @@ class OnlineEstimator:
         self.marker_fit_params = marker_fit or MarkerFitParams.from_config()
         self.window = self._new_window()
         self.marker_fit = self._new_marker_fit()
+        self._defer_fits = False
         self.counts = {'frames': 0, 'dropped_out_of_order': 0, 'dropped_duplicate': 0,
                        'dropped_invalid': 0, 'restarts': 0, 'coasted': 0, 'rejected': 0}
         self.reset()
@@ -141,12 +142,18 @@ class OnlineEstimator:
         self._restarted = True
         self.counts['restarts'] += 1
 
-    def update(self, frame: MarkerFrame) -> BoardEstimate | None:
+    def update(self, frame: MarkerFrame, defer_fits: bool = False) -> BoardEstimate | None:
         """Fuse one frame. None until two consecutive frames with all three markers.
 
         Out-of-order and duplicate frames are dropped (None, counted); a stamp more than
         ``reorder_tolerance_s`` behind the newest restarts the estimator as a new session.
+
+        ``defer_fits``: leave this frame's stage of the window and marker fits to
+        :meth:`advance_fits`, so that a live node can publish the EKF's state first (the
+        fits' stage is off the latency path to the warning; the row then adopts a new
+        solution one frame later). Offline (False) the stage runs here, as before.
         """
+        self._defer_fits = defer_fits
         p = self.params
         stamp = float(frame.stamp_s)
         self.counts['frames'] += 1
@@ -324,7 +331,8 @@ class OnlineEstimator:
         due = self.window.push(t, a1, a2, force, float(P[IA1, IA1]),
                                float(P[IA1 + 2, IA1 + 2]), self.params.force_noise_n ** 2,
                                float(x[IW]) / (2.0 * math.pi))
-        self.window.advance()                  # one stage of a running fit per frame
+        if not self._defer_fits:
+            self.window.advance()              # one stage of a running fit per frame
         if due:
             self.window.start(float(x[IW]))
         return self.window.solution
@@ -339,10 +347,17 @@ class OnlineEstimator:
         mf = self.marker_fit
         due = mf.push(t, self._markers_now, force, (x[0], x[1], x[2], x[3]),
                       (x[IOX], x[IOY]))
-        mf.advance()
+        if not self._defer_fits:
+            mf.advance()
         if due:
             mf.start(row)
         return mf.solution
+
+    def advance_fits(self) -> None:
+        """Run this frame's stage of the window and marker fits (after ``update(...,
+        defer_fits=True)``)."""
+        self.window.advance()
+        self.marker_fit.advance()
 
     def _window_diagnostics(self, win) -> dict:
         """Diagnostics of a window solution (built once per solution, then reused)."""

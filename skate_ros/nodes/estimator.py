@@ -54,7 +54,8 @@ class Estimator(Node):
         # it goes out when its F_N arrives, or without it when the next frame arrives.
         self.pending: tuple[object, float] | None = None
         self.last_force_arrival = -float('inf')
-        self.cost = RunningStats()
+        self.cost = RunningStats()          # update(): the EKF, on the latency path
+        self.fit_cost = RunningStats()      # advance_fits(): the fits' stage, after publishing
         self.counts = {'frames': 0, 'estimates': 0, 'bad_messages': 0, 'nonfinite_dropped': 0,
                        'force_missing': 0}
         self.last_status = 'waiting'
@@ -114,24 +115,33 @@ class Estimator(Node):
     def estimate(self, frame) -> None:
         self.counts['frames'] += 1
         start = time.perf_counter()
+        # the fits' stage runs after the publishing: off the latency path to the warning
+        est = self._guarded(lambda: self.estimator.update(frame, defer_fits=True))
+        self.cost.add(time.perf_counter() - start)
+        if est is not None:
+            self._publish(est)
+        start = time.perf_counter()
+        self._guarded(self.estimator.advance_fits)
+        self.fit_cost.add(time.perf_counter() - start)
+
+    def _guarded(self, step):
+        """``step()``, or None after a bad message or a numerical failure (counted, and the
+        filter started over: a numerical failure must not take the node down)."""
         try:
-            est = self.estimator.update(frame)
+            return step()
         except SkateError as exc:
             self.counts['bad_messages'] += 1
             self.last_error = str(exc)
-            return
         except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
-            # a numerical failure must not take the node down: start the filter over
             self.counts['internal_errors'] = self.counts.get('internal_errors', 0) + 1
             where = traceback.extract_tb(exc.__traceback__)[-1]   # for a bug report
             self.last_error = (f'estimator reset after {type(exc).__name__}: {exc} '
                                f'({os.path.basename(where.filename)}:{where.lineno})')
             self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
             self.estimator.reset()
-            return
-        self.cost.add(time.perf_counter() - start)
-        if est is None:
-            return
+        return None
+
+    def _publish(self, est) -> None:
         msgs = self.messages.fill(est)
         if msgs is None:
             self.counts['nonfinite_dropped'] += 1
@@ -147,7 +157,8 @@ class Estimator(Node):
 
     def publish_diagnostics(self) -> None:
         values = {**self.counts, 'status': self.last_status,
-                  **self.cost.summary('update_cost_ms', 1e3)}
+                  **self.cost.summary('update_cost_ms', 1e3),
+                  **self.fit_cost.summary('fit_stage_cost_ms', 1e3)}
         est = getattr(self, 'last_estimate', None)
         if est is not None:
             values.update({k: v for k, v in est.diagnostics.items()

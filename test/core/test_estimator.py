@@ -278,3 +278,21 @@ def test_stamps_that_jump_back_then_forward_never_diverge(back_s):
             if o is not None and tt >= 6.0]
     err, sd = np.array(late).T
     assert np.all(np.abs(err) < 5 * sd), np.max(np.abs(err) / sd)
+
+
+def test_deferred_fit_stages_give_the_marker_row():
+    """The live node runs the fits' stage after publishing (update(defer_fits=True), then
+    advance_fits()). The order within a frame moves which frame a fit starts on, so the
+    windows differ by a few frames from the offline ones (the rows by up to 1.4 sigma,
+    measured); the row must still be the marker fit's, within 3 of its sigma of the truth."""
+    sim = simulate_session(RiderParams.from_config(trial=5, duration_s=6.0))
+    est = OnlineEstimator.from_config()
+    live = []
+    for f in sim.session.frames():
+        live.append(est.update(f, defer_fits=True))
+        est.advance_fits()
+    last = live[-1]
+    assert all(_finite(o) for o in live)
+    assert last.diagnostics['row_source'] == 'markers' and last.diagnostics['marker_fit_valid']
+    err = row_error(last.fit, _truth_row(sim.inputs))
+    assert np.all(np.abs(err) < 3 * last.fit_sigma), (err / last.fit_sigma)
