@@ -75,11 +75,10 @@ def run_rate(rate_hz: float, duration_s: float, processes: bool = False,
     # lost; an observer whose subscription matched late (discovery, up to ~1 s more between
     # processes) must not count as loss in the chain (it did: 84-93 at 120 Hz, with the
     # estimator's own count at 1200 of 1201)
-    if warn:
+    expected = int(round((duration_s - warmup_s) * rate_hz)) + 1
+    if warn:   # (an overloaded bridge's clock resets stretch the stamps: never above that)
         span = max(w['stamp'] for w in warn) - min(w['stamp'] for w in warn)
-        expected = int(round(span * rate_hz)) + 1
-    else:
-        expected = int(round((duration_s - warmup_s) * rate_hz)) + 1
+        expected = min(expected, int(round(span * rate_hz)) + 1)
     est = obs.diagnostics.get('skate_ros: estimator', {})
     estimated = int(est.get('estimates', 0))  # the estimator's own count, whole run
     bridge = obs.diagnostics.get('skate_ros: mocap_bridge', {})
