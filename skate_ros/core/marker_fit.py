@@ -312,11 +312,13 @@ class MarkerFit(StagedFit):
         return self.solution
 
     def _fit_steps(self, guess_row):
-        """Generator: the fit in stages (one per frame); ``solution`` is updated at the end.
-        Warm: at most ``warm_iterations`` Gauss-Newton steps from the previous window's
-        solution (usually one: the window moves by ``fit_every_frames``, the optimum by a
-        fraction of a sigma); cold: ``cold_iterations`` from ``guess_row`` (a row referred to
-        t = 0: the one reported now)."""
+        """Generator: the fit in stages (up to ``max_stages_per_frame`` per frame on short
+        windows); ``solution`` is updated at the end. Warm: at most ``warm_iterations``
+        Gauss-Newton steps from the previous window's solution (usually one: the window moves
+        by ``fit_every_frames``, the optimum by a fraction of a sigma), then the rest of the
+        cold budget if the last step was still large; cold: ``cold_iterations`` from
+        ``guess_row`` (a row referred to t = 0: the one reported now), with f, the wheel angles,
+        F_A, phi_F, T_A and u_0 re-solved from the window's own data first when it holds F_N."""
         self._frames = 0
         data = np.array(self.samples())          # a copy: pushes continue while staged
         n = len(data)
