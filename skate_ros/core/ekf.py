@@ -311,13 +311,13 @@ class BoardEKF:
         return self._qp
 
     def plausible(self) -> bool:
-        """The state is inside the physical envelope: finite, |u| below
-        ``max_plausible_speed_mps``, wheel angles below 90 deg (the no-slip tan is singular
-        there). Outside, the filter has diverged (a time jump it integrated across, measured:
-        u 1112 m/s two frames after one) and must restart, not coast on."""
+        """The state is inside the physical envelope: |u| below ``max_plausible_speed_mps``,
+        wheel angles below 90 deg (the no-slip tan is singular there); NaN fails too. Outside,
+        the filter has diverged (a time jump it integrated across, measured: u 1112 m/s two
+        frames after one) and must restart, not coast on. (A non-finite P is the estimator's
+        per-frame check, which runs first.)"""
         x = self.kf.x
-        return bool(math.isfinite(float(x.sum()) + float(self.kf.P.sum()))
-                    and abs(x[IU]) <= self.p.max_plausible_speed_mps
+        return bool(abs(x[IU]) <= self.p.max_plausible_speed_mps
                     and abs(x[IA1]) < 0.5 * math.pi and abs(x[IA2]) < 0.5 * math.pi)
 
     def _clamp(self) -> None:

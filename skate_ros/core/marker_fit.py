@@ -231,6 +231,11 @@ def jacobian_stages(board: BoardParams, p: np.ndarray, t_grid: np.ndarray, t_cen
             np.stack([pos[1:k], pos[k + 1:], dheading, du, dforce]))
 
 
+def _sigmas(N: np.ndarray) -> np.ndarray:
+    """The parameters' 1-sigma from the normal matrix (floored: a step over it is finite)."""
+    return np.sqrt(np.maximum(np.diag(np.linalg.inv(N)), 1e-300))
+
+
 def cumulative_simpson_uniform(z: np.ndarray, h: float) -> np.ndarray:
     """scipy's ``cumulative_simpson(z, dx=h, axis=-1, initial=0)`` for a uniform grid, in
     O(n) numpy calls without its per-call overhead (~0.25 ms each, four or more per
@@ -280,7 +285,7 @@ class MarkerFit(StagedFit):
         self.solution: MarkerFitSolution | None = None
         self._acquired = False            # a valid window since the (re)start
         self._held = 0                    # unconverged fits since the valid solution kept
-        self._last_converged = None       # (f, sigma_f, window start) of the last converged fit
+        self._last_converged = None       # (f, sigma_f) of the last converged fit since a restart
         self._job = None
 
     def push(self, t: float, markers: np.ndarray, force: float, ekf_state, offset) -> bool:
@@ -410,10 +415,10 @@ class MarkerFit(StagedFit):
         # misses on a small-amplitude window (trials 3, 4) shows here
         move_z = 0.0
         last = self._last_converged
-        if converged and fits and last is not None and w.t_s >= last[2] - 1e-9:
+        if converged and fits and last is not None:
             move_z = abs(row[0] - last[0]) / math.hypot(sigma[0], last[1])
         if converged and fits:
-            self._last_converged = (row[0], sigma[0], w.t_s)
+            self._last_converged = (row[0], sigma[0])
         moving = move_z > self.p.max_frequency_move_sigmas
         valid = bool(span_ok and converged and fits and drift_chi2 <= self.p.max_drift_chi2
                      and not moving)
@@ -427,10 +432,10 @@ class MarkerFit(StagedFit):
             # a change inside the window (a step, a new cadence; only once a window was
             # valid since the start: before that a misfit is a wrong basin from a rough guess,
             # and restarting the window delayed the first valid row by 1 s, trial 3 seed 5):
-            # the next windows start
-            # here and grow to window_s again, so the new regime is fitted after
-            # min_window_s instead of a whole window (starting further back let windows
-            # with a sliver of the old regime through: f 4.5 sigma off, measured)
+            # the next windows start here and grow to window_s again, so the new regime is
+            # fitted after min_window_s instead of a whole window (starting further back let
+            # windows with a sliver of the old regime through: f 4.5 sigma off, measured);
+            # the frequency-move test compares within one regime only
             self._first_t = w.t_e
             self._last_converged = None
         if (not converged and fits and span_ok and drift_chi2 <= self.p.max_drift_chi2
@@ -485,7 +490,7 @@ class MarkerFit(StagedFit):
                     return None
             # a small step only means convergence if it was (nearly) Gauss-Newton's own,
             # not one shortened by a raised damping
-            sd = np.sqrt(np.maximum(np.diag(np.linalg.inv(N)), 1e-300))
+            sd = _sigmas(N)
             if used <= self.p.damping and np.max(np.abs(step) / sd) <= self.p.stop_step_sigma:
                 break
         return (p, chi2, parts, N, step, J, r) if step is not None else None
@@ -493,7 +498,7 @@ class MarkerFit(StagedFit):
     def _small_step(self, result) -> bool:
         """Gauss-Newton's last step below ``max_step_sigma`` of the sigmas (converged)."""
         N, step = result[3], result[4]
-        sd = np.sqrt(np.maximum(np.diag(np.linalg.inv(N)), 1e-300))
+        sd = _sigmas(N)
         return bool(np.max(np.abs(step) / sd) <= self.p.max_step_sigma)
 
     def _initial_guess(self, data, guess_row, t_s: float, t_c: float):
