@@ -19,14 +19,14 @@ import sys
 
 import numpy as np
 
-from skate_ros.core.caster import BoardParams, CasterBoard, SineInputs
-from skate_ros.core.chirp import ChirpInputs
-from skate_ros.core.estimator import OnlineEstimator
+from skate_ros.core.board.caster import BoardParams, CasterBoard, SineInputs
+from skate_ros.core.board.chirp import ChirpInputs
+from skate_ros.core.estimation.estimator import OnlineEstimator
 from skate_ros.core.interfaces import SINE_FIT_KEYS
-from skate_ros.core.paper_fit import paper_fit
-from skate_ros.core.rider import RiderParams, joint_positions, simulate_session
-from skate_ros.core.estimator import FIT_SLICE
-from skate_ros.core.sinefit import fisher_crb, row_error, row_from_oscillators, wrap
+from skate_ros.core.identification.paper_fit import paper_fit
+from skate_ros.core.board.rider import RiderParams, joint_positions, simulate_session
+from skate_ros.core.estimation.estimator import FIT_SLICE
+from skate_ros.core.estimation.sinefit import fisher_crb, row_error, row_from_oscillators, wrap
 
 SCALE = np.array([1, *(180 / math.pi,) * 5, 1, 1])   # SI -> Table 1 units
 NAMES = ('f_hz', 'phi1_deg', 'phi2_deg', 'phiF_deg', 'A1_deg', 'A2_deg', 'FA_N', 'TA_Nm')

@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from skate_ros.core.estimator import OnlineEstimator
-from skate_ros.core.rider import RiderParams, simulate_session
+from skate_ros.core.estimation.estimator import OnlineEstimator
+from skate_ros.core.board.rider import RiderParams, simulate_session
 
 
 def main(argv=None) -> int:

@@ -4,7 +4,7 @@ The real chain over real DDS: NatNet simulator (loopback UDP) -> mocap bridge ->
 wobble monitor, all in one process as `./skate demo` runs them. The warning's rate limit is
 lifted so every frame yields one, and the simulator's own exposure-to-transmit delay is set to
 zero, so the figure is this package's part of the budget: frame on the wire -> warning on the
-topic (stamps are mapped through NatNet's transmit stamp, see core/clock.py).
+topic (stamps are mapped through NatNet's transmit stamp, see core/estimation/clock.py).
 
 Prints figures; asserts nothing about time (the machine is shared and noisy).
 """
@@ -20,7 +20,7 @@ def run_rate(rate_hz: float, duration_s: float, processes: bool = False,
              warmup_s: float = 1.0) -> dict:
     import rclpy
 
-    from skate_ros.core.rider import RiderParams, simulate_session
+    from skate_ros.core.board.rider import RiderParams, simulate_session
     from skate_ros.natnet.server import NatNetServer
     from skate_ros.nodes.estimator import Estimator
     from skate_ros.nodes.graph import run_graph, wait_for_discovery

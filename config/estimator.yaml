@@ -59,7 +59,7 @@
       fit_window_s: 2.0                    # fit_valid once this long since the (re)start
     window_fit:
       # Sliding-window fit of alpha_1, alpha_2, F_N with one shared frequency over the last
-      # online.fit_window_s (core/window_fit.py); it supplies the Table 1 row once valid.
+      # online.fit_window_s (core/estimation/window_fit.py); it supplies the Table 1 row once valid.
       fit_every_frames: 12                 # fit every N frames (10 Hz at 120 Hz): cost, not accuracy
       fit_iterations: 1                    # Gauss-Newton steps from the previous solution
       fit_cold_iterations: 6               # from the EKF's frequency (amplitudes from zero)
@@ -76,7 +76,7 @@
       fit_max_frequency_spread_hz: 0.01
     marker_fit:
       # Output-error fit of the row and the board state to the raw markers and F_N over the
-      # last online.fit_window_s (core/marker_fit.py): the maximum-likelihood row, at the
+      # last online.fit_window_s (core/estimation/marker_fit.py): the maximum-likelihood row, at the
       # Cramer-Rao bound of the window (benchmarks/accuracy.py); it supplies the Table 1 row
       # (T_A included) once valid, else the window fit's or the EKF's row is reported.
       fit_every_frames: 24                 # 5 Hz at 120 Hz: cost, not accuracy (staged per frame)

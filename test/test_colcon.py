@@ -65,7 +65,7 @@ def test_installed_command_runs_from_the_workspace(workspace, tmp_path):
 def test_colcon_test_runs_the_package_tests(workspace):
     ws, env = workspace
     run = subprocess.run([str(COLCON), 'test', '--pytest-args', 'test/test_layering.py',
-                          'test/core/test_caster.py'], cwd=ws, env=env, capture_output=True,
+                          'test/core/board/test_caster.py'], cwd=ws, env=env, capture_output=True,
                          text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     result = subprocess.run([str(COLCON), 'test-result', '--all'], cwd=ws, env=env,

@@ -1,6 +1,6 @@
 """``skate-ros analyze INPUT``: find the residual, trace it to a missing effect, add it, report.
 
-Reads a C3D, CSV or MCAP session (skate_ros.formats), runs :mod:`skate_ros.core.analysis` and
+Reads a C3D, CSV or MCAP session (skate_ros.formats), runs :mod:`skate_ros.core.identification.analysis` and
 prints the summary; ``--json OUT`` writes the result in the JSON contract of docs/ANALYSIS.md,
 ``--report DIR`` the figures (Ito's Figs. 11-13 before/after, residual spectra) and summary.md.
 """
@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..core.errors import DataError
+from skate_ros.core.errors import DataError
 
 HELP = 'residual analysis of a session: missing effects, error before and after'
 
@@ -37,7 +37,7 @@ def load_session(path: str):
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..core.analysis import analyze_session, summary_lines
+    from skate_ros.core.identification.analysis import analyze_session, summary_lines
 
     def progress(msg: str) -> None:
         if not args.quiet:

@@ -25,8 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import rclpy
 
-    from ..core.params import load_ros_parameters
-    from ..core.rider import RiderParams, simulate_session
+    from skate_ros.core.params import load_ros_parameters
+    from skate_ros.core.board.rider import RiderParams, simulate_session
     from ..natnet.server import NatNetServer
     from ..nodes.estimator import Estimator
     from ..nodes.graph import run_graph, wait_for_discovery

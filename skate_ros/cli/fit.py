@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from ..core.errors import DataError
-from ..core.interfaces import SINE_FIT_KEYS
+from skate_ros.core.errors import DataError
+from skate_ros.core.interfaces import SINE_FIT_KEYS
 
 HELP = 'fit the Table 1 row (online estimator or the paper\'s method) to a session'
 TABLE_KEYS = ('f_hz', 'phi1_deg', 'phi2_deg', 'phiF_deg', 'A1_deg', 'A2_deg', 'FA_N', 'TA_Nm')
@@ -32,7 +32,7 @@ def to_table(row: np.ndarray) -> dict[str, float]:
 
 def _session(args):
     if args.trial is not None:
-        from ..core.rider import RiderParams, simulate_session
+        from skate_ros.core.board.rider import RiderParams, simulate_session
         over = {'trial': args.trial}
         if args.duration is not None:
             over['duration_s'] = args.duration
@@ -44,7 +44,7 @@ def _session(args):
 
 
 def fit_online(session, config: str) -> dict:
-    from ..core.estimator import OnlineEstimator
+    from skate_ros.core.estimation.estimator import OnlineEstimator
     est = OnlineEstimator.from_config(config)
     last, history, next_t = None, [], -math.inf
     for frame in session.frames():
@@ -66,7 +66,7 @@ def fit_online(session, config: str) -> dict:
 
 
 def fit_paper(session) -> dict:
-    from ..core.paper_fit import paper_fit
+    from skate_ros.core.identification.paper_fit import paper_fit
     res = paper_fit(session)
     row = to_table(res.row)
     return {'method': 'paper', **row, 'row': row,

@@ -10,7 +10,7 @@ import argparse
 import importlib
 import sys
 
-from ..core.errors import SkateError
+from skate_ros.core.errors import SkateError
 
 # subcommand name -> module under skate_ros.cli
 COMMANDS = {

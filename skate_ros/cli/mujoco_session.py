@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..core.caster import BoardParams, SineInputs
+    from skate_ros.core.board.caster import BoardParams, SineInputs
     from ..mujoco_board.compare import ablations, compare
     from ..mujoco_board.model import MujocoBoardParams
     from ..mujoco_board.record import contact_summary, write_outputs

@@ -11,8 +11,8 @@ import sys
 import time
 from typing import Iterable, Sequence
 
-from ..core.errors import ParameterError
-from ..core.interfaces import MarkerFrame
+from skate_ros.core.errors import ParameterError
+from skate_ros.core.interfaces import MarkerFrame
 
 HELP = 'serve a session as an OptiTrack NatNet stream on UDP (simulator, with fault injection)'
 POLL_S = 0.2   # how often the foreground checks the server thread

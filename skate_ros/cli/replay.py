@@ -34,7 +34,7 @@ def truth_beside(bag: Path) -> dict | None:
 def run(args: argparse.Namespace) -> int:
     import rclpy
 
-    from ..core.errors import FormatError
+    from skate_ros.core.errors import FormatError
     from ..formats import BagReader
     from ..nodes.estimator import Estimator
     from ..nodes.graph import compare_with_truth, fit_row_degrees, run_graph

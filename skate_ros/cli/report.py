@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.analysis import AnalysisResult, summary_lines
-from ..core.params import load_ros_parameters
-from ..core.residual import spectrum
+from skate_ros.core.identification.analysis import AnalysisResult, summary_lines
+from skate_ros.core.params import load_ros_parameters
+from skate_ros.core.identification.residual import spectrum
 
 
 def _figure(params):

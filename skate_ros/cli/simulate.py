@@ -27,7 +27,7 @@ def truth_path(out: str | Path) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..core.rider import RiderParams, simulate_session
+    from skate_ros.core.board.rider import RiderParams, simulate_session
     from ..formats import write_session
 
     overrides = {k: v for k, v in (('trial', args.trial), ('duration_s', args.duration),

@@ -5,7 +5,7 @@ import argparse
 import json
 import math
 
-from ..core.wobble import DEFAULT_CONFIG, RosatelloParams, WobbleAnalyzer, WobbleState
+from skate_ros.core.wobble.wobble import DEFAULT_CONFIG, RosatelloParams, WobbleAnalyzer, WobbleState
 
 HELP = "Poles, margins and critical speeds of Rosatello's speed-wobble Models 1 and 2"
 _KMH_PER_MPS = 3.6

@@ -16,7 +16,7 @@ from typing import Any, Mapping, TypeVar
 
 import yaml
 
-from .errors import ParameterError
+from skate_ros.core.errors import ParameterError
 
 T = TypeVar('T')
 

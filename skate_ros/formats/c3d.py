@@ -20,8 +20,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ..core.errors import FormatError
-from ..core.interfaces import Session
+from skate_ros.core.errors import FormatError
+from skate_ros.core.interfaces import Session
 from .settings import C3dParams, TopicsParams, c3d_params, topics_params
 
 UNITS_TO_M = {'mm': 1e-3, 'cm': 1e-2, 'm': 1.0}

@@ -15,7 +15,7 @@ from typing import Any, Sequence
 import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
-from ..core.errors import FormatError
+from skate_ros.core.errors import FormatError
 from . import msgdefs
 
 STORE = Stores.ROS2_KILTED

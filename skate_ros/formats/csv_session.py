@@ -14,8 +14,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ..core.errors import FormatError
-from ..core.interfaces import Session
+from skate_ros.core.errors import FormatError
+from skate_ros.core.interfaces import Session
 from .settings import CsvParams, csv_params
 
 MAGIC = '# skate_ros session v1'

@@ -15,7 +15,7 @@ import re
 import sys
 from pathlib import Path
 
-from ..core.errors import FormatError
+from skate_ros.core.errors import FormatError
 
 DELIMITER = '=' * 80
 

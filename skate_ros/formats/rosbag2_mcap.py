@@ -23,7 +23,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-from ..core.errors import FormatError
+from skate_ros.core.errors import FormatError
 from . import msgdefs
 from .settings import McapParams, mcap_params
 

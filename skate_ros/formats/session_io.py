@@ -10,8 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-from ..core.errors import FormatError
-from ..core.interfaces import Session
+from skate_ros.core.errors import FormatError
+from skate_ros.core.interfaces import Session
 from .c3d import read_c3d, write_c3d
 from .csv_session import read_csv, write_csv
 from .session_mcap import read_session_bag, write_session_bag

@@ -21,8 +21,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core.errors import FormatError
-from ..core.interfaces import Session
+from skate_ros.core.errors import FormatError
+from skate_ros.core.interfaces import Session
 from . import cdr, marker_cloud
 from .rosbag2_mcap import BagReader, BagWriter, qos_profile_yaml
 from .settings import SessionParams, TopicsParams, session_params, topics_params

@@ -6,8 +6,8 @@ import functools
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..core.errors import ParameterError
-from ..core.params import from_mapping, load_ros_parameters, spec
+from skate_ros.core.errors import ParameterError
+from skate_ros.core.params import from_mapping, load_ros_parameters, spec
 
 COMPRESSIONS = ('zstd', 'lz4', 'none')
 

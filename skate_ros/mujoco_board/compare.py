@@ -3,7 +3,7 @@ ablations that switch the MuJoCo world's extra effects off one at a time to find
 dominates the difference.
 
 This is the only module of the package that imports the reduced model's dynamics
-(:class:`~skate_ros.core.caster.CasterBoard`); the simulation in :mod:`.run` does not.
+(:class:`~skate_ros.core.board.caster.CasterBoard`); the simulation in :mod:`.run` does not.
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..core.caster import BoardParams, CasterBoard, InputSample
+from skate_ros.core.board.caster import BoardParams, CasterBoard, InputSample
 from .model import MujocoBoardParams
 from .run import MujocoRun, simulate
 

@@ -19,9 +19,9 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-from ..core.caster import BoardParams
-from ..core.errors import ParameterError
-from ..core.params import from_mapping, load_ros_parameters, spec
+from skate_ros.core.board.caster import BoardParams
+from skate_ros.core.errors import ParameterError
+from skate_ros.core.params import from_mapping, load_ros_parameters, spec
 
 MUJOCO_CONFIG = 'mujoco_board.yaml'
 GRAVITY_MPS2 = 9.81

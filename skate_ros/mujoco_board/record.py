@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core.caster import BoardParams, SineInputs
-from ..core.interfaces import Session
+from skate_ros.core.board.caster import BoardParams, SineInputs
+from skate_ros.core.interfaces import Session
 from .model import WHEELS, MujocoBoardParams, mass_budget
 from .run import LABELS, MujocoRun
 

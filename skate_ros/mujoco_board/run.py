@@ -17,8 +17,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..core.caster import BoardParams, InputSample
-from ..core.errors import DataError
+from skate_ros.core.board.caster import BoardParams, InputSample
+from skate_ros.core.errors import DataError
 from .model import BOARD_JOINTS, WHEELS, MujocoBoardParams, build_model
 
 LABELS = ('board', 'front', 'rear')

@@ -16,9 +16,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core.errors import DataError, ParameterError, ProtocolError
-from ..core.interfaces import MarkerFrame
-from ..core.params import from_mapping, load_ros_parameters, spec
+from skate_ros.core.errors import DataError, ParameterError, ProtocolError
+from skate_ros.core.interfaces import MarkerFrame
+from skate_ros.core.params import from_mapping, load_ros_parameters, spec
 from . import codec
 from .packets import (FrameOfData, MessageId, ModelDef, ServerInfo, Version,
                       labeled_marker_id)

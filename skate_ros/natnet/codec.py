@@ -11,7 +11,7 @@ from __future__ import annotations
 import struct
 from typing import Sequence
 
-from ..core.errors import ProtocolError
+from skate_ros.core.errors import ProtocolError
 from .packets import (ASSETS_SINCE, BYTE_COUNTS_SINCE, HEADER, MAX_PAYLOAD_BYTES,
                       MAX_STRING_BYTES, PRECISION_STAMP_SINCE, RB_MARKER_NAMES_SINCE,
                       SERVER_NAME_BYTES, AnalogData, Asset, AssetMarker, CameraDescription,

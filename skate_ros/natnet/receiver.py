@@ -12,8 +12,8 @@ from __future__ import annotations
 import time
 from typing import Any, Sequence
 
-from ..core.errors import ProtocolError
-from ..core.interfaces import MarkerFrame
+from skate_ros.core.errors import ProtocolError
+from skate_ros.core.interfaces import MarkerFrame
 from .client import ClientParams, ClientProtocol, ClientStats, State
 from .transport import NatNetTimeoutError, UdpTransport
 
@@ -39,7 +39,7 @@ class NatNetReceiver:
                  if v is not None}
         base = params if params is not None else ClientParams.load()
         if given or overrides:
-            from ..core.params import with_overrides
+            from skate_ros.core.params import with_overrides
             base = with_overrides(base, 'natnet.client', **given, **overrides)
         self.params = base
         self.protocol = ClientProtocol(base, labels)

@@ -19,9 +19,9 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from ..core.errors import DataError, ParameterError, ProtocolError, SkateError
-from ..core.interfaces import MarkerFrame
-from ..core.params import from_mapping, spec, with_overrides
+from skate_ros.core.errors import DataError, ParameterError, ProtocolError, SkateError
+from skate_ros.core.interfaces import MarkerFrame
+from skate_ros.core.params import from_mapping, spec, with_overrides
 from . import codec
 from .client import check_axes, from_world, natnet_parameters
 from .packets import (HEADER, MARKER_HAS_MODEL, MARKER_MODEL_SOLVED, MARKER_OCCLUDED,

@@ -10,7 +10,7 @@ import selectors
 import socket
 import time
 
-from ..core.errors import SkateError
+from skate_ros.core.errors import SkateError
 
 MAX_DATAGRAM = 65535 + 8  # NatNet payloads are < 64 KiB (uint16 n_bytes) plus the header
 

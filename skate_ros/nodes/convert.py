@@ -16,7 +16,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from ..core.interfaces import SINE_FIT_KEYS, BoardEstimate, MarkerFrame
+from skate_ros.core.interfaces import SINE_FIT_KEYS, BoardEstimate, MarkerFrame
 from ..formats import marker_cloud
 
 WHEEL_JOINTS = ('front_caster', 'rear_caster')

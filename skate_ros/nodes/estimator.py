@@ -23,9 +23,9 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 
-from ..core.errors import SkateError
-from ..core.estimator import OnlineEstimator
-from ..core.stats import RunningStats
+from skate_ros.core.errors import SkateError
+from skate_ros.core.estimation.estimator import OnlineEstimator
+from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
 

@@ -22,7 +22,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
-from ..core.interfaces import SINE_FIT_KEYS
+from skate_ros.core.interfaces import SINE_FIT_KEYS
 from ..formats import marker_cloud
 from . import convert
 from .runner import SpinningGraph

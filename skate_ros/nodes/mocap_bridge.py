@@ -18,9 +18,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 
-from ..core.clock import ClockMapper, ClockParams
-from ..core.frame_gate import DROP, RESTART, FrameGate
-from ..core.stats import RunningStats
+from skate_ros.core.estimation.clock import ClockMapper, ClockParams
+from skate_ros.core.estimation.frame_gate import DROP, RESTART, FrameGate
+from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
 from .sources import make_source

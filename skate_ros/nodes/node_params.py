@@ -13,8 +13,8 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..core.errors import SkateError
-from ..core.params import flatten, load_ros_parameters, unflatten
+from skate_ros.core.errors import SkateError
+from skate_ros.core.params import flatten, load_ros_parameters, unflatten
 
 TOPICS_CONFIG = 'topics.yaml'
 
@@ -88,5 +88,5 @@ def declare_from_config(node: Node, config: str | None,
 def _sections(config: str) -> list[str]:
     import yaml
 
-    from ..core.params import config_path
+    from skate_ros.core.params import config_path
     return list(yaml.safe_load(config_path(config).read_text()))

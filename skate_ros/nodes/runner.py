@@ -7,7 +7,7 @@ import threading
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-from ..core.errors import SkateError
+from skate_ros.core.errors import SkateError
 
 
 def make_executor(context=None):

@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from ..core.interfaces import MarkerFrame, Session
+from skate_ros.core.interfaces import MarkerFrame, Session
 
 
 class PacedSession:
@@ -83,7 +83,7 @@ class NatNetSource:
         pass  # connection is attempted (and retried) from poll, so start-up never blocks
 
     def poll(self, timeout_s: float) -> list[MarkerFrame]:
-        from ..core.errors import SkateError
+        from skate_ros.core.errors import SkateError
         if not self.connected:
             try:
                 self.receiver.connect(timeout_s)
@@ -107,7 +107,7 @@ class NatNetSource:
 
 def make_source(params: dict, labels) -> Any:
     """The source named by the bridge's ``source`` parameter."""
-    from ..core.errors import ParameterError
+    from skate_ros.core.errors import ParameterError
     kind = params['source']
     if kind == 'natnet':
         n = params['natnet']
@@ -122,7 +122,7 @@ def make_source(params: dict, labels) -> Any:
         return PacedSession(session, bool(params['realtime']), bool(params['loop']),
                             float(params['start_delay_s']))
     if kind == 'simulated':
-        from ..core.rider import RiderParams, simulate_session
+        from skate_ros.core.board.rider import RiderParams, simulate_session
         sim = simulate_session(RiderParams.from_config(params['rider_config']), labels=labels)
         return PacedSession(sim.session, bool(params['realtime']), bool(params['loop']),
                             float(params['start_delay_s']))

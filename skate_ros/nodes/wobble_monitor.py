@@ -13,11 +13,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
 
-from ..core.params import from_mapping
-from ..core.stats import RunningStats
-from ..core.warning import WarningParams, WarningPolicy
-from ..core.wobble import RosatelloParams, WobbleAnalyzer
-from ..core.wobble_table import WobbleTable
+from skate_ros.core.params import from_mapping
+from skate_ros.core.stats import RunningStats
+from skate_ros.core.wobble.warning import WarningParams, WarningPolicy
+from skate_ros.core.wobble.wobble import RosatelloParams, WobbleAnalyzer
+from skate_ros.core.wobble.wobble_table import WobbleTable
 from . import convert
 from .node_params import declare_from_config
 

@@ -9,7 +9,7 @@ import pytest
 
 from skate_ros.cli.fit import TABLE_KEYS
 from skate_ros.cli.main import main
-from skate_ros.core.rider import RiderParams, simulate_session
+from skate_ros.core.board.rider import RiderParams, simulate_session
 from skate_ros.formats import write_session
 
 # |error| <= N_SIGMA * reported sigma per key: two-sided normal tail 6e-5 at 4 sigma, so the

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from skate_ros.cli.main import main
-from skate_ros.core.rider import RiderParams, simulate_session
+from skate_ros.core.board.rider import RiderParams, simulate_session
 
 
 def _truth(path):

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from skate_ros.core.caster import BoardParams, SineInputs
+from skate_ros.core.board.caster import BoardParams, SineInputs
 from skate_ros.mujoco_board.model import MujocoBoardParams
 from skate_ros.mujoco_board.run import simulate
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from skate_ros.core.caster import SineInputs
+from skate_ros.core.board.caster import SineInputs
 from skate_ros.mujoco_board.model import GRAVITY_MPS2, mass_budget
 from skate_ros.mujoco_board.run import ConstantInputs, ReleasedInputs, simulate
 

@@ -13,7 +13,7 @@ from std_msgs.msg import Float64MultiArray
 
 from skate_ros.cli.main import main
 from skate_ros.core.interfaces import MarkerFrame
-from skate_ros.core.rider import RiderParams, simulate_session
+from skate_ros.core.board.rider import RiderParams, simulate_session
 from skate_ros.formats import write_session
 from skate_ros.natnet.server import FaultParams, NatNetServer
 from skate_ros.nodes import convert

@@ -11,7 +11,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 
-from skate_ros.core.rider import RiderParams, simulate_session
+from skate_ros.core.board.rider import RiderParams, simulate_session
 from skate_ros.natnet.server import FaultParams, NatNetServer
 from skate_ros.nodes import convert
 from skate_ros.nodes.mocap_bridge import MocapBridge

@@ -10,7 +10,7 @@ from rclpy.parameter import Parameter
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 
-from skate_ros.core.wobble import RosatelloParams, WobbleAnalyzer
+from skate_ros.core.wobble.wobble import RosatelloParams, WobbleAnalyzer
 from skate_ros.nodes import convert
 from skate_ros.nodes.runner import SpinningGraph
 from skate_ros.nodes.wearable_example import WearableExample

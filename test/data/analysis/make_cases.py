@@ -1,7 +1,7 @@
 """Regenerate the analysis test sessions ``case_*.c3d`` (simulated rider, trial 5, 6 s, 120 Hz,
 0.5 mm marker noise, 1 N force noise).
 
-What each case holds is written only in ``test/core/test_analysis.py`` (``CASES``), so that the
+What each case holds is written only in ``test/core/identification/test_analysis.py`` (``CASES``), so that the
 file names and this script give nothing away. Run from the repository root:
 
     ./skate exec python test/data/analysis/make_cases.py [case_x ...]   # default: all

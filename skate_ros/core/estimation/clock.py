@@ -1,0 +1,73 @@
+"""Mapping a capture system's clock onto the ROS clock.
+
+A mocap frame is stamped on the server's clock (camera mid-exposure); the ROS graph runs on the
+host's clock. The offset between them is ``receive_time - reference_time - latency`` where the
+reference is the server's transmit stamp when it sends one (NatNet 3+ does: the latency is then
+the network's alone) or the mid-exposure stamp itself. The latency is never negative and usually
+near its minimum, so a running minimum over a window tracks the offset while ignoring network and
+scheduling jitter (the usual NTP-style lower envelope). A jump larger
+than ``reset_jump_s`` (server restarted, a looped file) resets the estimate.
+
+The applied offset falls towards that minimum by at most ``max_slew`` times the source time
+since the previous frame (NTP's slewing rather than stepping): a first frame received late (a
+busy host at start-up, measured above 0.5 ms under load) would otherwise make the next stamp
+jump back by the improvement, and a stamp earlier than its predecessor is a dropped frame
+downstream. Stamps therefore advance by at least ``(1 - max_slew)`` of the source interval.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+from skate_ros.core.errors import ParameterError
+from skate_ros.core.params import from_mapping, spec
+
+
+@dataclass(frozen=True)
+class ClockParams:
+    window: int = field(metadata=spec('frames', 'int>0', 'running-minimum window'))
+    reset_jump_s: float = field(metadata=spec('s', 'positive', 'offset jump that resets'))
+    max_slew: float = field(metadata=spec('', 'positive', 'offset fall per source second'))
+
+    @classmethod
+    def from_mapping(cls, mapping, where: str = 'clock') -> 'ClockParams':
+        return from_mapping(cls, mapping, where)
+
+
+class ClockMapper:
+    """Source-clock stamps -> host-clock stamps via a running-minimum offset estimate."""
+
+    def __init__(self, params: ClockParams):
+        self.params = params
+        self._offsets: deque[float] = deque(maxlen=params.window)
+        self.resets = 0
+        self._applied: float | None = None       # the offset applied to the last stamp
+        self._last_source: float | None = None
+        if not 0.0 < params.max_slew < 1.0:
+            raise ParameterError(f'clock.max_slew must be in (0, 1), got {params.max_slew}')
+
+    @property
+    def offset_s(self) -> float | None:
+        return min(self._offsets) if self._offsets else None
+
+    def map(self, source_s: float, receive_s: float, reference_s: float = float('nan')) -> float:
+        """Host-clock time of the source instant ``source_s``, seen arriving at ``receive_s``.
+
+        ``reference_s``: the source-clock time the frame was sent, if known (NaN otherwise).
+        """
+        sample = receive_s - (reference_s if reference_s == reference_s else source_s)
+        current = self.offset_s
+        if current is not None and abs(sample - current) > self.params.reset_jump_s:
+            self._offsets.clear()
+            self._applied = None
+            self.resets += 1
+        self._offsets.append(sample)
+        target = self.offset_s
+        if self._applied is None or target >= self._applied:
+            self._applied = target
+        else:
+            step = self.params.max_slew * max(source_s - self._last_source, 0.0)
+            self._applied = max(target, self._applied - step)
+        self._last_source = source_s
+        return source_s + self._applied
+

@@ -1,0 +1,125 @@
+"""Each effect's generalized force equals its power divided by u, computed independently."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from skate_ros.core.board.caster import BoardParams, Kinematics, no_slip_coefficients
+from skate_ros.core.board.effects import (AeroDrag, CoulombRolling, GroundSlope, ViscousRolling,
+                                    YawDamping, effect_from_dict)
+from skate_ros.core.errors import ParameterError
+
+BOARD = BoardParams.from_config()
+RNG = np.random.default_rng(7)
+N = 50
+U = RNG.uniform(-3.0, 3.0, N)
+THETA = RNG.uniform(-math.pi, math.pi, N)
+A1, A2 = RNG.uniform(-0.5, 0.5, N), RNG.uniform(-0.5, 0.5, N)
+a, b, _, _ = no_slip_coefficients(A1, A2, 0.0, 0.0, BOARD.half_wheelbase_m)
+KIN = Kinematics(u=U, theta=THETA, alpha1=A1, alpha2=A2, a=a, b=b, board=BOARD)
+S1, S2 = U / np.cos(A1), U / np.cos(A2)  # wheel rolling speeds
+V = a * U
+OMEGA = b * U
+
+
+@pytest.mark.parametrize('effect, power', [
+    (ViscousRolling(c_v=2.0), -2.0 * (S1 ** 2 + S2 ** 2)),
+    (CoulombRolling(f_c=3.0), -3.0 * (np.abs(S1) + np.abs(S2))),
+    (AeroDrag(c_d=0.4), -0.4 * np.hypot(U, V) ** 3),
+    (YawDamping(c_yaw=0.5), -0.5 * OMEGA ** 2),
+])
+def test_generalized_force_is_power_over_speed(effect, power):
+    assert np.allclose(effect.generalized_force(KIN) * U, power, rtol=1e-12, atol=1e-12)
+
+
+def test_slope_force_does_the_work_of_gravity():
+    slope = GroundSlope(angle_rad=0.02, direction_rad=0.7)
+    f = BOARD.mass_kg * 9.81 * math.sin(0.02)
+    # world velocity of the centre, dotted with the world force
+    vx = U * np.cos(THETA) - V * np.sin(THETA)
+    vy = U * np.sin(THETA) + V * np.cos(THETA)
+    power = f * (math.cos(0.7) * vx + math.sin(0.7) * vy)
+    assert np.allclose(slope.generalized_force(KIN) * U, power, rtol=1e-12, atol=1e-12)
+
+
+def test_effects_round_trip_through_their_json_form():
+    for effect in (ViscousRolling(2.0), GroundSlope(0.01, 1.0)):
+        assert effect_from_dict(effect.as_dict()) == effect
+
+
+@pytest.mark.parametrize('obj, message', [
+    ({'kind': 'magic_drag', 'parameters': {}}, "unknown effect kind 'magic_drag'"),
+    ({'kind': 'aero_drag', 'parameters': {'cd': 1.0}}, r"unknown parameter\(s\) \['cd'\]"),
+    ({'kind': 'aero_drag', 'parameters': {'c_d': -1.0}}, 'c_d must be non-negative'),
+    ({'kind': 'marker_offset', 'parameters': {'offset_m': [0.1]}}, r'offset_m must be \[x, y\]'),
+])
+def test_bad_effects_are_rejected_by_name(obj, message):
+    with pytest.raises(ParameterError, match=message):
+        effect_from_dict(obj)
+
+
+def test_lateral_wheel_forces_match_the_mujoco_contact_forces():
+    """The reduced model's lateral constraint forces, evaluated on MuJoCo's true states and
+    inputs, are the contact forces the MuJoCo wheels carry (an independent simulation):
+    correlation 0.997 and RMS within 1 % measured on 10 s of trial 5; 0.99 and 3 % bound it
+    (|F_t| also holds the 0.12 N axle friction and the soft contact's lag)."""
+    import json
+    from pathlib import Path
+
+    from skate_ros.core.board.effects import lateral_wheel_forces
+    path = Path(__file__).resolve().parents[2] / 'data' / 'mujoco' / 'trial5_10s.truth.json'
+    s = {k: np.asarray(v, dtype=float)
+         for k, v in json.loads(path.read_text())['series'].items()}
+    t, u = s['t_s'], s['u_mps']
+    a1, a2 = s['alpha_front_rad'], s['alpha_rear_rad']
+    dt = t[1] - t[0]
+    a_, b_, da, db = no_slip_coefficients(a1, a2, np.gradient(a1, dt), np.gradient(a2, dt),
+                                          BOARD.half_wheelbase_m)
+    forces = lateral_wheel_forces(BOARD, u, np.gradient(u, dt), a1, a2, a_, b_, da, db,
+                                  s['F_N'], s['T_Nm'])
+    for model, wheel in zip(forces, ('front', 'rear')):
+        contact = s[f'tangential_{wheel}_N']
+        assert np.corrcoef(np.abs(model), contact)[0, 1] > 0.99
+        assert np.sqrt(np.mean(model ** 2)) == pytest.approx(np.sqrt(np.mean(contact ** 2)),
+                                                             rel=0.03)
+
+
+def _slip_kinematics():
+    """KIN plus the rates and inputs the slip effects need (arbitrary but consistent values)."""
+    from dataclasses import replace
+    kin = replace(KIN)
+    kin.du, kin.dalpha1, kin.dalpha2 = (RNG.uniform(-2.0, 2.0, N) for _ in range(3))
+    _, _, kin.da, kin.db = no_slip_coefficients(A1, A2, kin.dalpha1, kin.dalpha2,
+                                                BOARD.half_wheelbase_m)
+    kin.force, kin.torque = RNG.uniform(-40.0, 40.0, N), RNG.uniform(-5.0, 5.0, N)
+    return kin
+
+
+def test_slip_effects_dissipate_force_times_slip_velocity():
+    """lateral_creep and contact_lag: the generalized force times u is the lateral force at
+    each wheel times its slip velocity (k N_i, resp. tau s_i (omega + dalpha_i/dt)), with the
+    lateral forces recomputed here from the board's y and yaw equations."""
+    from skate_ros.core.board.effects import ContactLag, LateralCreep
+    kin = _slip_kinematics()
+    m, inertia, d = BOARD.mass_kg, BOARD.inertia_kgm2, BOARD.half_wheelbase_m
+    # the joints' lateral force sum and moment balance the board's y and yaw equations
+    lat = m * (kin.a * kin.du + U * kin.da + kin.b * U * U) - kin.force
+    yaw = (inertia * (kin.b * kin.du + U * kin.db) - kin.torque) / d
+    n1 = (lat + yaw) / (2 * np.cos(A1))
+    n2 = (lat - yaw) / (2 * np.cos(A2))
+    creep = LateralCreep(k_creep_m_per_Ns=8e-4)
+    assert np.allclose(creep.generalized_force(kin) * U, -8e-4 * (n1 ** 2 + n2 ** 2),
+                       rtol=1e-12, atol=1e-12)
+    lag = ContactLag(tau_s=2e-3)
+    slip1, slip2 = 2e-3 * S1 * (OMEGA + kin.dalpha1), 2e-3 * S2 * (OMEGA + kin.dalpha2)
+    assert np.allclose(lag.generalized_force(kin) * U, -(n1 * slip1 + n2 * slip2),
+                       rtol=1e-12, atol=1e-12)
+    # below the regularising speed the creep power is scaled by (u / speed)^2
+    slow = creep.generalized_force(kin, min_speed_mps=10.0) * U
+    assert np.allclose(slow, -8e-4 * (n1 ** 2 + n2 ** 2) * (U / 10.0) ** 2, rtol=1e-12)
+    for effect in (creep, lag):
+        assert effect_from_dict(effect.as_dict()) == effect
+    with pytest.raises(ParameterError, match='contact_lag needs'):
+        lag.generalized_force(KIN)

@@ -1,0 +1,43 @@
+"""Clock mapping: a running minimum of the offset ignores jitter and resets on jumps."""
+from __future__ import annotations
+
+import numpy as np
+
+from skate_ros.core.estimation.clock import ClockMapper, ClockParams
+
+
+def test_mid_exposure_is_recovered_from_transmit_stamps_despite_jitter():
+    rng = np.random.default_rng(3)
+    mapper = ClockMapper(ClockParams(window=240, reset_jump_s=0.5, max_slew=0.5))
+    offset, exposure_to_transmit, network = 1000.0, 0.0045, 1e-4
+    errors = []
+    for k in range(600):
+        mid = 5.0 + k / 120
+        transmit = mid + exposure_to_transmit
+        receive = transmit + offset + network + rng.exponential(5e-4)  # jitter is one-sided
+        errors.append(mapper.map(mid, receive, transmit) - (mid + offset + network))
+    # After a window, the minimum of 240 exponential(0.5 ms) delays is ~2 us above zero.
+    assert np.max(np.abs(errors[240:])) < 2e-5
+
+
+def test_an_offset_jump_resets_the_mapping():
+    mapper = ClockMapper(ClockParams(window=10, reset_jump_s=0.5, max_slew=0.5))
+    for k in range(20):
+        mapper.map(k / 120, 100 + k / 120)
+    stamp = mapper.map(0.0, 200.0)  # the server restarted its clock
+    assert mapper.resets == 1 and stamp == 200.0
+
+
+def test_a_late_first_frame_never_makes_a_stamp_step_back():
+    """The first frames of a busy start-up arrive late (here 30 ms, then 0.1 ms): the stamps
+    slew to the new minimum offset at most half a frame interval per frame, so they stay
+    strictly increasing, and reach the true mapping within 30 / 4.17 ~ 8 frames."""
+    mapper = ClockMapper(ClockParams(window=240, reset_jump_s=0.5, max_slew=0.5))
+    offset, dt = 1000.0, 1 / 120
+    late = [0.030, 0.020, 0.010] + [1e-4] * 30
+    stamps = [mapper.map(k * dt, k * dt + offset + d) for k, d in enumerate(late)]
+    steps = np.diff(stamps)
+    assert np.all(steps >= 0.5 * dt - 1e-9) and np.all(steps <= dt + 1e-9)
+    # after the slew: the minimum's mapping exactly
+    assert abs(stamps[-1] - (32 * dt + offset + 1e-4)) < 1e-9
+    assert abs(stamps[10] - (10 * dt + offset + 1e-4)) < 1e-9

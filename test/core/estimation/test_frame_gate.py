@@ -1,0 +1,37 @@
+"""The frame gate counts and screens what real mocap streams contain."""
+from __future__ import annotations
+
+import numpy as np
+
+from skate_ros.core.estimation.frame_gate import DROP, PASS, RESTART, FrameGate
+from skate_ros.core.interfaces import MarkerFrame
+
+LABELS = ('board', 'front', 'rear')
+
+
+def frame(n, t=None, pos=None):
+    return MarkerFrame(n, n / 120 if t is None else t, LABELS,
+                       np.zeros((3, 3)) if pos is None else np.array(pos, float))
+
+
+def test_gaps_duplicates_late_frames_and_loops_are_told_apart():
+    gate = FrameGate(restart_after_frames=60)
+    verdicts = [gate.screen(frame(n)) for n in (100, 101, 102, 105, 105, 104, 106, 0, 1)]
+    assert verdicts == [PASS, PASS, PASS, PASS, DROP, DROP, PASS, RESTART, PASS]
+    s = gate.stats
+    assert (s.dropped_frames, s.duplicates, s.out_of_order, s.restarts) == (2, 1, 1, 1)
+
+
+def test_time_going_backwards_with_rising_frame_numbers_restarts():
+    gate = FrameGate(restart_after_frames=60)
+    assert gate.screen(frame(10, t=5.0)) == PASS
+    assert gate.screen(frame(11, t=1.0)) == RESTART
+
+
+def test_nonfinite_and_partial_rows_become_occlusions():
+    gate = FrameGate(restart_after_frames=60)
+    f = frame(0, pos=[[0, 0, 0], [np.inf, 0, 0], [np.nan, 1, 1]])
+    assert gate.screen(f) == PASS
+    assert np.all(np.isnan(f.positions[1:])) and np.all(f.positions[0] == 0)
+    assert gate.stats.occlusions == {'front': 1, 'rear': 1}
+    assert gate.stats.nonfinite_markers == 2

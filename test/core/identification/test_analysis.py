@@ -1,0 +1,329 @@
+"""The residual loop on sessions with effects it is not told about (test/data/analysis/case_*.c3d).
+
+The truth of each shipped case lives only here (``CASES``); ``make_cases.py`` imports it to
+regenerate the files. Sizes follow the brief (c_v 1-3 N s/m, f_c ~1 N, c_d 0.3-0.6 kg/m, c_yaw
+0.2-1 N m s/rad, offsets 2-4 cm, dt 20-50 ms) on Ito's trial 5, 6 s at 120 Hz, 0.5 mm / 1 N noise.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skate_ros.core.identification.analysis import analyze_session
+from skate_ros.core.board.caster import SineInputs
+from skate_ros.core.board.rider import RiderParams, simulate_session
+from skate_ros.core.params import spec
+
+DATA = Path(__file__).resolve().parents[2] / 'data' / 'analysis'
+
+CASES = {
+    'case_a': {'effects': [], 'seed': 11},
+    'case_b': {'effects': [{'kind': 'rolling_resistance_viscous', 'parameters': {'c_v': 2.0}}],
+               'seed': 12},
+    'case_c': {'effects': [{'kind': 'aero_drag', 'parameters': {'c_d': 0.45}}], 'seed': 13},
+    'case_d': {'effects': [{'kind': 'yaw_damping', 'parameters': {'c_yaw': 0.5}}], 'seed': 14},
+    'case_e': {'effects': [{'kind': 'marker_offset', 'parameters': {'offset_m': [0.03, 0.02]}}],
+               'seed': 15},
+    'case_f': {'effects': [{'kind': 'force_time_offset', 'parameters': {'dt_s': 0.03}}],
+               'seed': 16},
+    'case_g': {'effects': [{'kind': 'rolling_resistance_coulomb', 'parameters': {'f_c': 1.0}}],
+               'seed': 17},
+    'case_h': {'effects': [{'kind': 'rolling_resistance_viscous', 'parameters': {'c_v': 1.5}},
+                           {'kind': 'marker_offset', 'parameters': {'offset_m': [0.03, -0.02]}}],
+               'seed': 18},
+    # Not in the library: a periodic yaw moment at another frequency than the stride's (a slow
+    # body sway, 1.0 N m at 1.3 Hz). The earlier case (T leading F_N by 60 deg) was explainable:
+    # a force delay of 60 deg / (360 deg * 3.1 Hz) = 54 ms moves the modelled T's phase there
+    # (docs/ANALYSIS.md).
+    'case_i': {'effects': [], 'seed': 19, 'yaw_disturbance': {'amplitude_Nm': 1.0, 'f_hz': 1.3}},
+    # Ground slope 2 deg descending towards world direction 1 rad; trial 5 turns the board's
+    # heading through ~40 deg in 6 s, which separates the slope from T_A's mean propulsion.
+    'case_j': {'effects': [{'kind': 'ground_slope',
+                            'parameters': {'angle_rad': math.radians(2.0), 'direction_rad': 1.0}}],
+               'seed': 20},
+}
+
+
+@dataclass(frozen=True)
+class DisturbedTorque(SineInputs):
+    """Ito's inputs plus a yaw moment ``amplitude_Nm sin(2 pi f_disturbance_hz t)``."""
+
+    amplitude_Nm: float = field(default=0.0, metadata=spec('N m'))
+    f_disturbance_hz: float = field(default=1.0, metadata=spec('Hz', 'positive'))
+
+    def __call__(self, t):
+        out = super().__call__(t)
+        out.torque = out.torque + self.amplitude_Nm * np.sin(2 * np.pi * self.f_disturbance_hz * t)
+        return out
+
+
+def simulate_case(case: dict):
+    params = RiderParams.from_config(duration_s=6.0, seed=case['seed'],
+                                     effects=[json.dumps(e) for e in case['effects']])
+    inputs = None
+    if 'yaw_disturbance' in case:
+        base = SineInputs.from_trial(params.trial)
+        dist = case['yaw_disturbance']
+        inputs = DisturbedTorque(**{k: getattr(base, k) for k in base.__dataclass_fields__},
+                                 amplitude_Nm=dist['amplitude_Nm'],
+                                 f_disturbance_hz=dist['f_hz'])
+    return simulate_session(params, inputs=inputs)
+
+
+@lru_cache(maxsize=None)
+def result(name: str):
+    from skate_ros.formats import read_session
+    return analyze_session(read_session(DATA / f'{name}.c3d'))
+
+
+def found(name: str) -> dict:
+    return {e['kind']: e for e in result(name).to_json()['effects']}
+
+
+def check_parameter(effect: dict, truth: dict, rel: float = 0.2) -> None:
+    for key, value in truth['parameters'].items():
+        got = effect['parameters'][key]
+        if isinstance(value, list):
+            # offsets: the vector within 20 % of its length
+            err = math.hypot(got[0] - value[0], got[1] - value[1])
+            assert err <= rel * math.hypot(*value), (key, got, value)
+        else:
+            assert got == pytest.approx(value, rel=rel), (key, got, value)
+
+
+def test_shipped_cases_are_small_and_complete():
+    files = sorted(DATA.glob('case_*.c3d'))
+    assert [f.stem for f in files] == sorted(CASES)
+    assert sum(f.stat().st_size for f in files) < 3_000_000
+
+
+def test_clean_session_finds_nothing():
+    out = result('case_a').to_json()
+    assert out['effects'] == []
+    assert out['unexplained'] is False
+    assert out['residual_white_before'] is True
+
+
+@pytest.mark.parametrize('name', ['case_b', 'case_c', 'case_d', 'case_e', 'case_f', 'case_g',
+                                  'case_j'])
+def test_single_effect_is_found_and_measured(name):
+    truth = CASES[name]['effects'][0]
+    effects = found(name)
+    assert list(effects) == [truth['kind']]
+    check_parameter(effects[truth['kind']], truth)
+    out = result(name).to_json()
+    assert out['unexplained'] is False
+    assert out['residual_white_before'] is False and out['residual_white_after'] is True
+    # the generalized-force residual falls towards its noise floor (~1.5 N here)
+    assert out['error_after']['force_residual_rms_N'] < out['error_before']['force_residual_rms_N']
+
+
+# Trial 5's T_A in the fit's sign convention: the fit reports F_A >= 0, so T_A's sign follows
+# F_A's (Table 1: F_A = -33.8 N, T_A = 3.8 N m).
+TRUE_TA_FIT_SIGN = -3.8
+
+
+@pytest.mark.parametrize('name', ['case_b', 'case_c', 'case_d', 'case_j'])
+def test_adding_the_effect_halves_the_travel_error(name):
+    """Effects T_A's mean propulsion cannot mimic: the travel error at least halves (measured
+    ratios 0.02-0.45, docs/ANALYSIS.md)."""
+    out = result(name).to_json()
+    assert out['error_after']['travel_rms_m'] <= 0.5 * out['error_before']['travel_rms_m']
+
+
+@pytest.mark.parametrize('name', ['case_e', 'case_f', 'case_g'])
+def test_effects_travel_cannot_show_are_shown_by_force_and_torque(name):
+    """Marker offset, force delay, Coulomb: the model before travels as well as the model after
+    (5-6 mm vs 3.5-7.7 mm: T_A absorbs the effect), so the issue's halving criterion does not
+    apply (docs/ANALYSIS.md). What the effect changes is the force balance: after, the
+    generalized-force residual is at the clean session's level and T_A is right; before, T_A is
+    biased by 0.99-3.9 N m to explain the session without the effect."""
+    floor = result('case_a').to_json()['error_after']['force_residual_rms_N']
+    out = result(name).to_json()
+    # the clean case's residual is the noise floor; 10 %: the spread of that floor over seeds
+    # 11, 31, 32 (1.53-1.89 N measured)
+    assert out['error_after']['force_residual_rms_N'] <= 1.1 * floor
+    before = abs(result(name).before.fit.values['T_A_Nm'] - TRUE_TA_FIT_SIGN)
+    after = abs(result(name).after.fit.values['T_A_Nm'] - TRUE_TA_FIT_SIGN)
+    # the effect must remove most of T_A's bias (measured: 11x-100x smaller)
+    assert after <= 0.2 * before
+
+
+def test_two_effects_at_once_are_both_found():
+    effects = found('case_h')
+    assert sorted(effects) == sorted(e['kind'] for e in CASES['case_h']['effects'])
+    for truth in CASES['case_h']['effects']:
+        check_parameter(effects[truth['kind']], truth)
+    out = result('case_h').to_json()
+    assert out['error_after']['travel_rms_m'] <= 0.5 * out['error_before']['travel_rms_m']
+
+
+def test_structure_no_candidate_explains_is_reported_unexplained():
+    """A 1.3 Hz yaw moment (not the stride's frequency): no candidate is significant, the work
+    residual stays structured, the session is flagged."""
+    out = result('case_i').to_json()
+    assert out['effects'] == []
+    assert out['residual_white_before'] is False
+    assert out['unexplained'] is True
+    assert out['residual_white_after'] is False
+
+
+@pytest.mark.parametrize('seed', [31, 32])
+def test_clean_session_finds_nothing_on_other_seeds(seed):
+    """No false discovery on fresh noise (case_a is seed 11)."""
+    out = analyze_session(simulate_case({'effects': [], 'seed': seed}).session).to_json()
+    assert out['effects'] == [] and out['unexplained'] is False
+
+
+def test_json_contract_is_exact():
+    out = result('case_b').to_json()
+    assert sorted(out) == sorted(['effects', 'error_before', 'error_after',
+                                  'residual_white_before', 'residual_white_after', 'unexplained'])
+    (effect,) = out['effects']
+    assert sorted(effect) == ['kind', 'parameters', 'uncertainty']
+    assert sorted(effect['uncertainty']) == sorted(effect['parameters'])
+    assert effect['uncertainty']['c_v'] > 0
+    json.dumps(out)  # plain types only
+
+
+MUJOCO = DATA.parent / 'mujoco'
+MUJOCO_TRUTH = {'f_c': 0.12,      # Crr M g / 2 per wheel (docs/MUJOCO.md)
+                'm_w_kg': 0.075}  # J / r^2 = 9.19e-5 kg m^2 / (0.035 m)^2 per wheel
+# The truth's own uncertainty as a contact_lag: the energy book leaves the integrator's O(dt)
+# share unbooked (1.37 J of 34.1 J contact friction on 10 s, 0.10 of 2.86 J on 4 s: ~4 %).
+LAG_TRUTH_REL = 0.04
+# Without wheel_inertia in the model, the axle friction decelerates M + 2 m_w with a force the
+# model gives M: the fitted f_c is lower by 2 m_w / (M + 2 m_w) = 3 %.
+COULOMB_WITHOUT_SPIN_REL = 0.03
+
+
+@lru_cache(maxsize=None)
+def mujoco_result(name: str):
+    from skate_ros.formats import read_session
+    return analyze_session(read_session(MUJOCO / f'{name}.c3d'))
+
+
+def mujoco_truth_lag(name: str) -> float:
+    """MuJoCo's energy-equivalent contact lag, s: the contact-friction energy of the truth book
+    over ``integral sum N_i s_i Omega_i dt``, with N_i from the reduced model's equations on the
+    true states (they match MuJoCo's contact forces, test_effects) and Omega_i = omega +
+    dalpha_i/dt the wheels' true turning rates."""
+    from skate_ros.core.board.caster import BoardParams, no_slip_coefficients
+    from skate_ros.core.board.effects import lateral_wheel_forces
+    truth = json.loads((MUJOCO / f'{name}.truth.json').read_text())
+    s = {k: np.asarray(v, dtype=float) for k, v in truth['series'].items()}
+    t, u = s['t_s'], s['u_mps']
+    a1, a2 = s['alpha_front_rad'], s['alpha_rear_rad']
+    dt = t[1] - t[0]
+    da1, da2 = np.gradient(a1, dt), np.gradient(a2, dt)
+    board = BoardParams.from_config()
+    a, b, da, db = no_slip_coefficients(a1, a2, da1, da2, board.half_wheelbase_m)
+    n1, n2 = lateral_wheel_forces(board, u, np.gradient(u, dt), a1, a2, a, b, da, db,
+                                  s['F_N'], s['T_Nm'])
+    omega = s['omega_radps']
+    power = (n1 * u / np.cos(a1) * (omega + da1) + n2 * u / np.cos(a2) * (omega + da2))
+    return truth['energy_J']['contact_friction_dissipated_J'] / np.trapezoid(power, t)
+
+
+def check_lag(value: float, sigma: float, name: str) -> None:
+    """The fitted lag against the truth: 3 sigma of the fit plus the truth's own 4 %."""
+    truth = mujoco_truth_lag(name)
+    assert abs(value - truth) <= 3.0 * sigma + LAG_TRUTH_REL * truth, (value, sigma, truth)
+
+
+def test_mujoco_coast_down_session_finds_the_contact_lag_and_the_axle_friction():
+    """test/data/mujoco/trial5_coast (10 s of trial 5, inputs released, 3 s coasting): MuJoCo's
+    own extra effects are found, no air drag. The lateral slip of its soft contacts follows the
+    wheels' turning (velocity direction ~2 ms behind the heading: docs/MUJOCO.md), which is
+    contact_lag, and the axle's dry friction is rolling_resistance_coulomb within 3 % of
+    Crr M g / 2. The coast-down is what rejects drag: c_d |u|^3 would decelerate the coasting
+    board, which only the axle friction does."""
+    res = mujoco_result('trial5_coast')
+    out = res.to_json()
+    effects = {e['kind']: e for e in out['effects']}
+    assert sorted(effects) == ['contact_lag', 'rolling_resistance_coulomb']
+    lag = effects['contact_lag']
+    check_lag(lag['parameters']['tau_s'], lag['uncertainty']['tau_s'], 'trial5_coast')
+    coulomb = effects['rolling_resistance_coulomb']
+    f_c, sigma = coulomb['parameters']['f_c'], coulomb['uncertainty']['f_c']
+    # measured 0.1191 +- 0.0016 N
+    assert abs(f_c - MUJOCO_TRUTH['f_c']) <= (3.0 * sigma
+                                              + COULOMB_WITHOUT_SPIN_REL * MUJOCO_TRUTH['f_c'])
+    first = res.rounds[0]
+    # round 1 without the axle friction: the slip laws are within 2 of each other (cornering
+    # 925.8, lag 923.8, creep 916.5) and far above drag (353.4); the exchange step then puts
+    # contact_lag in once Coulomb is there (dBIC 154)
+    assert first['aero_drag']['lr'] < 0.5 * first['contact_lag']['lr']
+    assert {'in': 'contact_lag', 'out': 'cornering_compliance'}.items() <= res.swaps[0].items()
+    assert out['unexplained'] is False and out['residual_white_after'] is True
+    before, after = out['error_before'], out['error_after']
+    # measured travel 384 -> 39 mm, position 728 -> 57 mm, yaw 41.5 -> 3.0 mrad, force residual
+    # 1.66 -> 1.37 N
+    for key in ('travel_rms_m', 'position_rms_m', 'yaw_rms_rad'):
+        assert after[key] <= 0.2 * before[key], key
+    assert after['force_residual_rms_N'] < before['force_residual_rms_N']
+
+
+def test_mujoco_coast_down_release_is_found_in_the_inputs():
+    """The rider lets go at 10 s over 0.3 s (truth JSON); the sinusoid fit finds both from the
+    markers and the force (measured 10.002 s, 0.298 s; 1-sigma 3.6 and 6.9 ms: 5 sigma)."""
+    sines = mujoco_result('trial5_coast').identifier.sines
+    release = json.loads((MUJOCO / 'trial5_coast.truth.json').read_text())['release']
+    assert sines.inputs.release_s == pytest.approx(release['release_s'],
+                                                   abs=5 * sines.sigma['release_s'])
+    assert sines.inputs.ramp_s == pytest.approx(release['ramp_s'], abs=5 * sines.sigma['ramp_s'])
+
+
+def test_mujoco_wheel_inertia_is_not_found():
+    """Honest miss: fitted with the lag and the axle friction on the coast-down session, the
+    wheels' spin inertia comes out at its bound 0 (+- 0.024 kg) against MuJoCo's 0.075 kg,
+    3 sigma below; on 4 s it is unresolved (0 +- 0.071). Let negative, the fit asks for
+    -0.14 +- 0.024 kg: something in MuJoCo's power balance the library lacks has the opposite
+    signature (docs/ANALYSIS.md). Pinned."""
+    idf = mujoco_result('trial5_coast').identifier
+    fit = idf.fit(('contact_lag', 'rolling_resistance_coulomb', 'wheel_inertia'))
+    assert fit.values['m_w_kg'] < MUJOCO_TRUTH['m_w_kg'] - 2.0 * fit.sigma['m_w_kg']
+    short = mujoco_result('trial5').identifier.fit(
+        ('contact_lag', 'rolling_resistance_coulomb', 'wheel_inertia'))
+    assert short.sigma['m_w_kg'] > 0.5 * MUJOCO_TRUTH['m_w_kg']  # not resolved in 4 s
+
+
+def test_mujoco_long_session_finds_the_contact_lag_not_drag():
+    """10 s of trial 5 without the coast-down (speed 0 -> 3.6 m/s): contact_lag alone, its round-1
+    BIC 43 above aero_drag's (distinguishable: > 6); the axle friction is not significant
+    without a coast (LR 7.7; jointly f_c = 0.16 +- 0.05, consistent with 0.12 but unresolved)."""
+    res = mujoco_result('trial5_10s')
+    out = res.to_json()
+    assert [e['kind'] for e in out['effects']] == ['contact_lag']
+    lag = out['effects'][0]
+    check_lag(lag['parameters']['tau_s'], lag['uncertainty']['tau_s'], 'trial5_10s')
+    first = res.rounds[0]
+    assert first['contact_lag']['delta_bic'] - first['aero_drag']['delta_bic'] > 6.0
+    assert not res.rounds[1]['rolling_resistance_coulomb']['significant']
+    fit = res.identifier.fit(('contact_lag', 'rolling_resistance_coulomb'))
+    assert abs(fit.values['f_c'] - MUJOCO_TRUTH['f_c']) <= 2.0 * fit.sigma['f_c']
+    assert fit.values['f_c'] < 4.0 * fit.sigma['f_c']  # 3.1 sigma from 0: not resolved
+    # measured travel 322 -> 14 mm, position 453 -> 34 mm, yaw 33.9 -> 3.5 mrad
+    for key in ('travel_rms_m', 'position_rms_m', 'yaw_rms_rad'):
+        assert out['error_after'][key] <= 0.2 * out['error_before'][key], key
+
+
+def test_mujoco_short_session_cannot_tell_the_lag_from_speed_laws():
+    """4 s of trial 5 (speed < 2.0 m/s): one speed-dependent loss, and the loop says it cannot
+    tell which (contact_lag LR 166.6, viscous 165.7, aero 163.1: within 6 BIC). Fitted alone,
+    contact_lag still lands on MuJoCo's lag (2.04 +- 0.10 ms against 2.13)."""
+    res = mujoco_result('trial5')
+    out = res.to_json()
+    tie = {'contact_lag', 'rolling_resistance_viscous', 'aero_drag'}
+    assert len(out['effects']) == 1 and out['effects'][0]['kind'] in tie
+    assert any(tie <= set(group) for group in res.not_distinguishable)
+    fit = res.identifier.fit(('contact_lag',))
+    check_lag(fit.values['tau_s'], fit.sigma['tau_s'], 'trial5')
+    assert out['error_after']['travel_rms_m'] <= 0.5 * out['error_before']['travel_rms_m']
+    assert out['unexplained'] is False
