@@ -4,3 +4,5 @@ estimator:
     estimator_config: estimator.yaml
     force_absent_after_s: 1.0     # no F_N for this long: stop waiting, F_N is estimated
     diagnostics_period_s: 1.0
+    stale_after_s: 1.0            # no markers for this long: /diagnostics says input stopped
+    console_period_s: 10.0        # the console gets frames, estimates and errors this often

@@ -16,6 +16,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
+from skate_ros.core.errors import DataError
 from skate_ros.core.interfaces import SINE_FIT_KEYS, BoardEstimate, MarkerFrame
 from ..formats import marker_cloud
 
@@ -35,9 +36,37 @@ MARGIN_KEYS = ('speed_mps', 'model1_margin_per_s', 'model2_margin_per_s',
                'model1_speed_margin_mps', 'model2_speed_margin_mps', 'wobble_freq_hz')
 
 
+_INT32 = (-2 ** 31, 2 ** 31 - 1)
+_UINT32 = 0xFFFFFFFF
+
+
 def to_time(seconds: float) -> Time:
+    """Raises DataError for a time a ROS stamp cannot hold (non-finite, beyond int32 s)."""
+    if not math.isfinite(seconds) or not _INT32[0] <= seconds < _INT32[1]:
+        raise DataError(f'time {seconds} s does not fit a ROS stamp (finite, int32 seconds)')
     sec = math.floor(seconds)
     return Time(sec=int(sec), nanosec=min(999_999_999, int(round((seconds - sec) * 1e9))))
+
+
+def frame_counter(number: int) -> int:
+    """A source's frame number as the cloud's UINT32 ``frame_number``.
+
+    NatNet's counter is an int32: past 2^31 - 1 it wraps to -2^31. Read as unsigned (the same
+    32 bits) it runs on continuously through that wrap, so the bridge's gap/restart screen sees
+    one step, not a restart. Files may count from any integer; they get the same reading.
+    """
+    return int(number) & _UINT32
+
+
+def check_frame(frame: MarkerFrame, n_labels: int) -> None:
+    """Raise DataError unless ``frame`` can be published: a finite stamp a ROS stamp holds,
+    (n_labels, 3) positions, a real force (NaN: none)."""
+    to_time(float(frame.stamp_s))
+    shape = np.shape(frame.positions)
+    if shape != (n_labels, 3):
+        raise DataError(f'positions have shape {shape}, expected ({n_labels}, 3) for the labels')
+    if isinstance(frame.force_n, complex):
+        raise DataError(f'force {frame.force_n!r} is not a real number')
 
 
 def to_seconds(stamp: Time) -> float:

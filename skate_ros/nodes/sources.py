@@ -1,14 +1,21 @@
 """Where the mocap bridge gets its frames: NatNet, a recorded file, or the simulated rider.
 
 Plain Python (no rclpy): each source has ``open()``, ``poll(timeout_s) -> list[MarkerFrame]``
-(returns within the timeout, maybe empty), ``stats() -> dict`` and ``close()``, and
-``finished`` once a non-looping file has been served to its end.
+(returns within the timeout, maybe empty), ``stats() -> dict``, ``close()``, ``describe()`` (for
+the console), ``notes`` (things a person should read, drained by the bridge), ``labels_version``
+(bumped whenever the labels are (re)learnt, so the bridge re-publishes them), and ``finished``
+once a non-looping file has been served to its end.
 """
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
 from typing import Any
 
+import numpy as np
+
+from skate_ros.core.errors import DataError, SkateError
 from skate_ros.core.interfaces import MarkerFrame, Session
 
 
@@ -20,30 +27,42 @@ class PacedSession:
     """
 
     def __init__(self, session: Session, realtime: bool = True, loop: bool = False,
-                 start_delay_s: float = 0.0, batch: int = 64):
+                 start_delay_s: float = 0.0, batch: int = 64, name: str = 'session'):
         self.frames = list(session.frames())
         self.realtime, self.loop, self.batch = realtime, loop, batch
+        if not math.isfinite(start_delay_s) or start_delay_s < 0:
+            raise DataError(f'start_delay_s must be a finite number >= 0, got {start_delay_s}')
         self.start_delay_s = start_delay_s
+        self.name = name
+        self.rate_hz = float(session.rate_hz)
         self._i, self._t0, self.loops = 0, None, 0
+        self.notes: list[str] = []
+        self.labels_version = 0
 
     @property
     def finished(self) -> bool:
         return not self.loop and self._i >= len(self.frames)
 
+    def describe(self) -> str:
+        return (f'{self.name}: {len(self.frames)} frames at {self.rate_hz:g} Hz'
+                f'{", looped" if self.loop else ""}')
+
     def open(self) -> None:
         self._t0 = time.monotonic() + self.start_delay_s
 
     def poll(self, timeout_s: float) -> list[MarkerFrame]:
+        timeout_s = max(0.0, timeout_s)
         if self._t0 is None:
             self.open()
         if time.monotonic() < self._t0:  # let subscribers discover us first
-            time.sleep(min(timeout_s, self._t0 - time.monotonic()))
+            time.sleep(max(0.0, min(timeout_s, self._t0 - time.monotonic())))
             return []
         if self.finished:
             time.sleep(timeout_s)
             return []
         if self._i >= len(self.frames):  # loop
             self._i, self._t0, self.loops = 0, time.monotonic(), self.loops + 1
+            self.notes.append(f'{self.name}: end reached, playing it again (loop {self.loops})')
         if not self.realtime:
             out = self.frames[self._i:self._i + self.batch]
             self._i += len(out)
@@ -58,6 +77,9 @@ class PacedSession:
         while self._i < len(self.frames) and self.frames[self._i].stamp_s - start + self._t0 <= now:
             out.append(self.frames[self._i])
             self._i += 1
+        if not out and not np.isfinite(due):  # a non-finite stamp in the file: serve it now,
+            out.append(self.frames[self._i])  # the bridge drops and reports it
+            self._i += 1
         return out
 
     def stats(self) -> dict[str, Any]:
@@ -68,36 +90,110 @@ class PacedSession:
 
 
 class NatNetSource:
-    """Frames from a NatNet server (Motive, or ``skate-ros natnet-server``)."""
+    """Frames from a NatNet server (Motive, or ``skate-ros natnet-server``).
+
+    Connection is attempted, and retried, from ``poll``, so start-up never blocks. A model
+    that no longer holds the marker set or a label (renamed in Motive) is reported in
+    ``last_error``; the model is asked for again until one fits (renamed back, or
+    :meth:`set_marker_set` with the new name), and the labels are then re-published. A
+    stream whose marker set has vanished from every frame for ``recheck_model_after_s`` asks
+    for the model again (Motive does not always flag a rename in the frames).
+    """
 
     finished = False
 
-    def __init__(self, server_host: str, command_port: int, labels, **client_overrides: Any):
+    def __init__(self, server_host: str, command_port: int, labels,
+                 recheck_model_after_s: float = 1.0, **client_overrides: Any):
         from ..natnet.receiver import NatNetReceiver
+        self.server = (server_host, int(command_port))
         self.receiver = NatNetReceiver(server_host, command_port, labels=labels,
                                        **client_overrides)
+        self.recheck_model_after_s = recheck_model_after_s
         self.connected = False
+        self.model_ok = False
         self.last_error = ''
+        self.attempts = 0
+        self.frames_without_model = 0
+        self.notes: list[str] = []
+        self.labels_version = 0
+        self._last_visible = time.monotonic()
+
+    def describe(self) -> str:
+        host, port = self.server
+        return f'NatNet server {host}:{port} (marker set {self.marker_set!r})'
+
+    @property
+    def marker_set(self) -> str:
+        return self.receiver.protocol.params.marker_set
+
+    def set_marker_set(self, name: str) -> None:
+        """Follow a marker set renamed in Motive: ask for the model again under ``name``."""
+        protocol = self.receiver.protocol
+        protocol.params = dataclasses.replace(protocol.params, marker_set=name)
+        protocol.needs_modeldef = True
+        self.model_ok = False
+        self.notes.append(f'marker set is now {name!r}: asking the server for its model')
 
     def open(self) -> None:
-        pass  # connection is attempted (and retried) from poll, so start-up never blocks
+        pass
 
     def poll(self, timeout_s: float) -> list[MarkerFrame]:
-        from skate_ros.core.errors import SkateError
+        from ..natnet.client import State
+        timeout_s = max(0.0, timeout_s)
         if not self.connected:
+            self.attempts += 1
             try:
                 self.receiver.connect(timeout_s)
-                self.connected = True
             except (SkateError, OSError) as exc:  # no server yet, or a bad model: retry
                 self.last_error = str(exc)
                 return []
-        return self.receiver.poll(timeout_s)
+            self.connected = self.model_ok = True
+            self.last_error = ''
+            self.labels_version += 1
+            info = self.receiver.server_info
+            host, port = self.server
+            self.notes.append(
+                f'connected to {info.app_name} {".".join(map(str, info.app_version))} at '
+                f'{host}:{port}, NatNet {info.version[0]}.{info.version[1]}; marker set '
+                f'{self.marker_set!r} with labels {list(self.receiver.labels)}')
+            self._last_visible = time.monotonic()
+        protocol = self.receiver.protocol
+        was_ready = self.model_ok
+        try:
+            frames = self.receiver.poll(timeout_s)
+        except DataError as exc:  # the model changed under us: say so, keep asking
+            self.last_error = f'{exc}: renamed in Motive? rename it back, or set ' \
+                              f'natnet.marker_set to the new name'
+            if self.model_ok:
+                self.notes.append(self.last_error)
+            self.model_ok = False
+            protocol.needs_modeldef = True
+            return []
+        if not was_ready and protocol.state is State.READY and not protocol.needs_modeldef:
+            self.model_ok = True
+            self.labels_version += 1
+            self.notes.append(f'model has marker set {self.marker_set!r} again: labels '
+                              f'{list(self.receiver.labels)} re-published')
+            self.last_error = ''
+        if not self.model_ok:  # frames under a model that no longer fits carry no markers
+            self.frames_without_model += len(frames)
+            return []
+        now = time.monotonic()
+        for frame in frames:
+            if np.isfinite(frame.positions).any():
+                self._last_visible = now
+        if frames and now - self._last_visible > self.recheck_model_after_s:
+            protocol.needs_modeldef = True  # the receiver asks for MODELDEF on its next poll
+            self._last_visible = now
+        return frames
 
     def stats(self) -> dict[str, Any]:
         s = self.receiver.stats
         out = {k: v for k, v in vars(s).items() if isinstance(v, (int, float, str))}
         out['connected'] = self.connected
-        if self.last_error and not self.connected:
+        out['marker_set'] = self.marker_set
+        out['frames_without_model'] = self.frames_without_model
+        if self.last_error:
             out['last_error'] = self.last_error
         return out
 
@@ -111,19 +207,21 @@ def make_source(params: dict, labels) -> Any:
     kind = params['source']
     if kind == 'natnet':
         n = params['natnet']
+        overrides = {k: n[k] for k in ('up_axis', 'length_unit', 'marker_set', 'local_host')
+                     if k in n}
         return NatNetSource(n['server_host'], int(n['command_port']), labels,
-                            up_axis=n['up_axis'], length_unit=n['length_unit'],
-                            multicast=bool(n['multicast']))
+                            float(n['recheck_model_after_s']), multicast=bool(n['multicast']),
+                            **overrides)
     if kind == 'file':
         from ..formats import read_session
         if not params['file']:
             raise ParameterError('mocap_bridge: source "file" needs the parameter file')
         session = read_session(params['file'], labels=list(labels))
         return PacedSession(session, bool(params['realtime']), bool(params['loop']),
-                            float(params['start_delay_s']))
+                            float(params['start_delay_s']), name=f'file {params["file"]}')
     if kind == 'simulated':
         from skate_ros.core.board.rider import RiderParams, simulate_session
         sim = simulate_session(RiderParams.from_config(params['rider_config']), labels=labels)
         return PacedSession(sim.session, bool(params['realtime']), bool(params['loop']),
-                            float(params['start_delay_s']))
+                            float(params['start_delay_s']), name='simulated rider')
     raise ParameterError(f'mocap_bridge: unknown source {kind!r} (natnet, file or simulated)')
