@@ -60,6 +60,10 @@ class Estimator(Node):
                        'force_missing': 0}
         self.last_status = 'waiting'
         self.last_error = ''
+        self.last_markers: float | None = None   # monotonic arrival of the last cloud
+        self._errors_reported = 0
+        self._last_level = None
+        self.create_timer(float(p['console_period_s']), self.log_progress)
 
     def on_labels(self, msg: String) -> None:
         try:
@@ -88,6 +92,7 @@ class Estimator(Node):
         return int(round(frame.stamp_s * 1e9))
 
     def on_markers(self, msg: PointCloud2) -> None:
+        self.last_markers = time.monotonic()
         try:
             frame = convert.marker_frame_from_cloud(msg, self.labels)
         except SkateError as exc:
@@ -156,20 +161,49 @@ class Estimator(Node):
         self.last_estimate = est
 
     def publish_diagnostics(self) -> None:
-        values = {**self.counts, 'status': self.last_status,
-                  **self.cost.summary('update_cost_ms', 1e3),
-                  **self.fit_cost.summary('fit_stage_cost_ms', 1e3)}
+        values = {}
         est = getattr(self, 'last_estimate', None)
-        if est is not None:
-            values.update({k: v for k, v in est.diagnostics.items()
-                           if isinstance(v, (int, float, str, bool))})
+        if est is not None:  # the core's view at the last estimate: its counts are prefixed,
+            for k, v in est.diagnostics.items():  # the node's own (current) counts win
+                if isinstance(v, (int, float, str, bool)):
+                    values[f'core_{k}' if k in self.counts else k] = v
             values['force_measured'] = est.force_measured
+        now = time.monotonic()
+        age = now - self.last_markers if self.last_markers is not None else float('nan')
+        values.update({**self.counts, 'status': self.last_status, 'input_age_s': age,
+                       **self.cost.summary('update_cost_ms', 1e3),
+                       **self.fit_cost.summary('fit_stage_cost_ms', 1e3)})
         if self.last_error:
             values['last_error'] = self.last_error
-        level = 0 if self.last_status == 'ok' else 1
+        errors = self.counts.get('internal_errors', 0)
+        if errors > self._errors_reported:
+            level, message = 2, f'internal error: {self.last_error}'
+        elif self.last_markers is None:
+            level, message = 1, 'no markers yet'
+        elif age > float(self.p['stale_after_s']):
+            level, message = 1, f'input stopped: no markers for {age:.1f} s'
+        else:
+            level, message = (0 if self.last_status == 'ok' else 1), self.last_status
+        self._errors_reported = errors
+        if (level, message.split(':')[0]) != self._last_level:
+            self._last_level = (level, message.split(':')[0])
+            text = f'{("OK", "WARN", "ERROR")[level]}: {message}'
+            if level == 0:
+                self.get_logger().info(text)
+            elif level == 1:
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().error(text)
         self.pub_diag.publish(convert.diagnostic_array(
             self.get_clock().now().nanoseconds * 1e-9,
-            [(level, 'skate_ros: estimator', 'estimator', self.last_status, values)]))
+            [(level, 'skate_ros: estimator', 'estimator', message, values)]))
+
+    def log_progress(self) -> None:
+        """Frames and estimates every ``console_period_s``."""
+        c = self.counts
+        self.get_logger().info(
+            f"{c['frames']} frames, {c['estimates']} estimates ({self.last_status}); "
+            f"{c['bad_messages']} bad messages, {c.get('internal_errors', 0)} internal errors")
 
 
 def main(args=None):

@@ -13,6 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
 
+from skate_ros.core.errors import ParameterError
 from skate_ros.core.params import from_mapping
 from skate_ros.core.stats import RunningStats
 from skate_ros.core.wobble.warning import WarningParams, WarningPolicy
@@ -26,6 +27,9 @@ WARNING_NAME = 'skate_ros: rider warning'
 
 def _validate(values: dict) -> None:
     from_mapping(WarningParams, values['warning'], 'wobble_monitor.warning')
+    if values['table_step_mps'] * 2 > values['table_max_speed_mps']:
+        raise ParameterError('wobble_monitor: table_step_mps must be at most half of '
+                             'table_max_speed_mps (the table needs two rows to interpolate)')
 
 
 class WobbleMonitor(Node):
@@ -82,6 +86,10 @@ class WobbleMonitor(Node):
 
     def publish_warning(self, a, stamp: float) -> None:
         self.counts[a.level_name] += 1
+        if a.level_name != getattr(self, '_last_warning', 'OK'):  # every level change
+            self._last_warning = a.level_name
+            self.get_logger().info(f'rider warning {a.level_name} at {a.speed_mps:.2f} m/s: '
+                                   f'{a.message}')
         now = self.get_clock().now().nanoseconds * 1e-9
         values = {'level': a.level_name, 'speed_mps': a.speed_mps,
                   'accel_mps2': a.accel_mps2, 'wobble_speed_mps': a.wobble_speed_mps,
