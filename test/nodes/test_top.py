@@ -15,13 +15,14 @@ from ros_helpers import rider_config, wait_for
 
 
 def test_top_once_shows_topics_rates_and_diagnostics(ros, tmp_path):
-    cfg = rider_config(tmp_path, duration_s=8.0)
+    cfg = rider_config(tmp_path, duration_s=2.0)
     with SpinningGraph(ros) as graph:
         bridge = graph.add(MocapBridge(context=ros, parameter_overrides=[
-            Parameter('rider_config', value=cfg), Parameter('start_delay_s', value=0.0)]))
+            Parameter('rider_config', value=cfg), Parameter('start_delay_s', value=0.0),
+            Parameter('loop', value=True)]))  # streams until the test ends
         assert wait_for(lambda: bridge.published > 0, 10.0)
         proc = subprocess.run([sys.executable, '-m', 'skate_ros.cli.main', 'top', '--once',
-                               '--duration', '4'], capture_output=True, text=True, timeout=60,
+                               '--duration', '3'], capture_output=True, text=True, timeout=60,
                               env=dict(os.environ))
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
