@@ -22,18 +22,18 @@ def run_nodes(args, node_classes, until=None) -> None:
     nodes = []
     try:
         try:
-            nodes = [cls() for cls in node_classes]
+            for cls in node_classes:
+                nodes.append(cls())
         except SkateError as exc:  # a bad parameter or file: say so, no traceback
             print(f'ERROR: {exc}', file=sys.stderr)
             raise SystemExit(2) from None
         executor = make_executor()
         for node in nodes:
             executor.add_node(node)
-        try:
-            while rclpy.ok() and not (until and until(nodes)):
-                executor.spin_once(timeout_sec=0.1)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+        while rclpy.ok() and not (until and until(nodes)):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # Ctrl-C, also during start-up: a clean exit
     finally:
         for node in nodes:
             node.destroy_node()

@@ -53,6 +53,10 @@ class WobbleMonitor(Node):
         self.counts = {'OK': 0, 'WARN': 0, 'ERROR': 0}
         self.frames = 0
         self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
+        self.get_logger().info(
+            f"monitoring {topics['odometry']}: Model 1 critical speed "
+            f'{self.analyzer.model1_critical_speed_mps:.2f} m/s, Model 2 wobble speed '
+            f'{self.analyzer.model2_critical_wobble_speed_mps} m/s (W_s {rosatello.W_s:g})')
 
     def _apply_warning_params(self, params) -> None:
         changed = {x.name[len('warning.'):]: x.value for x in params

@@ -83,3 +83,199 @@ def test_natnet_stream_with_drops_and_occlusions(ros, tmp_path):
     values = {kv.key: kv.value for kv in diag.values}
     assert int(values['dropped_frames']) >= 4  # 3 skipped + 1 malformed (bad count)
     assert int(values['source_malformed']) >= 1
+
+
+# --- robustness: nothing a source sends stops the stream; diagnostics tell the truth ---------
+
+import dataclasses  # noqa: E402
+import os  # noqa: E402
+import queue  # noqa: E402
+import re  # noqa: E402
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+from skate_ros.core.interfaces import MarkerFrame  # noqa: E402
+
+
+class QueueSource:
+    """Frames handed in by the test, as a live source would deliver them."""
+
+    finished = False
+    notes: list = []
+    labels_version = 1
+
+    def __init__(self):
+        self.queue = queue.Queue()
+
+    def describe(self):
+        return 'test queue'
+
+    def open(self):
+        pass
+
+    def poll(self, timeout_s):
+        try:
+            return [self.queue.get(timeout=timeout_s)]
+        except queue.Empty:
+            return []
+
+    def stats(self):
+        return {}
+
+    def close(self):
+        pass
+
+
+def bridge_on_queue(ros, graph, sink_topics=TOPICS, **overrides):
+    """A real bridge whose source thread reads a QueueSource (swapped in while the thread
+    waits for its first subscriber), and a collector (that subscriber)."""
+    params = [Parameter('wait_for_subscribers', value=1),
+              *(Parameter(k, value=v) for k, v in overrides.items())]
+    bridge = graph.add(MocapBridge(context=ros, parameter_overrides=params))
+    source = bridge.source = QueueSource()
+    sink = graph.add(Collector(ros, sink_topics, latched={'/mocap/marker_labels'}))
+    return bridge, source, sink
+
+
+def good_frame(number, t):
+    pos = np.array([[0.0, 0.0, 0.1], [0.2, 0.01, 0.18], [-0.2, -0.01, 0.18]]) + [t, 0, 0]
+    return MarkerFrame(number, 100.0 + t, LABELS, pos, 10.0)
+
+
+def statuses(sink):
+    return [s for m in sink.messages['/diagnostics'] for s in m.status
+            if s.name == 'skate_ros: mocap_bridge']
+
+
+def test_bad_frames_are_dropped_counted_and_reported_and_the_stream_goes_on(ros):
+    wrap = 2 ** 31
+    frames = [good_frame(wrap - 3 + i, i / 120) for i in range(3)]       # up to 2^31 - 1
+    frames += [good_frame(-wrap + i, (3 + i) / 120) for i in range(3)]   # int32 wrap (Motive)
+    bad = [MarkerFrame(7, float('nan'), LABELS, frames[0].positions.copy(), 1.0),  # NaN stamp
+           MarkerFrame(8, 1e300, LABELS, frames[0].positions.copy(), 1.0),         # huge stamp
+           MarkerFrame(9, 100.1, LABELS[:2], np.zeros((2, 3)), 1.0)]               # wrong shape
+    after = [good_frame(-wrap + 3 + i, (6 + i) / 120) for i in range(3)]
+    with SpinningGraph(ros) as graph:
+        bridge, source, sink = bridge_on_queue(ros, graph, diagnostics_period_s=0.2)
+        assert wait_for(lambda: bridge.pub_markers.get_subscription_count() >= 1, 5.0)
+        for f in frames[:3] + bad[:1] + frames[3:] + bad[1:] + after:
+            source.queue.put(f)
+        assert wait_for(lambda: sink.count('/mocap/markers') >= 9, 5.0)
+        assert wait_for(lambda: any(s.level == b'\x01' and 'bad frame' in s.message
+                                    for s in statuses(sink)), 3.0)
+        assert bridge._thread.is_alive()
+    numbers = [convert.marker_frame_from_cloud(m, LABELS).frame_number
+               for m in sink.messages['/mocap/markers']]
+    # the int32 counter read as UINT32 runs on through its wrap: one step each, no restart
+    assert numbers == list(range(wrap - 3, wrap + 6))
+    assert bridge.gate.stats.restarts == 0 and bridge.gate.stats.dropped_frames == 0
+    assert bridge.bad_frames == 3
+    warn = next(s for s in statuses(sink) if 'bad frame' in s.message)
+    assert re.search(r'\(\w+\.py:\d+\)', warn.message), warn.message   # file:line of the cause
+
+
+def test_a_stopped_stream_is_not_reported_as_streaming(ros):
+    sim = simulate_session(RiderParams.from_config(duration_s=0.5))
+    server = NatNetServer(sim.session.frames(), LABELS, rate_hz=120.0, host='127.0.0.1',
+                          command_port=0, data_port=0).start()
+    try:
+        with SpinningGraph(ros) as graph:
+            sink = graph.add(Collector(ros, TOPICS, latched={'/mocap/marker_labels'}))
+            graph.add(MocapBridge(context=ros, parameter_overrides=[
+                Parameter('source', value='natnet'),
+                Parameter('natnet.command_port', value=server.ports[0]),
+                Parameter('diagnostics_period_s', value=0.2),
+                Parameter('stale_after_s', value=0.5)]))
+            assert wait_for(server.done.is_set, 10.0)
+            assert wait_for(lambda: any(s.message.startswith('stream stopped')
+                                        for s in statuses(sink)), 3.0)
+    finally:
+        server.stop()
+    last = statuses(sink)[-1]
+    values = {kv.key: kv.value for kv in last.values}
+    assert last.level == b'\x01' and last.message.startswith('stream stopped')
+    assert float(values['rate_hz']) == 0.0 and int(values['published']) > 50
+
+
+def test_marker_set_renamed_in_motive_is_reported_and_followed(ros):
+    sim = simulate_session(RiderParams.from_config(duration_s=6.0))
+    server = NatNetServer(sim.session.frames(), LABELS, rate_hz=120.0, host='127.0.0.1',
+                          command_port=0, data_port=0).start()
+    try:
+        with SpinningGraph(ros) as graph:
+            sink = graph.add(Collector(ros, TOPICS, latched={'/mocap/marker_labels'}))
+            bridge = graph.add(MocapBridge(context=ros, parameter_overrides=[
+                Parameter('source', value='natnet'),
+                Parameter('natnet.command_port', value=server.ports[0]),
+                Parameter('natnet.recheck_model_after_s', value=0.3),
+                Parameter('diagnostics_period_s', value=0.2)]))
+            assert wait_for(lambda: bridge.published > 20, 10.0)
+            server.params = dataclasses.replace(server.params, marker_set='skateboard_2')
+            last_error = lambda: {kv.key: kv.value for kv in statuses(sink)[-1].values}.get(  # noqa
+                'source_last_error', '') if statuses(sink) else ''
+            assert wait_for(lambda: 'skateboard_2' in last_error(), 5.0), last_error()
+            assert "no marker set 'skateboard'" in last_error()
+            before = bridge.published
+            labels_before = sink.count('/mocap/marker_labels')
+            assert bridge.set_parameters([Parameter('natnet.marker_set',
+                                                    value='skateboard_2')])[0].successful
+            assert wait_for(lambda: bridge.published > before + 20, 5.0)
+            assert wait_for(lambda: sink.count('/mocap/marker_labels') > labels_before, 3.0)
+    finally:
+        server.stop()
+    frames = [convert.marker_frame_from_cloud(m, LABELS) for m in sink.messages['/mocap/markers']]
+    assert np.isfinite(frames[-1].positions).all()  # markers again, under the new name
+
+
+def _start(module, *ros_args):
+    return subprocess.Popen([sys.executable, '-m', module, '--ros-args', *ros_args],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ))
+
+
+def _wait_line(proc, text, timeout_s):
+    deadline = time.monotonic() + timeout_s
+    seen = []
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        seen.append(line)
+        if text in line:
+            return ''.join(seen)
+    raise AssertionError(f'{text!r} not seen: {"".join(seen)}')
+
+
+def test_ctrl_c_on_a_streaming_bridge_exits_cleanly():
+    for _ in range(3):  # the traceback came from a race: try it more than once
+        proc = _start('skate_ros.nodes.mocap_bridge', '-p', 'start_delay_s:=0.0',
+                      '-p', 'loop:=true')
+        try:
+            head = _wait_line(proc, 'first frame', 30.0)
+            time.sleep(0.3)   # streaming: the source thread is publishing
+            proc.send_signal(signal.SIGINT)
+            out, _ = proc.communicate(timeout=15)
+        finally:
+            proc.kill()
+        assert proc.returncode == 0, head + out
+        assert 'Traceback' not in head + out and 'RCLError' not in head + out, head + out
+
+
+def test_ctrl_c_on_every_other_node_exits_cleanly(tmp_path):
+    for module, args, ready in (
+            ('skate_ros.nodes.estimator', ('-p', 'diagnostics_period_s:=0.2'), 'no markers yet'),
+            ('skate_ros.nodes.wobble_monitor', (), 'monitoring'),
+            ('skate_ros.nodes.recorder', ('-p', f'output_dir:={tmp_path}'), None)):
+        proc = _start(module, *args)
+        try:
+            if ready:
+                _wait_line(proc, ready, 30.0)
+            else:  # the recorder says nothing: its bag directory shows it is constructed
+                assert wait_for(lambda: any(tmp_path.iterdir()), 30.0)
+            time.sleep(0.5)   # spinning
+            proc.send_signal(signal.SIGINT)
+            out, _ = proc.communicate(timeout=15)
+        finally:
+            proc.kill()
+        assert proc.returncode == 0, (module, out)
+        assert 'Traceback' not in out, (module, out)
