@@ -72,8 +72,9 @@ def test_a_bad_warning_parameter_is_refused_with_the_reason(ros):
     with SpinningGraph(ros) as graph:
         monitor = graph.add(WobbleMonitor(context=ros))
         result = monitor.set_parameters([Parameter('warning.max_rate_hz', value=-5.0)])[0]
-        assert not result.successful and 'max_rate_hz must be positive' in result.reason
+        # refused by its declared range (node_params), the reason naming it and the range
+        assert not result.successful and 'warning.max_rate_hz out of range' in result.reason
         ok = monitor.set_parameters([Parameter('warning.hold_s', value=0.2)])[0]
         assert ok.successful and math.isclose(monitor.policy.p.hold_s, 0.2)
         fixed = monitor.set_parameters([Parameter('rosatello_config', value='x.yaml')])[0]
-        assert not fixed.successful and 'restart the node' in fixed.reason
+        assert not fixed.successful and 'read-only parameter: rosatello_config' in fixed.reason
