@@ -146,6 +146,11 @@ class Estimator(Node):
             self.estimator.reset()
         return None
 
+    def note_internal_error(self, text: str) -> None:
+        """A callback of this node failed (runner.report_callback_error): ERROR next report."""
+        self.counts['internal_errors'] = self.counts.get('internal_errors', 0) + 1
+        self.last_error = text
+
     def _publish(self, est) -> None:
         msgs = self.messages.fill(est)
         if msgs is None:

@@ -13,10 +13,8 @@ what the node actually publishes: WARN once no frame has gone out for ``stale_af
 """
 from __future__ import annotations
 
-import os
 import threading
 import time
-import traceback
 
 import numpy as np
 from rclpy.duration import Duration
@@ -34,21 +32,13 @@ from skate_ros.core.estimation.frame_gate import DROP, RESTART, FrameGate
 from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
+from .runner import where
 from .sources import make_source
 
 OK, WARN, ERROR = 0, 1, 2
 LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR'}
 # Errors that mean "this frame's data cannot be published", not a bug of the node.
 FRAME_ERRORS = (SkateError, ValueError, ArithmeticError, TypeError, IndexError, AssertionError)
-
-
-def where(exc: BaseException) -> str:
-    """'file.py:123' of the line that raised ``exc`` (for the report)."""
-    frames = traceback.extract_tb(exc.__traceback__)
-    if not frames:
-        return '?'
-    last = frames[-1]
-    return f'{os.path.basename(last.filename)}:{last.lineno}'
 
 
 class MocapBridge(Node):
@@ -177,6 +167,11 @@ class MocapBridge(Node):
         self.last_error = f'{what}: {type(exc).__name__}: {exc} ({where(exc)})'
         self.get_logger().error(f'{self.last_error}; the bridge carries on. If it repeats, '
                                 'report it with this line', throttle_duration_sec=5.0)
+
+    def note_internal_error(self, text: str) -> None:
+        """A callback of this node failed (runner.report_callback_error): ERROR next report."""
+        self.internal_errors += 1
+        self.last_error = text
 
     def _end_of_file(self) -> None:
         for pub in (self.pub_markers, self.pub_force, self.pub_pose):

@@ -1,8 +1,10 @@
 """Running nodes: as separate processes (console scripts) or several in one process."""
 from __future__ import annotations
 
+import os
 import sys
 import threading
+import traceback
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -14,6 +16,37 @@ def make_executor(context=None):
     """A SingleThreadedExecutor: under the GIL, more threads only add the MultiThreaded
     executor's overhead per callback. (rclpy 9's experimental EventsExecutor hung here.)"""
     return SingleThreadedExecutor(context=context)
+
+
+def where(exc: BaseException) -> str:
+    """'file.py:123' of the line that raised ``exc`` (for a report)."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    if not frames:
+        return '?'
+    return f'{os.path.basename(frames[-1].filename)}:{frames[-1].lineno}'
+
+
+def report_callback_error(nodes, exc: Exception) -> None:
+    """An exception escaped a node's callback: say so on the console and in /diagnostics
+    (ERROR, file:line), for the node whose callback it was; the node carries on."""
+    owner = None
+    tb = exc.__traceback__
+    while tb is not None and owner is None:   # the callback's ``self``, if it is one of ours
+        candidate = tb.tb_frame.f_locals.get('self')
+        owner = candidate if any(candidate is n for n in nodes) else None
+        tb = tb.tb_next
+    text = f'callback failed: {type(exc).__name__}: {exc} ({where(exc)})'
+    for node in [owner] if owner is not None else nodes:
+        node.get_logger().error(f'{text}; the node carries on. If it repeats, report it with '
+                                'this line', throttle_duration_sec=5.0)
+        hook = getattr(node, 'note_internal_error', None)
+        if hook is not None:
+            hook(text)   # counted and reported by the node's own diagnostics (ERROR)
+        elif hasattr(node, 'pub_diag'):
+            from . import convert
+            node.pub_diag.publish(convert.diagnostic_array(
+                node.get_clock().now().nanoseconds * 1e-9,
+                [(2, f'skate_ros: {node.get_name()}', node.get_name(), text, {})]))
 
 
 def run_nodes(args, node_classes, until=None) -> None:
@@ -31,7 +64,14 @@ def run_nodes(args, node_classes, until=None) -> None:
         for node in nodes:
             executor.add_node(node)
         while rclpy.ok() and not (until and until(nodes)):
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except (KeyboardInterrupt, ExternalShutdownException):
+                raise
+            except Exception as exc:  # noqa: BLE001 - a bug in one callback: report, go on
+                if not rclpy.ok():
+                    break
+                report_callback_error(nodes, exc)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # Ctrl-C, also during start-up: a clean exit
     finally:
@@ -71,6 +111,10 @@ class SpinningGraph:
                 self.executor.spin_once(timeout_sec=0.05)
             except (ExternalShutdownException, KeyboardInterrupt):
                 break
+            except Exception as exc:  # noqa: BLE001 - never a dead spinner under live nodes
+                if self._stop.is_set():
+                    break
+                report_callback_error(self.nodes, exc)
 
     def __exit__(self, *exc):
         self._stop.set()

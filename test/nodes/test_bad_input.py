@@ -162,3 +162,47 @@ def test_bag_info_says_where_a_bag_is_damaged(tmp_path, capsys):
     import json
     info = json.loads(capsys.readouterr().out)
     assert 'truncated' in info['damage'] and info['topics']['/mocap/markers']['count'] > 0
+
+
+class EstimatorWithABug(Estimator):
+    """The real estimator plus one callback that raises, standing for a bug not yet found."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.create_timer(0.1, self.buggy)
+
+    def buggy(self):
+        raise RuntimeError('injected')
+
+
+def test_an_exception_in_a_callback_is_reported_and_the_node_carries_on(ros):
+    with SpinningGraph(ros) as graph:
+        sink = graph.add(Collector(ros, {'/diagnostics': DiagnosticArray}))
+        node = graph.add(EstimatorWithABug(context=ros, parameter_overrides=[
+            Parameter('diagnostics_period_s', value=0.2)]))
+
+        def errors():
+            return [s for m in sink.messages['/diagnostics'] for s in m.status
+                    if s.name == 'skate_ros: estimator' and s.level == b'\x02']
+        assert wait_for(lambda: len(errors()) >= 2, 10.0)   # reported again and again: alive
+        assert graph._thread.is_alive()
+    status = errors()[-1]
+    assert 'callback failed: RuntimeError: injected (test_bad_input.py:' in status.message
+    assert node.counts['internal_errors'] >= 2
+
+
+def test_a_bridge_without_a_server_says_so(ros):
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]   # nobody answers here (bound, never read)
+        with SpinningGraph(ros) as graph:
+            sink = graph.add(Collector(ros, {'/diagnostics': DiagnosticArray}))
+            graph.add(MocapBridge(context=ros, parameter_overrides=[
+                Parameter('source', value='natnet'), Parameter('natnet.command_port', value=port),
+                Parameter('diagnostics_period_s', value=0.2)]))
+            assert wait_for(lambda: any(
+                st.message.startswith('no frames yet: no SERVERINFO from 127.0.0.1:')
+                for m in sink.messages['/diagnostics'] for st in m.status), 10.0)
+    last = sink.messages['/diagnostics'][-1].status[0]
+    assert last.level == b'\x01'

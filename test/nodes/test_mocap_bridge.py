@@ -32,7 +32,10 @@ def test_simulated_source_publishes_every_frame_with_labels(ros, tmp_path):
         bridge = graph.add(MocapBridge(context=ros, parameter_overrides=[
             Parameter('rider_config', value=cfg)]))
         assert wait_for(lambda: bridge.finished and sink.count('/mocap/markers') >= 121, 10.0)
-        assert wait_for(lambda: sink.count('/diagnostics') >= 1, 3.0)
+        # the end of the session is reported (the console script then exits 0)
+        assert wait_for(bridge.done.is_set, 5.0)
+        assert wait_for(lambda: any(s.message == 'end of file: 121 frames published'
+                                    for s in statuses(sink)), 3.0)
     labels = json.loads(sink.messages['/mocap/marker_labels'][0].data)
     assert labels['labels'] == list(LABELS)
     frames = [convert.marker_frame_from_cloud(m, LABELS) for m in sink.messages['/mocap/markers']]
