@@ -173,6 +173,8 @@ class Estimator(Node):
                 if isinstance(v, (int, float, str, bool)):
                     values[f'core_{k}' if k in self.counts else k] = v
             values['force_measured'] = est.force_measured
+        core = getattr(self.estimator, 'counts', {})   # the core's counters now, not then
+        values.update({f'core_{k}' if k in self.counts else k: v for k, v in core.items()})
         now = time.monotonic()
         age = now - self.last_markers if self.last_markers is not None else float('nan')
         values.update({**self.counts, 'status': self.last_status, 'input_age_s': age,

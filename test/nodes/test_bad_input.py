@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from rclpy.parameter import Parameter
@@ -206,3 +207,26 @@ def test_a_bridge_without_a_server_says_so(ros):
                 for m in sink.messages['/diagnostics'] for st in m.status), 10.0)
     last = sink.messages['/diagnostics'][-1].status[0]
     assert last.level == b'\x01'
+
+
+def test_estimator_counters_are_current_not_those_of_its_last_estimate(ros):
+    from rclpy.node import Node
+    sim = simulate_session(RiderParams.from_config(duration_s=0.5))
+    frames = list(sim.session.frames())[:40]
+    with SpinningGraph(ros) as graph:
+        sink = graph.add(Collector(ros, {'/diagnostics': DiagnosticArray,
+                                         '/board/odometry': Odometry}))
+        graph.add(Estimator(context=ros, parameter_overrides=[
+            Parameter('diagnostics_period_s', value=0.2)]))
+        feeder = graph.add(Node('feeder', context=ros))
+        pub = feeder.create_publisher(PointCloud2, '/mocap/markers', 100)
+        assert wait_for(lambda: pub.get_subscription_count() >= 1, 5.0)
+        msgs = [convert.marker_cloud_msg(f, 1000.0 + f.stamp_s, 'world') for f in frames]
+        for msg in msgs + [msgs[-1]] * 25:   # then 25 repeats: no estimate comes of them
+            pub.publish(msg)
+            time.sleep(0.002)
+        assert wait_for(lambda: diag_values(sink, 'skate_ros: estimator').get('frames') == '65',
+                        5.0), diag_values(sink, 'skate_ros: estimator')
+    values = diag_values(sink, 'skate_ros: estimator')
+    assert values['core_frames'] == '65' and values['dropped_duplicate'] == '25'
+    assert int(values['estimates']) == len(sink.messages['/board/odometry']) <= 40
