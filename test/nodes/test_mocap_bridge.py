@@ -216,8 +216,11 @@ def test_marker_set_renamed_in_motive_is_reported_and_followed(ros):
                 Parameter('diagnostics_period_s', value=0.2)]))
             assert wait_for(lambda: bridge.published > 20, 10.0)
             server.params = dataclasses.replace(server.params, marker_set='skateboard_2')
-            last_error = lambda: {kv.key: kv.value for kv in statuses(sink)[-1].values}.get(  # noqa
-                'source_last_error', '') if statuses(sink) else ''
+
+            def last_error():
+                got = statuses(sink)
+                return {kv.key: kv.value for kv in got[-1].values}.get(
+                    'source_last_error', '') if got else ''
             assert wait_for(lambda: 'skateboard_2' in last_error(), 5.0), last_error()
             assert "no marker set 'skateboard'" in last_error()
             before = bridge.published
