@@ -13,6 +13,7 @@ what the node actually publishes: WARN once no frame has gone out for ``stale_af
 """
 from __future__ import annotations
 
+import re
 import threading
 import time
 
@@ -252,8 +253,10 @@ class MocapBridge(Node):
         elif new['dropped'] or new['malformed']:
             level = WARN
             message = f'{new["dropped"]} frame(s) missing, {new["malformed"]} malformed packet(s)'
-        else:
+        elif rate > 0:
             level, message = OK, f'streaming at {rate:.1f} Hz'
+        else:  # a pause shorter than stale_after_s: not (yet) a stopped stream
+            level, message = OK, f'streaming, last frame {now - self.last_publish:.2f} s ago'
         return level, message, values
 
     def publish_diagnostics(self) -> None:
@@ -266,7 +269,8 @@ class MocapBridge(Node):
 
     def _log_change(self, level: int, message: str) -> None:
         """Every change of the diagnostics level goes to the console, at its severity."""
-        kind = message.split(':')[0].split(' at ')[0]  # 'streaming at 120 Hz' -> 'streaming'
+        # what changed, not the numbers: 'streaming at 120 Hz' -> 'streaming'
+        kind = re.sub(r'[\d.]+', '#', message.split(':')[0]).split(' at ')[0].split(',')[0]
         if self._last_level == (level, kind):
             return
         self._last_level = (level, kind)
