@@ -3,7 +3,8 @@
 One point per **visible** marker, ``point_step`` 32, little-endian:
 ``x, y, z`` FLOAT64 at 0, 8, 16 (m, world frame); ``marker_id`` UINT16 at 24 (index into the
 label list); ``flags`` UINT16 at 26 (bit 0 model-solved, bit 1 interpolated, bit 2 low
-quality); ``frame_number`` UINT32 at 28 (same for every point). An occluded marker is left out.
+quality); ``frame_number`` UINT32 at 28 (same for every point; NatNet's int32 counter goes in as
+its unsigned reading, so it runs on through the counter's wrap). An occluded marker is left out.
 
 Plain numpy: a node fills a real ``sensor_msgs/PointCloud2`` from :data:`FIELDS` and the bytes,
 the formats layer a rosbags one (:func:`skate_ros.formats.cdr.point_cloud2`).
