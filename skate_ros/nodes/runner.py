@@ -78,7 +78,11 @@ def run_nodes(args, node_classes, until=None) -> None:
         for node in nodes:
             node.destroy_node()
         if rclpy.ok():
-            rclpy.try_shutdown()
+            try:  # also destroys a node whose construction failed half-way
+                rclpy.try_shutdown()
+            except Exception as exc:  # noqa: BLE001 - its destroy_node met a half-built node
+                print(f'(while shutting down: {type(exc).__name__}: {exc} ({where(exc)}))',
+                      file=sys.stderr)
 
 
 class SpinningGraph:

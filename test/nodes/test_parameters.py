@@ -196,10 +196,16 @@ def run_node(module, *ros_args, timeout=60):
                           capture_output=True, text=True, timeout=timeout, env=env)
 
 
-def test_a_bad_type_on_the_command_line_is_a_clear_error():
-    proc = run_node('skate_ros.nodes.mocap_bridge', '-p', 'natnet.command_port:=abc')
+@pytest.mark.parametrize('module,arg,says', [
+    ('mocap_bridge', 'natnet.command_port:=abc',
+     'natnet.command_port must be an integer in [1, 65535]'),
+    ('recorder', 'discovery_period_s:=0', 'discovery_period_s must be a number in [0.001, '),
+    ('wobble_monitor', 'table_step_mps:=-0.01', 'table_step_mps must be a number in [0.001, '),
+])
+def test_a_bad_value_on_the_command_line_is_a_clear_error(module, arg, says):
+    proc = run_node(f'skate_ros.nodes.{module}', '-p', arg)
     assert proc.returncode == 2, proc.stderr
-    assert 'natnet.command_port must be an integer in [1, 65535]' in proc.stderr
+    assert says in proc.stderr
     assert 'Traceback' not in proc.stderr
 
 
