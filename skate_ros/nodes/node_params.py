@@ -285,11 +285,12 @@ def coerce(spec: Spec, value: Any, typed: str | None = None) -> Any:
         if isinstance(value, str) and value.strip().lower() in TRUE_WORDS + FALSE_WORDS:
             return value.strip().lower() in TRUE_WORDS
     elif kind == 'str':
-        if isinstance(value, str):
-            return value
-        if typed is not None:
-            return typed
-        return _as_text(spec, value)
+        text = value if isinstance(value, str) else typed if typed is not None \
+            else _as_text(spec, value)
+        if spec.choices and text not in spec.choices:  # Y-up typed as Y: the choice y
+            folded = [c for c in spec.choices if c.lower() == text.strip().lower()]
+            return folded[0] if len(folded) == 1 else text
+        return text
     elif kind == 'str[]':
         if isinstance(value, (list, tuple)):
             return [v if isinstance(v, str) else _as_text(Spec('str'), v) for v in value]

@@ -118,3 +118,21 @@ def test_mutated_frames_never_stop_the_bridge(ros_context):
         frame = convert.marker_frame_from_cloud(msg, LABELS)
         assert math.isfinite(frame.stamp_s)
         assert not np.isinf(frame.positions).any()
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(node_name=st.sampled_from(sorted(CONFIGS)),
+       name=st.from_regex(r'[a-z][a-z_]{0,12}(\.[a-z][a-z_]{0,12})?', fullmatch=True),
+       value=st.one_of(st.booleans(), st.integers(-10, 10), st.text(max_size=5)))
+def test_a_name_the_node_does_not_have_is_named_and_ignored(ros_context, node_name, name, value):
+    known = config_defaults(CONFIGS[node_name], node_name)
+    if name in known or name.startswith(('use_sim_time', 'qos_overrides')):
+        return
+    node = Node(node_name, context=ros_context, parameter_overrides=[
+        Parameter(name, value=value)])
+    try:
+        params = declare_from_config(node, CONFIGS[node_name])   # starts, with a warning
+        assert not node.has_parameter(name)
+        assert set(known) <= set(node._parameters) and params
+    finally:
+        node.destroy_node()

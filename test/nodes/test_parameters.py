@@ -178,6 +178,10 @@ def test_strings_typed_as_yaml_words_stay_the_text_typed(ros, monkeypatch):
         'natnet.up_axis'] == 'y'
     assert start(ros, 'mocap_bridge', [Parameter('start_delay_s', value=2)])[
         'start_delay_s'] == 2.0
+    # a choice typed in another case is that choice (Motive says "Y up")
+    monkeypatch.setattr(sys, 'argv', ['node', '--ros-args', '-p', 'natnet.up_axis:=Y'])
+    assert start(ros, 'mocap_bridge', [Parameter('natnet.up_axis', value=True)])[
+        'natnet.up_axis'] == 'y'
 
 
 def test_params_file_text_is_kept(ros, tmp_path, monkeypatch):
