@@ -14,18 +14,22 @@ from skate_ros.nodes.runner import SpinningGraph
 from ros_helpers import rider_config, wait_for
 
 
-def test_top_once_shows_topics_rates_and_diagnostics(ros, tmp_path):
+def test_top_shows_topics_rates_and_diagnostics(ros, tmp_path):
     cfg = rider_config(tmp_path, duration_s=2.0)
     with SpinningGraph(ros) as graph:
         bridge = graph.add(MocapBridge(context=ros, parameter_overrides=[
             Parameter('rider_config', value=cfg), Parameter('start_delay_s', value=0.0),
             Parameter('loop', value=True)]))  # streams until the test ends
         assert wait_for(lambda: bridge.published > 0, 10.0)
-        proc = subprocess.run([sys.executable, '-m', 'skate_ros.cli.main', 'top', '--once',
-                               '--duration', '3'], capture_output=True, text=True, timeout=60,
-                              env=dict(os.environ))
+        # refreshing every 2 s for 10 s (discovery on a loaded machine takes seconds): the
+        # last view is checked
+        proc = subprocess.run([sys.executable, '-m', 'skate_ros.cli.main', 'top',
+                               '--duration', '10', '--period', '2', '--window', '3'],
+                              capture_output=True, text=True, timeout=90, env=dict(os.environ))
     assert proc.returncode == 0, proc.stderr
-    out = proc.stdout
+    views = proc.stdout.split('skate-ros top  (')
+    assert len(views) >= 4, proc.stdout   # one view every 2 s
+    out = views[-1]
     row = re.search(r'^/mocap/markers\s+sensor_msgs/msg/PointCloud2\s+([\d.]+)\s+([\d.]+)\s+(\d+)',
                     out, re.M)
     assert row, out
@@ -35,3 +39,12 @@ def test_top_once_shows_topics_rates_and_diagnostics(ros, tmp_path):
     assert age < 1.0, out   # last frame well within the listening time
     assert re.search(r'^\s+(OK|WARN)\s+skate_ros: mocap_bridge\s+\S', out, re.M), out
     assert 'rider warning: none received' in out   # no monitor in this graph
+
+
+def test_top_once_prints_one_view_and_exits():
+    proc = subprocess.run([sys.executable, '-m', 'skate_ros.cli.main', 'top', '--once',
+                           '--duration', '0.5'], capture_output=True, text=True, timeout=60,
+                          env=dict(os.environ))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count('skate-ros top  (') == 1
+    assert re.search(r'^TOPIC\s+TYPE\s+RATE_HZ\s+AGE_S\s+COUNT$', proc.stdout, re.M)
