@@ -98,6 +98,9 @@ class Estimator(Node):
         except SkateError as exc:
             self.counts['bad_messages'] += 1
             self.last_error = str(exc)
+            self.get_logger().warning(
+                f'a marker cloud not in the bridge layout was dropped ({exc}); is another node '
+                f"publishing on {self.p['topics']['markers']}?", throttle_duration_sec=10.0)
             return
         key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         frame.stamp_s = key * 1e-9
