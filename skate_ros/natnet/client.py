@@ -16,12 +16,12 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from skate_ros.core.errors import DataError, ParameterError, ProtocolError
+from skate_ros.core.errors import DataError, ParameterError, ProtocolError, SkateError
 from skate_ros.core.interfaces import MarkerFrame
 from skate_ros.core.params import from_mapping, load_ros_parameters, spec
 from . import codec
-from .packets import (FrameOfData, MessageId, ModelDef, ServerInfo, Version,
-                      labeled_marker_id)
+from .packets import (SUPPORTED_TEXT, FrameOfData, MessageId, ModelDef, ServerInfo, Version,
+                      labeled_marker_id, version_supported, version_text)
 
 CONFIG_FILE = 'natnet.yaml'
 UP_AXES = ('y', 'z')
@@ -35,6 +35,25 @@ def natnet_parameters(section: str, path: str | None = None) -> dict[str, Any]:
         raise ParameterError(f'{path or CONFIG_FILE}: no mapping {section!r} '
                              f'(has {sorted(params)})')
     return dict(params[section])
+
+
+class NatNetVersionError(SkateError):
+    """The server streams a NatNet version this codec cannot decode."""
+
+
+def unsupported_version_message(info: ServerInfo) -> str:
+    """What the user reads when the server's stream version cannot be decoded."""
+    app = '.'.join(str(v) for v in info.app_version)
+    return (f'{info.app_name or "server"} {app} streams NatNet {version_text(info.version)}, '
+            f'which this client cannot decode (it decodes {SUPPORTED_TEXT}): in Motive, '
+            'Settings > Streaming > Advanced, set Bitstream Version to 4.2 (or 3.1), or set '
+            'natnet.natnet_major/natnet_minor to the version Motive lists')
+
+
+def check_version(where: str, major: int, minor: int) -> None:
+    if not version_supported((major, minor)):
+        raise ParameterError(f'{where}: natnet_major.natnet_minor {major}.{minor} is not one '
+                             f'of {SUPPORTED_TEXT}')
 
 
 def check_axes(where: str, up_axis: str, length_unit: str) -> None:
@@ -77,14 +96,22 @@ class ClientParams:
     modeldef_retry_s: float = field(metadata=spec('s', 'positive'))
     connect_timeout_s: float = field(metadata=spec('s', 'positive'))
     receive_buffer_bytes: int = field(metadata=spec('B', 'int>0'))
+    natnet_major: int = field(metadata=spec('', 'int>=0'))
+    natnet_minor: int = field(metadata=spec('', 'int>=0'))
     local_host: str = field(metadata=spec('', 'any'))
     multicast: bool = field(metadata=spec('', 'any'))
     multicast_address: str = field(metadata=spec('', 'any'))
     multicast_interface: str = field(metadata=spec('', 'any'))
     data_port: int = field(metadata=spec('', 'int>=0'))
 
+    @property
+    def version(self) -> Version:
+        """The bitstream version the CONNECT request asks for."""
+        return (self.natnet_major, self.natnet_minor)
+
     def validate(self, where: str) -> None:
         check_axes(where, self.up_axis, self.length_unit)
+        check_version(where, self.natnet_major, self.natnet_minor)
         for name in ('zero_is_occluded', 'multicast'):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(f'{where}: {name} must be true or false')
@@ -112,7 +139,12 @@ class ClientStats:
     resets: int = 0            # frame number went backwards (server restart), accepted
     before_model: int = 0      # frames discarded because MODELDEF was not known yet
     stamp_fallbacks: int = 0   # frames without camera ticks, stamped from the suffix timestamp
+    bad_stamps: int = 0        # frames with neither camera ticks nor a finite timestamp, dropped
+    model_errors: int = 0      # MODELDEFs refused (marker set or label missing); asked again
+    unsupported: int = 0       # SERVERINFOs with a NatNet version this client cannot decode
+    foreign: int = 0           # datagrams from other senders than the server, discarded
     other: int = 0             # packets that are neither SERVERINFO, MODELDEF nor frames
+    server_version: str = ''   # NatNet version the server streams, from SERVERINFO
     last_error: str = ''
 
 
@@ -154,9 +186,9 @@ class ClientProtocol:
         self._device_id: int | None = None
 
     # -- requests
-    @staticmethod
-    def connect_request() -> bytes:
-        return codec.encode_connect()
+    def connect_request(self) -> bytes:
+        """CONNECT asking for the configured bitstream version; SERVERINFO's answer decides."""
+        return codec.encode_connect((*self.params.version, 0, 0))
 
     @staticmethod
     def modeldef_request() -> bytes:
@@ -184,7 +216,10 @@ class ClientProtocol:
 
         Raises:
             ProtocolError: the packet is malformed (counted in ``stats.malformed`` first).
-            DataError: MODELDEF lacks the configured marker set or a wanted label.
+            NatNetVersionError: SERVERINFO names a version this client cannot decode
+                (counted in ``stats.unsupported``; the state stays IDLE).
+            DataError: MODELDEF lacks the configured marker set or a wanted label
+                (counted in ``stats.model_errors``; the model is asked for again).
         """
         try:
             message_id, _ = codec.split_header(packet)
@@ -200,11 +235,24 @@ class ClientProtocol:
             frame = self._convert(record)
             return [] if frame is None else [frame]
         if isinstance(record, ServerInfo):
+            self.stats.server_version = version_text(record.version)
+            if not version_supported(record.version):
+                self.stats.unsupported += 1
+                self.stats.last_error = unsupported_version_message(record)
+                self.server_info, self.state = None, State.IDLE
+                raise NatNetVersionError(self.stats.last_error)
+            if self.server_info is not None and record.version != self.version:
+                self.needs_modeldef = True   # a new layout: learn the model in it again
             self.server_info = record
             if self.state is State.IDLE:
                 self.state = State.CONNECTED
         elif isinstance(record, ModelDef):
-            self._learn(record)
+            try:
+                self._learn(record)
+            except DataError as exc:
+                self.stats.model_errors += 1
+                self.stats.last_error = str(exc)
+                raise
         else:
             self.stats.other += 1
         return []
@@ -274,8 +322,13 @@ class ClientProtocol:
             if frame.stamp_transmit:  # same host clock: lets the bridge map stamps exactly
                 transmit = frame.stamp_transmit / freq
         else:
-            stats.stamp_fallbacks += 1
             stamp = float(frame.timestamp)
+            if not math.isfinite(stamp):
+                stats.bad_stamps += 1
+                stats.last_error = (f'frame {number}: no camera ticks and timestamp {stamp}: '
+                                    'dropped')
+                return None
+            stats.stamp_fallbacks += 1
         stats.frames += 1
         return MarkerFrame(number, stamp, self.labels, positions, self._force(frame), transmit)
 

@@ -12,13 +12,17 @@ import struct
 from typing import Sequence
 
 from skate_ros.core.errors import ProtocolError
-from .packets import (ASSETS_SINCE, BYTE_COUNTS_SINCE, HEADER, MAX_PAYLOAD_BYTES,
-                      MAX_STRING_BYTES, PRECISION_STAMP_SINCE, RB_MARKER_NAMES_SINCE,
-                      SERVER_NAME_BYTES, AnalogData, Asset, AssetMarker, CameraDescription,
-                      DescriptionType, DeviceDescription, FrameOfData, LabeledMarker,
+from .packets import (ASSETS_SINCE, BYTE_COUNTS_SINCE, CONNECT_PAYLOAD_BYTES,
+                      CONNECT_SENDER_BYTES, CONNECT_VERSION_AT, HEADER, MAX_PAYLOAD_BYTES,
+                      MAX_STRING_BYTES, NEWEST_VERSION, PRECISION_STAMP_SINCE,
+                      RB_DESC_ORIENTATION_SINCE, RB_MARKER_NAMES_SINCE, SERVER_NAME_BYTES,
+                      SUPPORTED_TEXT, AnalogData, Asset, AssetDescription, AssetMarker,
+                      CameraDescription, DescriptionType, DeviceDescription,
+                      ForcePlateDescription, FrameOfData, LabeledMarker, MarkerDescription,
                       MarkerSet, MarkerSetDescription, MessageId, MessageString, ModelDef,
                       Request, Response, RigidBody, RigidBodyDescription, RigidBodyMarker,
-                      ServerInfo, Skeleton, SkeletonDescription, Version, version_supported)
+                      ServerInfo, Skeleton, SkeletonDescription, Version, version_supported,
+                      version_text)
 
 _I32 = struct.Struct('<i')
 _U16 = struct.Struct('<H')
@@ -31,8 +35,12 @@ _SUFFIX = struct.Struct('<IId3Q')           # timecode, sub, timestamp, 3 tick s
 _PRECISION = struct.Struct('<II')
 _TAIL = struct.Struct('<Hi')                # params, end of data
 _SERVER_TAIL = struct.Struct('<4B4BQHB4B')  # versions, clock, data port, multicast, address
+_SERVER_VERSIONS = struct.Struct('<4B4B')   # app version, NatNet version (all SERVERINFOs)
 _RB_DESC = struct.Struct('<ii3f')           # id, parent, offset
 _CAMERA = struct.Struct('<3f4f')
+_PLATE_GEOMETRY = struct.Struct('<2f3f144f12f')  # width, length, origin, 12x12 cal, 4 corners
+_PLATE_TYPES = struct.Struct('<ii')         # plate type, channel data type
+_MARKER_DESC = struct.Struct('<i3ffh')      # id, initial position, size, params
 
 REQUEST_IDS = frozenset({MessageId.CONNECT, MessageId.REQUEST, MessageId.REQUEST_MODELDEF,
                          MessageId.REQUEST_FRAMEOFDATA, MessageId.KEEPALIVE,
@@ -57,12 +65,20 @@ def _cstr(text: str) -> bytes:
 
 
 def encode_request(message_id: MessageId, text: str = '') -> bytes:
-    """A client request; CONNECT carries 'Ping' by convention, the others '' or a command."""
+    """A client request: '' or a command text, NUL-terminated."""
     return _packet(message_id, _cstr(text))
 
 
-def encode_connect() -> bytes:
-    return encode_request(MessageId.CONNECT, 'Ping')
+def encode_connect(version: Sequence[int] | None = NEWEST_VERSION) -> bytes:
+    """CONNECT as the SDK clients send it: 'Ping' in a 256-byte name, zero app and NatNet
+    versions, subscribedDataOnly 0, then the bitstream version asked for (None: 0.0.0.0,
+    which asks for none and takes the server's)."""
+    wanted = tuple(version or ())[:4]
+    wanted = wanted + (0,) * (4 - len(wanted))
+    if any(not 0 <= int(v) <= 255 for v in wanted):
+        raise ProtocolError(f'version {version} is not 4 bytes', field='version')
+    payload = (b'Ping'.ljust(CONNECT_SENDER_BYTES, b'\0') + b'\0' + bytes(wanted))
+    return _packet(MessageId.CONNECT, payload.ljust(CONNECT_PAYLOAD_BYTES, b'\0'))
 
 
 def encode_request_modeldef() -> bytes:
@@ -123,6 +139,8 @@ def _rigid(rb: RigidBody) -> bytes:
 def _rb_description(desc: RigidBodyDescription, version: Version) -> bytes:
     out = bytearray(_cstr(desc.name))
     out += _RB_DESC.pack(desc.id, desc.parent_id, *desc.offset)
+    if version >= RB_DESC_ORIENTATION_SINCE:
+        out += _QUAT.pack(*desc.orientation)
     out += _I32.pack(len(desc.markers))
     for m in desc.markers:
         out += _VEC3.pack(*m.offset)
@@ -153,6 +171,28 @@ def _description(desc, version: Version) -> tuple[int, bytes]:
     if isinstance(desc, CameraDescription):
         return DescriptionType.CAMERA, (_cstr(desc.name)
                                         + _CAMERA.pack(*desc.position, *desc.orientation))
+    if isinstance(desc, ForcePlateDescription):
+        body = bytearray(_I32.pack(desc.id) + _cstr(desc.serial))
+        cal = [float(v) for row in desc.cal_matrix for v in row]
+        corners = [float(v) for corner in desc.corners for v in corner]
+        if len(cal) != 144 or len(corners) != 12:
+            raise ProtocolError('force plate needs a 12x12 calibration matrix and 4 corners',
+                                field='descriptions')
+        body += _PLATE_GEOMETRY.pack(desc.width, desc.length, *desc.origin, *cal, *corners)
+        body += _PLATE_TYPES.pack(desc.plate_type, desc.channel_data_type)
+        body += _I32.pack(len(desc.channel_names)) + b''.join(map(_cstr, desc.channel_names))
+        return DescriptionType.FORCE_PLATE, bytes(body)
+    if isinstance(desc, AssetDescription):
+        if version < ASSETS_SINCE:
+            raise ProtocolError(f'asset descriptions need NatNet {version_text(ASSETS_SINCE)}+',
+                                field='descriptions')
+        body = bytearray(_cstr(desc.name) + struct.pack('<iii', desc.asset_type, desc.id,
+                                                        len(desc.rigid_bodies)))
+        body += b''.join(_rb_description(rb, version) for rb in desc.rigid_bodies)
+        body += _I32.pack(len(desc.markers))
+        for m in desc.markers:
+            body += _cstr(m.name) + _MARKER_DESC.pack(m.id, *m.position, m.size, m.params)
+        return DescriptionType.ASSET, bytes(body)
     raise ProtocolError(f'cannot encode a {type(desc).__name__} description',
                         field='descriptions')
 
@@ -377,13 +417,16 @@ def decode_frame(buf: bytes, version: Version, pos: int = 4, end: int | None = N
 def _rb_description_read(r: _Reader, version: Version, field: str) -> RigidBodyDescription:
     name = r.string(f'{field}.name')
     ident, parent, *offset = r.take(_RB_DESC, f'{field}.id')
+    orientation = ((0.0, 0.0, 0.0, 1.0) if version < RB_DESC_ORIENTATION_SINCE
+                   else r.take(_QUAT, f'{field}.orientation'))
     n = r.count(f'{field}.n_markers', 16)
     offsets = r.array(_VEC3, n, f'{field}.marker_offsets')
     labels = [v[0] for v in r.array(_I32, n, f'{field}.active_labels')]
     names = ([r.string(f'{field}.marker_names') for _ in range(n)]
              if version >= RB_MARKER_NAMES_SINCE else [''] * n)
     markers = tuple(RigidBodyMarker(o, a, s) for o, a, s in zip(offsets, labels, names))
-    return RigidBodyDescription(name, ident, parent, tuple(offset), markers)
+    return RigidBodyDescription(name, ident, parent, tuple(offset), markers,
+                                tuple(orientation))
 
 
 def _read_description(r: _Reader, kind: int, version: Version, field: str):
@@ -413,6 +456,31 @@ def _read_description(r: _Reader, kind: int, version: Version, field: str):
         name = r.string(f'{field}.name')
         v = r.take(_CAMERA, f'{field}.pose')
         return CameraDescription(name, v[0:3], v[3:7])
+    if kind == DescriptionType.FORCE_PLATE:
+        ident = r.i32(f'{field}.id')
+        serial = r.string(f'{field}.serial')
+        g = r.take(_PLATE_GEOMETRY, f'{field}.geometry')
+        cal = tuple(tuple(g[5 + 12 * i:17 + 12 * i]) for i in range(12))
+        corners = tuple(tuple(g[149 + 3 * i:152 + 3 * i]) for i in range(4))
+        plate_type, ctype = r.take(_PLATE_TYPES, f'{field}.plate_type')
+        n = r.count(f'{field}.n_channels', 1)
+        return ForcePlateDescription(ident, serial, g[0], g[1], tuple(g[2:5]), cal, corners,
+                                     plate_type, ctype, tuple(
+                                         r.string(f'{field}.channel_names') for _ in range(n)))
+    if kind == DescriptionType.ASSET and version >= ASSETS_SINCE:
+        name = r.string(f'{field}.name')
+        asset_type = r.i32(f'{field}.asset_type')
+        ident = r.i32(f'{field}.id')
+        n = r.count(f'{field}.n_rigid_bodies', 1 + _RB_DESC.size + 4)
+        bodies = tuple(_rb_description_read(r, version, f'{field}.rigid_bodies')
+                       for _ in range(n))
+        n = r.count(f'{field}.n_markers', 1 + _MARKER_DESC.size)
+        markers = []
+        for _ in range(n):
+            mname = r.string(f'{field}.markers.name')
+            v = r.take(_MARKER_DESC, f'{field}.markers')
+            markers.append(MarkerDescription(mname, v[0], v[1:4], v[4], v[5]))
+        return AssetDescription(name, asset_type, ident, bodies, tuple(markers))
     return None
 
 
@@ -430,8 +498,8 @@ def decode_modeldef(buf: bytes, version: Version, pos: int = 4, end: int | None 
         desc = _read_description(r, kind, version, f'descriptions[{kind}]')
         if desc is None:
             if stop is None:
-                r.fail(f'description type {kind} is not supported (no size to skip it by '
-                       f'before NatNet {BYTE_COUNTS_SINCE[0]}.{BYTE_COUNTS_SINCE[1]})',
+                r.fail(f'description type {kind} is unknown in NatNet {version_text(version)} '
+                       f'(no size to skip it by before {version_text(BYTE_COUNTS_SINCE)})',
                        'descriptions.type', at)
             skipped.append((kind, stop - start))
             r.pos = stop
@@ -444,7 +512,9 @@ def decode_modeldef(buf: bytes, version: Version, pos: int = 4, end: int | None 
 
 
 def decode_server_info(buf: bytes, pos: int = 4, end: int | None = None) -> ServerInfo:
-    """Decode a SERVERINFO payload (3.0+ layout: clock frequency and connection info)."""
+    """Decode a SERVERINFO payload: name and versions (any NatNet), then (3.0+) clock
+    frequency and connection info. The version is not judged here: the client reports a
+    version it cannot decode (see ClientProtocol), so a user learns which one the server has."""
     r = _Reader(buf, pos, len(buf) if end is None else end)
     if r.end - pos < SERVER_NAME_BYTES:
         r.fail(f'truncated: app name needs {SERVER_NAME_BYTES} bytes, {r.end - pos} left',
@@ -455,10 +525,9 @@ def decode_server_info(buf: bytes, pos: int = 4, end: int | None = None) -> Serv
     except UnicodeDecodeError as exc:
         r.fail(f'app name is not UTF-8 ({exc.reason})', 'app_name')
     r.pos += SERVER_NAME_BYTES
-    natnet_at = r.pos + 4
-    if r.end - r.pos >= 8 and not version_supported(tuple(buf[natnet_at:natnet_at + 2])):
-        r.fail(f'NatNet {buf[natnet_at]}.{buf[natnet_at + 1]} is not supported (supported: '
-               '3.0, 3.1, 4.0, 4.1)', 'natnet_version', natnet_at)
+    if r.end - r.pos == _SERVER_VERSIONS.size:   # sSender only: no connection info
+        v = r.take(_SERVER_VERSIONS, 'server_info')
+        return ServerInfo(name, tuple(v[0:4]), tuple(v[4:8]))
     v = r.take(_SERVER_TAIL, 'server_info')
     if r.pos != r.end:
         r.fail(f'{r.end - r.pos} bytes after the connection info', 'server_info')
@@ -467,19 +536,44 @@ def decode_server_info(buf: bytes, pos: int = 4, end: int | None = None) -> Serv
 
 
 def split_header(data: bytes) -> tuple[MessageId | int, int]:
-    """Check the 4-byte header against the packet; returns (message id, payload end)."""
+    """Check the 4-byte header against the packet; returns (message id, payload end).
+
+    A request (client to server) may carry NUL padding after the ``n_bytes`` its header
+    announces: the SDK's Python sample sends REQUEST_MODELDEF, REQUEST_FRAMEOFDATA and
+    KEEPALIVE as ``n_bytes = 0`` followed by one NUL byte. Every other packet must match its
+    header exactly.
+    """
     if len(data) < HEADER.size:
         raise ProtocolError(f'packet of {len(data)} bytes is shorter than the 4-byte header',
                             offset=0, field='header')
     message_id, n_bytes = HEADER.unpack_from(data, 0)
-    if n_bytes != len(data) - HEADER.size:
-        raise ProtocolError(f'header says {n_bytes} payload bytes, packet has '
-                            f'{len(data) - HEADER.size}', offset=2, field='n_bytes')
     try:
         message_id = MessageId(message_id)
     except ValueError:
         pass
-    return message_id, len(data)
+    end = HEADER.size + n_bytes
+    if end != len(data):
+        padded = (end < len(data) and message_id in REQUEST_IDS
+                  and not data[end:].strip(b'\0'))
+        if not padded:
+            raise ProtocolError(f'header says {n_bytes} payload bytes, packet has '
+                                f'{len(data) - HEADER.size}', offset=2, field='n_bytes')
+    return message_id, end
+
+
+def _decode_connect(data: bytes, end: int) -> Request:
+    """CONNECT: a name ('Ping'), and, when the payload holds a whole sSender plus connection
+    options, the bitstream version asked for (0.0.0.0 asks for none)."""
+    r = _Reader(data, HEADER.size, end)
+    text = ''
+    if end > HEADER.size and data[HEADER.size]:
+        text = r.string('text')
+    version = None
+    at = HEADER.size + CONNECT_VERSION_AT
+    if end >= at + 4:
+        asked = tuple(data[at:at + 4])
+        version = asked if any(asked) else None
+    return Request(MessageId.CONNECT, text, version)
 
 
 def decode(data: bytes, version: Version | None = None):
@@ -501,19 +595,20 @@ def decode(data: bytes, version: Version | None = None):
     if message_id == MessageId.FRAMEOFDATA or message_id == MessageId.MODELDEF:
         if version is None or not version_supported(version):
             raise ProtocolError(f'cannot decode {message_id.name} without a supported NatNet '
-                                f'version (got {version}); feed SERVERINFO first',
-                                offset=0, field='version')
+                                f'version (got {version}; supported {SUPPORTED_TEXT}); '
+                                'feed SERVERINFO first', offset=0, field='version')
         version = (version[0], version[1])
         if message_id == MessageId.FRAMEOFDATA:
             return decode_frame(data, version, HEADER.size, end)
         return decode_modeldef(data, version, HEADER.size, end)
     if message_id == MessageId.SERVERINFO:
         return decode_server_info(data, HEADER.size, end)
+    if message_id == MessageId.CONNECT:
+        return _decode_connect(data, end)
     if message_id in REQUEST_IDS or message_id == MessageId.MESSAGESTRING:
         r = _Reader(data, HEADER.size, end)
         text = r.string('text') if end > HEADER.size else ''
-        # CONNECT may carry more after its text (newer clients append a version request)
-        if r.pos != end and message_id != MessageId.CONNECT:
+        if r.pos != end:
             r.fail(f'{end - r.pos} bytes after the text', 'text')
         if message_id == MessageId.MESSAGESTRING:
             return MessageString(text)

@@ -1,6 +1,7 @@
 """NatNet message ids, protocol versions and the typed records the codec reads and writes.
 
-Implemented from the public packet layout (see docs/NATNET.md), not from vendor code. Every
+Implemented from the public packet layout (docs/NATNET.md cites the SDK file each layout fact
+was checked against), not from vendor code. Every
 packet is ``uint16 message_id, uint16 n_bytes`` followed by ``n_bytes`` of payload, little-endian.
 Records are plain frozen dataclasses; positions are tuples in the stream's own axes and units
 (conversion to REP-103 Z-up metres happens in :mod:`skate_ros.natnet.client`).
@@ -16,11 +17,20 @@ Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
 # Versions whose layout this codec knows; gates below are (major, minor) comparisons.
-SUPPORTED_VERSIONS: tuple[Version, ...] = ((3, 0), (3, 1), (4, 0), (4, 1))
+SUPPORTED_VERSIONS: tuple[Version, ...] = ((3, 0), (3, 1), (4, 0), (4, 1), (4, 2))
+NEWEST_VERSION: Version = SUPPORTED_VERSIONS[-1]
 BYTE_COUNTS_SINCE: Version = (4, 1)     # int32 byte count after each block's element count
 ASSETS_SINCE: Version = (4, 1)
 PRECISION_STAMP_SINCE: Version = (4, 1)
 RB_MARKER_NAMES_SINCE: Version = (4, 0)  # rigid-body description carries marker names
+RB_DESC_ORIENTATION_SINCE: Version = (4, 2)  # rigid-body description carries a quaternion
+
+# CONNECT payload (sSender then sConnectionOptions, as the SDK clients send it): a 256-byte
+# name ('Ping'), 4 + 4 version bytes, a subscribedDataOnly byte, then the 4 bytes of the
+# bitstream version the client asks for. Shorter CONNECTs (a bare 'Ping') ask for none.
+CONNECT_SENDER_BYTES = 256 + 4 + 4
+CONNECT_VERSION_AT = CONNECT_SENDER_BYTES + 1
+CONNECT_PAYLOAD_BYTES = CONNECT_SENDER_BYTES + 5 + 4   # the C++ sample's size (3 pad bytes)
 
 SERVER_NAME_BYTES = 256   # fixed-size, NUL-padded application name in SERVERINFO
 MAX_STRING_BYTES = 256    # longest NUL-terminated name accepted inside a packet
@@ -77,6 +87,14 @@ def version_supported(version: Version) -> bool:
     return tuple(version[:2]) in SUPPORTED_VERSIONS
 
 
+def version_text(version) -> str:
+    """'4.2' for (4, 2) or (4, 2, 0, 0)."""
+    return '.'.join(str(int(v)) for v in tuple(version)[:2])
+
+
+SUPPORTED_TEXT = ', '.join(version_text(v) for v in SUPPORTED_VERSIONS)
+
+
 def labeled_marker_id(model_id: int, member: int) -> int:
     """Labeled-marker id: model (asset) id in the high 16 bits, member id in the low 16."""
     return (model_id << 16) | (member & 0xFFFF)
@@ -87,10 +105,12 @@ def labeled_marker_id(model_id: int, member: int) -> int:
 @dataclass(frozen=True, slots=True)
 class Request:
     """A client-to-server packet: CONNECT, REQUEST, REQUEST_MODELDEF, REQUEST_FRAMEOFDATA,
-    KEEPALIVE or DISCONNECT. ``text`` is the NUL-terminated payload ('' when empty)."""
+    KEEPALIVE or DISCONNECT. ``text`` is the NUL-terminated payload ('' when empty);
+    ``version`` is the bitstream version a CONNECT asks for (None: none asked, or 0.0)."""
 
     message_id: MessageId
     text: str = ''
+    version: tuple[int, int, int, int] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,9 +145,9 @@ class ServerInfo:
     app_name: str
     app_version: tuple[int, int, int, int]
     natnet_version: tuple[int, int, int, int]
-    clock_frequency_hz: int
-    data_port: int
-    multicast: bool
+    clock_frequency_hz: int = 0       # 0: a pre-3.0 SERVERINFO without connection info
+    data_port: int = 0
+    multicast: bool = False
     multicast_address: str = '239.255.42.99'
 
     @property
@@ -156,13 +176,15 @@ class RigidBodyMarker:
 
 @dataclass(frozen=True, slots=True)
 class RigidBodyDescription:
-    """A rigid body: name, id, parent id, offset from parent and its markers."""
+    """A rigid body: name, id, parent id, offset from parent, (4.2+) orientation offset
+    quaternion (qx, qy, qz, qw), and its markers."""
 
     name: str
     id: int
     parent_id: int = -1
     offset: Vec3 = (0.0, 0.0, 0.0)
     markers: tuple[RigidBodyMarker, ...] = ()
+    orientation: Quat = (0.0, 0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,6 +209,45 @@ class DeviceDescription:
 
 
 @dataclass(frozen=True, slots=True)
+class ForcePlateDescription:
+    """A force plate (3.0+): id, serial, width and length, origin, the 12x12 calibration
+    matrix (row-major), four corners (x, y, z), plate type, channel data type, channel names."""
+
+    id: int
+    serial: str = ''
+    width: float = 0.0
+    length: float = 0.0
+    origin: Vec3 = (0.0, 0.0, 0.0)
+    cal_matrix: tuple[tuple[float, ...], ...] = tuple((0.0,) * 12 for _ in range(12))
+    corners: tuple[Vec3, ...] = ((0.0, 0.0, 0.0),) * 4
+    plate_type: int = 0
+    channel_data_type: int = 0
+    channel_names: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class MarkerDescription:
+    """A marker of an asset description: name, id, initial position, size, params."""
+
+    name: str
+    id: int
+    position: Vec3 = (0.0, 0.0, 0.0)
+    size: float = 0.0
+    params: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class AssetDescription:
+    """An asset (4.1+): name, type, id, its rigid bodies and its markers."""
+
+    name: str
+    asset_type: int
+    id: int
+    rigid_bodies: tuple[RigidBodyDescription, ...] = ()
+    markers: tuple[MarkerDescription, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
 class CameraDescription:
     """A camera: name, position and orientation quaternion (qx, qy, qz, qw)."""
 
@@ -196,13 +257,15 @@ class CameraDescription:
 
 
 Description = (MarkerSetDescription | RigidBodyDescription | SkeletonDescription
-               | DeviceDescription | CameraDescription)
+               | ForcePlateDescription | DeviceDescription | CameraDescription
+               | AssetDescription)
 
 
 @dataclass(frozen=True, slots=True)
 class ModelDef:
     """MODELDEF (5): the data descriptions. ``skipped`` lists (type, n_bytes) of descriptions
-    the codec does not model (4.1 streams carry their size, so they can be stepped over)."""
+    of a kind the codec does not know (4.1+ streams carry their size, so they can be stepped
+    over; every kind the SDK samples parse, 0-6, is decoded)."""
 
     descriptions: tuple[Description, ...]
     skipped: tuple[tuple[int, int], ...] = ()

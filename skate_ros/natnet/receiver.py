@@ -12,9 +12,9 @@ from __future__ import annotations
 import time
 from typing import Any, Sequence
 
-from skate_ros.core.errors import ProtocolError
+from skate_ros.core.errors import DataError, ProtocolError
 from skate_ros.core.interfaces import MarkerFrame
-from .client import ClientParams, ClientProtocol, ClientStats, State
+from .client import ClientParams, ClientProtocol, ClientStats, NatNetVersionError, State
 from .transport import NatNetTimeoutError, UdpTransport
 
 
@@ -53,6 +53,7 @@ class NatNetReceiver:
 
     @property
     def stats(self) -> ClientStats:
+        self.protocol.stats.foreign = self.transport.foreign
         return self.protocol.stats
 
     @property
@@ -68,6 +69,8 @@ class NatNetReceiver:
 
         Raises:
             NatNetTimeoutError: no SERVERINFO or no MODELDEF within ``timeout_s``.
+            NatNetVersionError: the server streams a version this client cannot decode (the
+                message names it and what to set in Motive).
             DataError: the model lacks the configured marker set or labels.
         """
         timeout_s = self.params.connect_timeout_s if timeout_s is None else timeout_s
@@ -87,7 +90,7 @@ class NatNetReceiver:
                     self.transport.send(self.protocol.modeldef_request())
                 last_sent = now
             self._pending += self._handle(
-                self.transport.receive(min(retry, max(0.0, deadline - now))))
+                self.transport.receive(min(retry, max(0.0, deadline - now))), raising=True)
         self._last_keepalive = time.monotonic()
 
     def poll(self, timeout_s: float) -> list[MarkerFrame]:
@@ -105,13 +108,23 @@ class NatNetReceiver:
             timeout_s = 0.0
         return frames + self._handle(self.transport.receive(timeout_s))
 
-    def _handle(self, packets: list[bytes]) -> list[MarkerFrame]:
+    def _handle(self, packets: list[bytes], raising: bool = False) -> list[MarkerFrame]:
+        """Feed ``packets``; errors are counted in the stats (text in ``last_error``). With
+        ``raising`` (while connecting) a version or model error is raised after the batch."""
         frames: list[MarkerFrame] = []
+        failure: Exception | None = None
         for packet in packets:
             try:
                 frames.extend(self.protocol.feed(packet))
             except ProtocolError:
-                continue  # counted in stats.malformed, text in stats.last_error
+                continue  # a malformed packet: the next one may be fine
+            except (NatNetVersionError, DataError) as exc:
+                failure = exc
+            info = self.protocol.server_info
+            if info is not None:
+                self.transport.allow_data_port(info.data_port)
+        if raising and failure is not None and self.protocol.state is not State.READY:
+            raise failure
         return frames
 
     def close(self) -> None:

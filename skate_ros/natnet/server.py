@@ -1,10 +1,15 @@
 """A NatNet server simulator: serves MarkerFrames over UDP the way Motive does, plus faults.
 
-It answers CONNECT with SERVERINFO, REQUEST_MODELDEF with MODELDEF (one marker set whose
-marker names are the labels, one device carrying F_N), REQUEST_FRAMEOFDATA with the last frame,
-KEEPALIVE by refreshing the client, and unknown requests with UNRECOGNIZED_REQUEST. Frames go
-to every unicast client that spoke recently (to the address it spoke from), or to the
-multicast group. Runs in a background thread; :meth:`NatNetServer.stop` joins it.
+It answers CONNECT with SERVERINFO, in the bitstream version the CONNECT asks for when it is
+one of 3.0-4.2 (else in the configured one); REQUEST_MODELDEF with MODELDEF (the marker set
+whose marker names are the labels, the board as a rigid body, a skeleton and (4.1+) an asset
+made of it, a force plate, the device carrying F_N and a camera); REQUEST_FRAMEOFDATA with the
+last frame; REQUEST ``Bitstream`` / ``Bitstream,X.Y`` (the SDK's version query and change);
+KEEPALIVE by refreshing the client; unknown requests with UNRECOGNIZED_REQUEST. Requests are
+accepted in every form the SDK clients send (the bare 4-byte header, or ``n_bytes = 0`` and one
+NUL byte). Frames go to every unicast client that spoke recently (to the address it spoke
+from, in that client's version), or to the multicast group (in the configured version). Runs
+in a background thread; :meth:`NatNetServer.stop` joins it.
 """
 from __future__ import annotations
 
@@ -23,16 +28,23 @@ from skate_ros.core.errors import DataError, ParameterError, ProtocolError, Skat
 from skate_ros.core.interfaces import MarkerFrame
 from skate_ros.core.params import from_mapping, spec, with_overrides
 from . import codec
-from .client import check_axes, from_world, natnet_parameters
-from .packets import (HEADER, MARKER_HAS_MODEL, MARKER_MODEL_SOLVED, MARKER_OCCLUDED,
-                      AnalogData, DeviceDescription, FrameOfData, LabeledMarker, MarkerSet,
-                      MarkerSetDescription, MessageId, ModelDef, Request, ServerInfo, Version,
-                      labeled_marker_id, version_supported)
+from .client import check_axes, check_version, from_world, natnet_parameters
+from .packets import (ASSETS_SINCE, HEADER, MARKER_HAS_MODEL, MARKER_MODEL_SOLVED,
+                      MARKER_OCCLUDED, RB_TRACKING_VALID, AnalogData, Asset,
+                      AssetDescription, AssetMarker, CameraDescription, DeviceDescription,
+                      ForcePlateDescription, FrameOfData, LabeledMarker, MarkerDescription,
+                      MarkerSet, MarkerSetDescription, MessageId, ModelDef, Request,
+                      RigidBody, RigidBodyDescription, RigidBodyMarker, ServerInfo, Skeleton,
+                      SkeletonDescription, Version, labeled_marker_id, version_supported,
+                      version_text)
 
 MAX_LAG_PERIODS = 5     # if the thread falls this far behind, re-anchor instead of bursting
 SELECT_CAP_S = 0.05     # longest wait in the loop, so stop() is seen promptly
 START_TRIGGERS = ('immediate', 'connect', 'modeldef')
 INT32_MAX = 0x7FFFFFFF
+BITSTREAM_COMMAND = 'Bitstream'   # the SDK's REQUEST text to query or change the version
+IDENTITY = (0.0, 0.0, 0.0, 1.0)
+PLATE_CHANNELS = ('Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz')
 
 
 @dataclass(frozen=True)
@@ -58,6 +70,16 @@ class ServerParams:
     marker_size_m: float = field(metadata=spec('m', 'nonnegative'))
     force_device_name: str = field(metadata=spec('', 'any'))
     force_device_id: int = field(metadata=spec('', 'int>=0'))
+    analog_samples_per_frame: int = field(metadata=spec('', 'int>0'))
+    rigid_body_name: str = field(metadata=spec('', 'any'))
+    rigid_body_id: int = field(metadata=spec('', 'int>=0'))
+    skeleton_name: str = field(metadata=spec('', 'any'))
+    skeleton_id: int = field(metadata=spec('', 'int>=0'))
+    asset_name: str = field(metadata=spec('', 'any'))
+    asset_id: int = field(metadata=spec('', 'int>=0'))
+    force_plate_id: int = field(metadata=spec('', 'int>=0'))
+    force_plate_serial: str = field(metadata=spec('', 'any'))
+    camera_name: str = field(metadata=spec('', 'any'))
     latency_s: float = field(metadata=spec('s', 'nonnegative'))
     transmit_delay_s: float = field(metadata=spec('s', 'nonnegative'))
     clock_epoch_s: float = field(metadata=spec('s', 'nonnegative'))
@@ -70,9 +92,7 @@ class ServerParams:
 
     def validate(self, where: str) -> None:
         check_axes(where, self.up_axis, self.length_unit)
-        if not version_supported(self.version):
-            raise ParameterError(f'{where}: natnet_major.natnet_minor {self.version} is not '
-                                 'one of 3.0, 3.1, 4.0, 4.1')
+        check_version(where, self.natnet_major, self.natnet_minor)
         if len(self.app_version) != 4 or max(self.app_version) > 255:
             raise ParameterError(f'{where}: app_version must be 4 numbers 0-255')
         if self.start_trigger not in START_TRIGGERS:
@@ -125,6 +145,13 @@ class ServerStats:
     unsent: int = 0          # frames due while nobody listened (unicast, no client)
     requests: int = 0        # command packets handled
     bad_requests: int = 0    # command packets that did not decode
+    versions_asked: dict = field(default_factory=dict)  # 'X.Y' -> CONNECTs asking for it
+
+
+@dataclass
+class _Client:
+    seen: float                 # time.monotonic() of its last packet
+    version: Version            # the layout its frames are sent in
 
 
 def _version(value: Version | str | None) -> Version | None:
@@ -184,9 +211,9 @@ class NatNetServer:
         self.done = threading.Event()       # set when the frames ran out (or failed)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._clients: dict[tuple[str, int], float] = {}
+        self._clients: dict[tuple[str, int], _Client] = {}
         self._streaming = self.params.start_trigger == 'immediate'
-        self._last_packet: bytes | None = None
+        self._last_record: FrameOfData | None = None
         self._rng = np.random.default_rng(self.faults.seed)
         self._skip = set(self.faults.skip_frames)
         self._truncate = set(self.faults.truncate_frames)
@@ -250,16 +277,39 @@ class NatNetServer:
         self.stop()
 
     # -- model
-    def server_info(self) -> ServerInfo:
+    def server_info(self, version: Version | None = None) -> ServerInfo:
+        """SERVERINFO naming ``version`` (default: the configured one) as the stream's."""
         p = self.params
-        return ServerInfo(p.app_name, tuple(p.app_version), (*self.version, 0, 0),
+        version = self.version if version is None else version
+        return ServerInfo(p.app_name, tuple(p.app_version), (*version, 0, 0),
                           p.clock_frequency_hz, self.ports[1], p.multicast, p.multicast_address)
 
-    def model(self) -> ModelDef:
+    def _ids(self) -> list[int]:
+        return [labeled_marker_id(self.params.model_id, i + 1) for i in range(len(self.labels))]
+
+    def model(self, version: Version | None = None) -> ModelDef:
+        """MODELDEF: every description kind the SDK parses (assets from 4.1). The board's
+        rigid body has no marker offsets to report (the simulator does not know the board's
+        geometry in its own frame), so its markers sit at its origin."""
         p = self.params
-        return ModelDef((MarkerSetDescription(p.marker_set, self.labels),
-                         DeviceDescription(p.force_device_id, p.force_device_name,
-                                           channel_names=(p.force_device_name,))))
+        version = self.version if version is None else version
+        board = RigidBodyDescription(p.rigid_body_name, p.rigid_body_id, -1, (0.0, 0.0, 0.0),
+                                     tuple(RigidBodyMarker((0.0, 0.0, 0.0), 0, name)
+                                           for name in self.labels), IDENTITY)
+        descriptions = [
+            MarkerSetDescription(p.marker_set, self.labels), board,
+            SkeletonDescription(p.skeleton_name, p.skeleton_id, (board,)),
+            ForcePlateDescription(p.force_plate_id, p.force_plate_serial, 0.4, 0.6,
+                                  channel_names=PLATE_CHANNELS),
+            DeviceDescription(p.force_device_id, p.force_device_name,
+                              channel_names=(p.force_device_name,)),
+            CameraDescription(p.camera_name, (0.0, 0.0, 0.0), IDENTITY)]
+        if version >= ASSETS_SINCE:
+            descriptions.append(AssetDescription(
+                p.asset_name, 1, p.asset_id, (board,),
+                tuple(MarkerDescription(name, ident, (0.0, 0.0, 0.0), p.marker_size_m)
+                      for name, ident in zip(self.labels, self._ids()))))
+        return ModelDef(tuple(descriptions))
 
     def frame_record(self, frame: MarkerFrame) -> FrameOfData:
         """The FRAMEOFDATA record Motive would send for ``frame`` (occlusion faults applied)."""
@@ -280,11 +330,20 @@ class NatNetServer:
         out[occluded] = 0.0   # Motive's convention for a marker-set marker it cannot see
         self.stats.occluded += int(occluded.sum())
         xyz = [tuple(row) for row in out.tolist()]
-        labeled = tuple(
-            LabeledMarker(labeled_marker_id(p.model_id, i + 1), xyz[i], p.marker_size_m,
-                          MARKER_OCCLUDED if occluded[i] else MARKER_MODEL_SOLVED
-                          | MARKER_HAS_MODEL, 0.0)
-            for i in range(len(xyz)))
+        ids = self._ids()
+        flags = [MARKER_OCCLUDED if occluded[i] else MARKER_MODEL_SOLVED | MARKER_HAS_MODEL
+                 for i in range(len(xyz))]
+        labeled = tuple(LabeledMarker(ids[i], xyz[i], p.marker_size_m, flags[i], 0.0)
+                        for i in range(len(xyz)))
+        # the board as a rigid body: the visible markers' centroid, axes of the stream
+        seen = out[~occluded]
+        body = RigidBody(p.rigid_body_id, tuple(seen.mean(axis=0).tolist()) if len(seen)
+                         else (0.0, 0.0, 0.0), IDENTITY, 0.0,
+                         RB_TRACKING_VALID if not occluded.any() else 0)
+        asset = Asset(p.asset_id, (body,), tuple(
+            AssetMarker(ids[i], xyz[i], p.marker_size_m, flags[i], 0.0) for i in range(len(xyz))))
+        k = p.analog_samples_per_frame
+        plate = AnalogData(p.force_plate_id, tuple((0.0,) * k for _ in PLATE_CHANNELS))
         t = p.clock_epoch_s + float(frame.stamp_s)
         if not math.isfinite(t) or t < 0:
             raise DataError(f'frame {frame.frame_number}: stamp {frame.stamp_s} s is before the '
@@ -294,14 +353,17 @@ class NatNetServer:
         received = mid + round(p.latency_s * freq)
         whole = math.floor(t)
         return FrameOfData(
-            int(frame.frame_number), (MarkerSet(p.marker_set, tuple(xyz)),), (), (), (), (),
-            labeled, (), (AnalogData(p.force_device_id, ((float(frame.force_n),),)),),
+            int(frame.frame_number), (MarkerSet(p.marker_set, tuple(xyz)),), (), (body,),
+            (Skeleton(p.skeleton_id, (body,)),), (asset,), labeled, (plate,),
+            (AnalogData(p.force_device_id, ((float(frame.force_n),) * k,)),),
             0, 0, float(frame.stamp_s), mid, received,
             received + round(p.transmit_delay_s * freq),
             whole, min(int((t - whole) * 2**32), 0xFFFFFFFF), 0)
 
-    def _packet(self, frame: MarkerFrame) -> bytes | None:
-        """Bytes to send for ``frame`` after the faults, or None if it is not sent."""
+    def _packets(self, frame: MarkerFrame, versions: Iterable[Version]
+                 ) -> dict[Version, bytes] | None:
+        """Bytes to send for ``frame`` in each of ``versions`` after the faults, or None if
+        it is not sent."""
         number = int(frame.frame_number)
         if number in self._skip:
             self.stats.skipped += 1
@@ -309,20 +371,24 @@ class NatNetServer:
         if self.faults.drop_probability > 0 and self._rng.random() < self.faults.drop_probability:
             self.stats.dropped += 1
             return None
-        packet = codec.encode_frame(self.frame_record(frame), self.version)
-        if number in self._truncate:
-            cut = int(self._rng.integers(HEADER.size + 1, len(packet) - 1))
-            packet = HEADER.pack(MessageId.FRAMEOFDATA, cut - HEADER.size) + packet[4:cut]
-        elif number in self._bad_count:
-            # the marker-set count (right after the frame number) far beyond the packet
-            packet = packet[:8] + INT32_MAX.to_bytes(4, 'little') + packet[12:]
-        elif number in self._garbage:
-            packet = packet[:4] + self._rng.bytes(len(packet) - 4)
-        else:
-            self._last_packet = packet
-            return packet
+        record = self.frame_record(frame)
+        packets = {v: codec.encode_frame(record, v) for v in versions}
+        damaged = number in self._truncate or number in self._bad_count or number in self._garbage
+        if not damaged:
+            self._last_record = record
+            return packets
+        for v, packet in packets.items():
+            if number in self._truncate:
+                cut = int(self._rng.integers(HEADER.size + 1, len(packet) - 1))
+                packet = HEADER.pack(MessageId.FRAMEOFDATA, cut - HEADER.size) + packet[4:cut]
+            elif number in self._bad_count:
+                # the marker-set count (right after the frame number) far beyond the packet
+                packet = packet[:8] + INT32_MAX.to_bytes(4, 'little') + packet[12:]
+            else:
+                packet = packet[:4] + self._rng.bytes(len(packet) - 4)
+            packets[v] = packet
         self.stats.malformed += 1
-        return packet
+        return packets
 
     # -- thread
     def _run(self) -> None:
@@ -356,26 +422,26 @@ class NatNetServer:
         if frame is None:
             self.done.set()
             return
-        packet = self._packet(frame)
-        if packet is None:
-            return
         p = self.params
         if p.multicast:
-            targets = [(p.multicast_address, p.data_port)]
+            targets = {(p.multicast_address, p.data_port): self.version}
         else:
             now = time.monotonic()
-            self._clients = {a: t for a, t in self._clients.items()
-                             if now - t <= p.client_timeout_s}
-            targets = list(self._clients)
+            self._clients = {a: c for a, c in self._clients.items()
+                             if now - c.seen <= p.client_timeout_s}
+            targets = {a: c.version for a, c in self._clients.items()}
+        packets = self._packets(frame, set(targets.values()) or {self.version})
+        if packets is None:
+            return
         if not targets:
             self.stats.unsent += 1
             return
-        for target in targets:
+        for target, version in targets.items():
             try:
-                self._data.sendto(packet, target)
+                self._data.sendto(packets[version], target)
             except OSError:
                 pass  # a client that vanished; it times out of the list
-        if packet is self._last_packet:
+        if self._last_record is not None and self._last_record.frame_number == frame.frame_number:
             self.stats.sent += 1
 
     def _serve_commands(self) -> None:
@@ -392,24 +458,56 @@ class NatNetServer:
                 continue
             self._answer(request, addr)
 
+    def _client_version(self, asked: tuple | None) -> Version:
+        """The layout a client gets: the one it asks for if served (unicast only: the
+        multicast stream has one layout for everybody), else the configured one."""
+        if asked is not None and not self.params.multicast and version_supported(asked[:2]):
+            return (int(asked[0]), int(asked[1]))
+        return self.version
+
+    def _bitstream(self, text: str, client: _Client) -> bytes:
+        """RESPONSE to ``Bitstream`` (the version, as 'Bitstream,X.Y') or ``Bitstream,X.Y``
+        (int32 0 if changed, -1 if that version is not served)."""
+        _, _, wanted = text.partition(',')
+        if not wanted:
+            return codec.encode_response(f'{BITSTREAM_COMMAND},{version_text(client.version)}'
+                                         .encode() + b'\0')
+        try:
+            version = tuple(int(v) for v in wanted.split('.')[:2])
+        except ValueError:
+            version = ()
+        ok = len(version) == 2 and version_supported(version) and not self.params.multicast
+        if ok:
+            client.version = version
+        return codec.encode_response((0 if ok else -1).to_bytes(4, 'little', signed=True))
+
     def _answer(self, request, addr) -> None:
         p = self.params
         mid = request.message_id if isinstance(request, Request) else None
+        client = self._clients.get(addr) or _Client(time.monotonic(), self.version)
+        client.seen = time.monotonic()
         reply: bytes | None = None
         if mid == MessageId.CONNECT:
-            reply = codec.encode_server_info(self.server_info())
+            asked = request.version
+            key = version_text(asked) if asked else 'none'
+            self.stats.versions_asked[key] = self.stats.versions_asked.get(key, 0) + 1
+            client.version = self._client_version(asked)
+            reply = codec.encode_server_info(self.server_info(client.version))
             self._streaming |= p.start_trigger == 'connect'
         elif mid == MessageId.REQUEST_MODELDEF:
-            reply = codec.encode_modeldef(self.model(), self.version)
+            reply = codec.encode_modeldef(self.model(client.version), client.version)
             self._streaming |= p.start_trigger != 'immediate'
         elif mid == MessageId.REQUEST_FRAMEOFDATA:
-            reply = self._last_packet
+            if self._last_record is not None:
+                reply = codec.encode_frame(self._last_record, client.version)
+        elif mid == MessageId.REQUEST and request.text.split(',')[0] == BITSTREAM_COMMAND:
+            reply = self._bitstream(request.text, client)
         elif mid == MessageId.DISCONNECT:
             self._clients.pop(addr, None)
             return
         elif mid != MessageId.KEEPALIVE:
             reply = codec.encode_response(b'', MessageId.UNRECOGNIZED_REQUEST)
-        self._clients[addr] = time.monotonic()
+        self._clients[addr] = client
         if reply is not None:
             try:
                 self._command.sendto(reply, addr)

@@ -3,6 +3,13 @@
 A command socket talks to the server's command port (unicast; frames sent to this socket are
 received too, which is how a unicast Motive stream arrives). Optionally a data socket joins
 the multicast group on the data port. :meth:`UdpTransport.receive` waits at most its timeout.
+
+Only the server may speak: on the command socket a datagram is kept if it comes from the
+server's address and its command port, or from its data port once :meth:`allow_data_port`
+named it (SERVERINFO does); on the multicast socket, if it comes from the server's address.
+Everything else is discarded and counted in :attr:`UdpTransport.foreign`, so that a stray or
+forged SERVERINFO from another port cannot change the stream's version, and injected frames
+never reach the decoder.
 """
 from __future__ import annotations
 
@@ -13,6 +20,7 @@ import time
 from skate_ros.core.errors import SkateError
 
 MAX_DATAGRAM = 65535 + 8  # NatNet payloads are < 64 KiB (uint16 n_bytes) plus the header
+ANY_INTERFACE = '0.0.0.0'
 
 
 class TransportError(SkateError, OSError):
@@ -27,36 +35,50 @@ class UdpTransport:
     """Sockets to one NatNet server.
 
     Args:
-        server_host: server address (dotted quad or name).
+        server_host: server address (dotted quad or name, resolved once here).
         command_port: server command port (1510 on Motive).
-        local_host: address to bind the client sockets to.
+        local_host: address to bind the client sockets to; '' binds all interfaces.
         multicast_address: group to join for frames, or None for unicast only.
         data_port: the group's port (1511 on Motive).
-        multicast_interface: local interface address to join the group on.
+        multicast_interface: local interface address to join the group on; '' takes
+            ``local_host``, and if that is '' too the kernel's choice (the route to the group).
         receive_buffer_bytes: SO_RCVBUF asked for (the kernel may cap it).
+
+    Attributes:
+        foreign: datagrams discarded because another sender sent them.
+        last_foreign: (address, port) of the last one, or None.
     """
 
-    def __init__(self, server_host: str, command_port: int, local_host: str = '127.0.0.1',
+    def __init__(self, server_host: str, command_port: int, local_host: str = '',
                  multicast_address: str | None = None, data_port: int = 1511,
-                 multicast_interface: str = '127.0.0.1', receive_buffer_bytes: int = 1 << 22):
-        self.server = (server_host, int(command_port))
+                 multicast_interface: str = '', receive_buffer_bytes: int = 1 << 22):
         self._selector = selectors.DefaultSelector()
         self._sockets: list[socket.socket] = []
+        self.foreign = 0
+        self.last_foreign: tuple[str, int] | None = None
+        try:
+            server_ip = socket.gethostbyname(server_host)
+        except (OSError, UnicodeError) as exc:
+            raise TransportError(f'cannot resolve NatNet server {server_host!r}: {exc}') from None
+        self.server = (server_ip, int(command_port))
+        self._allowed = {self.server}
+        bind_host = local_host or ANY_INTERFACE
         try:
             self.command = self._open(receive_buffer_bytes)
-            self.command.bind((local_host, 0))
+            self.command.bind((bind_host, 0))
             self.data: socket.socket | None = None
             if multicast_address is not None:
+                interface = multicast_interface or local_host or ANY_INTERFACE
                 self.data = self._open(receive_buffer_bytes)
                 self.data.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
                 # binding the group address (not INADDR_ANY) receives only the group's packets
                 self.data.bind((multicast_address, int(data_port)))
                 self.data.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
                                      socket.inet_aton(multicast_address)
-                                     + socket.inet_aton(multicast_interface))
+                                     + socket.inet_aton(interface))
         except OSError as exc:
             self.close()
-            raise TransportError(f'cannot open NatNet client sockets (local {local_host}, '
+            raise TransportError(f'cannot open NatNet client sockets (local {bind_host}, '
                                  f'multicast {multicast_address}:{data_port}): {exc}') from None
         for sock in self._sockets:
             self._selector.register(sock, selectors.EVENT_READ)
@@ -71,6 +93,11 @@ class UdpTransport:
     @property
     def local_address(self) -> tuple[str, int]:
         return self.command.getsockname()
+
+    def allow_data_port(self, port: int) -> None:
+        """Also accept unicast datagrams from the server's data port (from SERVERINFO)."""
+        if port:
+            self._allowed.add((self.server[0], int(port)))
 
     def send(self, packet: bytes) -> None:
         """Send ``packet`` to the server's command port."""
@@ -94,18 +121,26 @@ class UdpTransport:
             if out or remaining <= 0.0:
                 return out
 
-    @staticmethod
-    def _drain(sock) -> list[bytes]:
+    def _accepts(self, sock, sender: tuple[str, int]) -> bool:
+        if sock is self.command:
+            return sender[:2] in self._allowed
+        return sender[0] == self.server[0]   # multicast: the group, sent by the server
+
+    def _drain(self, sock) -> list[bytes]:
         out = []
         while True:
             try:
-                data = sock.recv(MAX_DATAGRAM)
+                data, sender = sock.recvfrom(MAX_DATAGRAM)
             except (BlockingIOError, InterruptedError):
                 return out
             except ConnectionRefusedError:
                 # ICMP port unreachable from an earlier send: nothing to read, keep going
                 return out
-            out.append(data)
+            if self._accepts(sock, sender):
+                out.append(data)
+            else:
+                self.foreign += 1
+                self.last_foreign = sender[:2]
 
     def close(self) -> None:
         """Close every socket (idempotent)."""

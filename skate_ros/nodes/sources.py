@@ -105,15 +105,36 @@ class NatNetSource:
         self.receiver.close()
 
 
+# NatNet client settings a bridge takes as ``natnet.<key>`` node parameters, with their
+# defaults from config/natnet.yaml's client section (so the bridge's own YAML stays short).
+NATNET_NODE_KEYS = ('local_host', 'multicast_interface', 'natnet_major', 'natnet_minor')
+
+
+def declare_natnet_parameters(node) -> dict[str, Any]:
+    """Declare ``natnet.<key>`` for each of :data:`NATNET_NODE_KEYS` on ``node``; returns
+    their values (a ``-p natnet.local_host:=10.0.0.2`` override included)."""
+    from rcl_interfaces.msg import ParameterDescriptor
+    from ..natnet.client import natnet_parameters
+    defaults = natnet_parameters('client')
+    out = {}
+    for key in NATNET_NODE_KEYS:
+        name = f'natnet.{key}'
+        if not node.has_parameter(name):
+            node.declare_parameter(name, defaults[key], ParameterDescriptor(dynamic_typing=True))
+        out[key] = node.get_parameter(name).value
+    return out
+
+
 def make_source(params: dict, labels) -> Any:
     """The source named by the bridge's ``source`` parameter."""
     from skate_ros.core.errors import ParameterError
     kind = params['source']
     if kind == 'natnet':
         n = params['natnet']
+        extra = {k: n[k] for k in NATNET_NODE_KEYS if k in n}
         return NatNetSource(n['server_host'], int(n['command_port']), labels,
                             up_axis=n['up_axis'], length_unit=n['length_unit'],
-                            multicast=bool(n['multicast']))
+                            multicast=bool(n['multicast']), **extra)
     if kind == 'file':
         from ..formats import read_session
         if not params['file']:

@@ -1,4 +1,4 @@
-"""Round trips of every NatNet record in 3.1 and 4.1, and malformed bytes of every kind."""
+"""Round trips of every NatNet record in 3.1, 4.1 and 4.2, and malformed bytes of every kind."""
 from __future__ import annotations
 
 import struct
@@ -8,14 +8,15 @@ import pytest
 
 from skate_ros.core.errors import ProtocolError
 from skate_ros.natnet import codec
-from skate_ros.natnet.packets import (AnalogData, Asset, AssetMarker, CameraDescription,
-                                      DeviceDescription, FrameOfData, LabeledMarker, MarkerSet,
-                                      MarkerSetDescription, MessageId, MessageString, ModelDef,
-                                      Request, Response, RigidBody, RigidBodyDescription,
-                                      RigidBodyMarker, ServerInfo, Skeleton,
-                                      SkeletonDescription)
+from skate_ros.natnet.packets import (AnalogData, Asset, AssetDescription, AssetMarker,
+                                      CameraDescription, DeviceDescription,
+                                      ForcePlateDescription, FrameOfData, LabeledMarker,
+                                      MarkerDescription, MarkerSet, MarkerSetDescription,
+                                      MessageId, MessageString, ModelDef, Request, Response,
+                                      RigidBody, RigidBodyDescription, RigidBodyMarker,
+                                      ServerInfo, Skeleton, SkeletonDescription)
 
-VERSIONS = [(3, 1), (4, 1)]
+VERSIONS = [(3, 1), (4, 1), (4, 2)]
 # Values exactly representable in float32, so a round trip must give them back bit for bit.
 FRAME = FrameOfData(
     frame_number=4711,
@@ -36,14 +37,24 @@ FRAME = FrameOfData(
     stamp_mid_exposure=123456789012, stamp_data_received=123456800000,
     stamp_transmit=123456900000, precision_secs=12345, precision_fraction=0x80000000, params=2)
 
+BOARD = RigidBodyDescription('board', 1, -1, (0.0, 0.5, 0.0),
+                             (RigidBodyMarker((0.25, 0.0, 0.0), 1, 'front'),
+                              RigidBodyMarker((-0.25, 0.0, 0.0), 2, 'rear')),
+                             (0.0, 0.0, 0.5, 0.75))
+PLATE = ForcePlateDescription(
+    4, 'AMTI-1234', 0.5, 0.75, (0.25, 0.0, -0.125),
+    tuple(tuple(float(12 * i + j) for j in range(12)) for i in range(12)),
+    ((0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (0.5, 0.75, 0.0), (0.0, 0.75, 0.0)), 2, 1,
+    ('Fx', 'Fy', 'Fz', 'Mx', 'My', 'Mz'))
 MODEL = ModelDef((
     MarkerSetDescription('skateboard', ('board', 'front', 'rear')),
-    RigidBodyDescription('board', 1, -1, (0.0, 0.5, 0.0),
-                         (RigidBodyMarker((0.25, 0.0, 0.0), 1, 'front'),
-                          RigidBodyMarker((-0.25, 0.0, 0.0), 2, 'rear'))),
+    BOARD,
     SkeletonDescription('rider', 9, (RigidBodyDescription('hip', 91, -1, (0.0, 1.0, 0.0)),)),
+    PLATE,
     DeviceDescription(1, 'FN', 'SN-1', 1, 2, ('FN',)),
     CameraDescription('cam1', (1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0)),
+    AssetDescription('board_asset', 1, 3, (BOARD,),
+                     (MarkerDescription('front', 65537, (0.25, 0.0, 0.0), 0.015625, 4),)),
 ))
 
 
@@ -54,14 +65,34 @@ def _expected_frame(version):
     return FRAME
 
 
-def _expected_model(version):
-    if version >= (4, 0):
+def _model(version):
+    """MODEL as ``version`` can carry it: assets from 4.1 (SDK 4.3 NatNetClient.py)."""
+    if version >= (4, 1):
         return MODEL
-    descs = list(MODEL.descriptions)  # marker names in rigid bodies exist from 4.0 only
-    rb = descs[1]
-    descs[1] = RigidBodyDescription(rb.name, rb.id, rb.parent_id, rb.offset, tuple(
-        RigidBodyMarker(m.offset, m.active_label, '') for m in rb.markers))
-    return ModelDef(tuple(descs))
+    return ModelDef(tuple(d for d in MODEL.descriptions if not isinstance(d, AssetDescription)))
+
+
+def _expected_rb(rb, version):
+    names = version >= (4, 0)               # marker names in rigid bodies from 4.0
+    quat = version >= (4, 2)                # orientation offset from 4.2
+    return RigidBodyDescription(rb.name, rb.id, rb.parent_id, rb.offset, tuple(
+        RigidBodyMarker(m.offset, m.active_label, m.name if names else '') for m in rb.markers),
+        rb.orientation if quat else (0.0, 0.0, 0.0, 1.0))
+
+
+def _expected_model(version):
+    out = []
+    for d in _model(version).descriptions:
+        if isinstance(d, RigidBodyDescription):
+            d = _expected_rb(d, version)
+        elif isinstance(d, SkeletonDescription):
+            d = SkeletonDescription(d.name, d.id, tuple(_expected_rb(rb, version)
+                                                        for rb in d.rigid_bodies))
+        elif isinstance(d, AssetDescription):
+            d = AssetDescription(d.name, d.asset_type, d.id, tuple(
+                _expected_rb(rb, version) for rb in d.rigid_bodies), d.markers)
+        out.append(d)
+    return ModelDef(tuple(out))
 
 
 @pytest.mark.parametrize('version', VERSIONS)
@@ -81,17 +112,34 @@ def test_layouts_differ_by_the_41_additions():
 
 @pytest.mark.parametrize('version', VERSIONS)
 def test_modeldef_round_trip(version):
-    packet = codec.encode_modeldef(MODEL, version)
+    packet = codec.encode_modeldef(_model(version), version)
     assert codec.decode(packet, version) == _expected_model(version)
 
 
+@pytest.mark.parametrize('version', [(3, 0), (3, 1), (4, 0)])
+def test_3x_modeldef_with_force_plates_and_devices_decodes_whole(version):
+    # Before 4.1 descriptions carry no size: a force plate must be parsed to reach what follows
+    # (the SDK samples parse it from 3.0: PacketClient.cpp 4.0, NatNetClient.py 4.3).
+    model = ModelDef((PLATE, MODEL.descriptions[0], PLATE, MODEL.descriptions[4]))
+    assert codec.decode(codec.encode_modeldef(model, version), version) == model
+
+
+def test_42_rigid_body_description_is_16_bytes_longer_by_its_quaternion():
+    one = ModelDef((BOARD,))
+    b41, b42 = codec.encode_modeldef(one, (4, 1)), codec.encode_modeldef(one, (4, 2))
+    assert len(b42) - len(b41) == 16
+    # name, id, parent, offset, then qx qy qz qw (NatNetClient.py 4.3, 4_2_to_current)
+    at = 4 + 4 + 8 + len(b'board\0') + 4 + 4 + 12
+    assert struct.unpack_from('<4f', b42, at) == BOARD.orientation
+
+
 def test_unknown_description_is_skipped_in_41_and_refused_in_31():
-    body = b'\x01\x00\x00\x00' + struct.pack('<ii', 3, 5) + b'abcde'
+    body = b'\x01\x00\x00\x00' + struct.pack('<ii', 99, 5) + b'abcde'
     packet = struct.pack('<HH', MessageId.MODELDEF, len(body)) + body
     model = codec.decode(packet, (4, 1))
-    assert model.descriptions == () and model.skipped == ((3, 5),)
-    body31 = b'\x01\x00\x00\x00' + struct.pack('<i', 3) + b'abcde'
-    with pytest.raises(ProtocolError, match='type 3 is not supported') as info:
+    assert model.descriptions == () and model.skipped == ((99, 5),)
+    body31 = b'\x01\x00\x00\x00' + struct.pack('<i', 99) + b'abcde'
+    with pytest.raises(ProtocolError, match='type 99 is unknown in NatNet 3.1') as info:
         codec.decode(struct.pack('<HH', 5, len(body31)) + body31, (3, 1))
     assert info.value.field == 'descriptions.type' and info.value.offset == 8
 
@@ -100,18 +148,49 @@ def test_server_info_and_commands_round_trip():
     info = ServerInfo('Motive', (3, 1, 0, 0), (4, 1, 0, 0), 10_000_000, 1511, True,
                       '239.255.42.99')
     assert codec.decode(codec.encode_server_info(info)) == info
-    assert codec.decode(codec.encode_connect()) == Request(MessageId.CONNECT, 'Ping')
+    assert codec.decode(codec.encode_connect()) == Request(MessageId.CONNECT, 'Ping',
+                                                            (4, 2, 0, 0))
+    assert codec.decode(codec.encode_connect((3, 1))) == Request(MessageId.CONNECT, 'Ping',
+                                                                  (3, 1, 0, 0))
+    assert codec.decode(codec.encode_connect(None)).version is None
     assert codec.decode(codec.encode_keepalive()) == Request(MessageId.KEEPALIVE, '')
     assert codec.decode(codec.encode_message_string('hello')) == MessageString('hello')
     assert codec.decode(codec.encode_response(b'\x00\x00\x00\x00')) == Response(
         MessageId.RESPONSE, b'\x00\x00\x00\x00')
 
 
-def test_server_info_with_unsupported_version_is_refused():
-    info = ServerInfo('Old', (2, 0, 0, 0), (2, 9, 0, 0), 1, 1511, False)
-    with pytest.raises(ProtocolError, match='NatNet 2.9 is not supported') as info_:
-        codec.decode(codec.encode_server_info(info))
-    assert info_.value.field == 'natnet_version' and info_.value.offset == 4 + 256 + 4
+def test_server_info_of_any_version_decodes_and_a_pre_30_one_has_no_connection_info():
+    # the version is judged by the client, which then says what to set (test_client.py)
+    info = ServerInfo('Motive', (9, 0, 0, 0), (5, 0, 0, 0), 1, 1511, False)
+    assert codec.decode(codec.encode_server_info(info)) == info
+    sender = b'Old'.ljust(256, b'\0') + bytes((2, 0, 0, 0, 2, 9, 0, 0))  # sSender only
+    old = codec.decode(struct.pack('<HH', MessageId.SERVERINFO, len(sender)) + sender)
+    assert old.version == (2, 9) and old.clock_frequency_hz == 0
+
+
+def _sdk_connect(version):
+    """CONNECT as the SDK 4.3 Python sample builds it: 270 bytes ('Ping', zeros, the
+    version at 265) plus a NUL, n_bytes 271."""
+    body = bytearray(270)
+    body[0:4] = b'Ping'
+    body[265:269] = bytes(version)
+    body += b'\0'
+    return struct.pack('<HH', MessageId.CONNECT, len(body)) + bytes(body)
+
+
+def test_requests_in_every_form_the_sdk_clients_send():
+    assert codec.decode(_sdk_connect((4, 2, 0, 0))) == Request(MessageId.CONNECT, 'Ping',
+                                                               (4, 2, 0, 0))
+    assert codec.decode(_sdk_connect((0, 0, 0, 0))).version is None
+    assert codec.decode(struct.pack('<HH', 0, 0)) == Request(MessageId.CONNECT, '')
+    for mid in (MessageId.REQUEST_MODELDEF, MessageId.REQUEST_FRAMEOFDATA, MessageId.KEEPALIVE):
+        bare = struct.pack('<HH', mid, 0)                 # PacketClient.cpp: header only
+        python = bare + b'\0'                             # NatNetClient.py: n_bytes 0 + NUL
+        assert codec.decode(bare) == codec.decode(python) == Request(mid, '')
+    with pytest.raises(ProtocolError, match='header says 0 payload bytes, packet has 1'):
+        codec.decode(struct.pack('<HH', MessageId.KEEPALIVE, 0) + b'x')  # not padding
+    with pytest.raises(ProtocolError, match='header says'):  # only requests may be padded
+        codec.decode(struct.pack('<HH', MessageId.SERVERINFO, 0) + b'\0')
 
 
 @pytest.mark.parametrize('version', VERSIONS)
@@ -130,9 +209,11 @@ def test_truncation_at_every_offset_raises_protocol_error(version):
 
 @pytest.mark.parametrize('version', VERSIONS)
 def test_truncated_modeldef_and_server_info_raise(version):
-    for packet in (codec.encode_modeldef(MODEL, version), codec.encode_server_info(
+    for packet in (codec.encode_modeldef(_model(version), version), codec.encode_server_info(
             ServerInfo('M', (1, 0, 0, 0), (*version, 0, 0), 1000, 1511, False))):
         for cut in range(4, len(packet)):
+            if packet[0] == MessageId.SERVERINFO and cut == 4 + 256 + 8:
+                continue  # name and versions only: a whole pre-3.0 SERVERINFO
             data = struct.pack('<HH', packet[0], cut - 4) + packet[4:cut]
             with pytest.raises(ProtocolError) as info:
                 codec.decode(data, version)

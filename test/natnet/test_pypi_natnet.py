@@ -5,7 +5,9 @@ handed to its message dispatcher (``_NatNetClient__process_message``), which is 
 its receive threads run: SERVERINFO sets its protocol version, then MODELDEF and frames parse.
 Known gap (REFERENCE.md): for 4.1 it does not read the two precision-timestamp words, so its
 frame ``param`` is the low 16 bits of the precision seconds and ``is_recording`` /
-``tracked_models_changed`` are wrong; everything before the suffix params is right.
+``tracked_models_changed`` are wrong; everything before the suffix params is right. It also
+reads three force-plate corners where both SDK samples read four, so it is handed the model
+without the force plate (the test below pins that misread).
 """
 from __future__ import annotations
 
@@ -17,11 +19,13 @@ import time
 import numpy as np
 import pytest
 
-natnet = pytest.importorskip('natnet')
+import natnet
+import natnet.data_descriptions
 
-from skate_ros.core.interfaces import MarkerFrame  # noqa: E402
-from skate_ros.natnet import codec  # noqa: E402
-from skate_ros.natnet.server import NatNetServer  # noqa: E402
+from skate_ros.core.interfaces import MarkerFrame
+from skate_ros.natnet import codec
+from skate_ros.natnet.packets import ForcePlateDescription, MessageId, ModelDef
+from skate_ros.natnet.server import NatNetServer
 
 LABELS = ('board', 'front', 'rear')
 BUDGET_S = 10.0   # give-up time, not a timing assertion
@@ -35,6 +39,33 @@ def _frames(n=20):
             pos[1] = np.nan
         out.append(MarkerFrame(1000 + i, 0.01 * i, LABELS, pos, float(i)))
     return out
+
+
+def _without_force_plates(packet: bytes, version) -> bytes:
+    """natnet 0.3.0 reads 3 force-plate corners where the SDK samples read 4
+    (test_pypi_natnet_reads_three_force_plate_corners), which garbles what follows: it gets
+    the model without its force plates, everything else as served."""
+    model = codec.decode(packet, version)
+    return codec.encode_modeldef(ModelDef(tuple(
+        d for d in model.descriptions if not isinstance(d, ForcePlateDescription))), version)
+
+
+def test_pypi_natnet_reads_three_force_plate_corners():
+    # the 4th corner is zeros, so its misread ends (a non-zero one reads a float as the
+    # channel count, and it then reads strings for ever)
+    plate = ForcePlateDescription(1, 'P', corners=((1.0, 2.0, 3.0), (4.0, 5.0, 6.0),
+                                                   (7.0, 8.0, 9.0), (0.0, 0.0, 0.0)),
+                                  plate_type=2, channel_data_type=1, channel_names=('Fz',))
+    packet = codec.encode_modeldef(ModelDef((plate,)), (3, 1))
+    assert codec.decode(packet, (3, 1)).descriptions == (plate,)
+    buffer = natnet.PacketBuffer(packet[4 + 4 + 4:])   # after header, count and type
+    desc = natnet.data_descriptions.ForcePlateDescription.read_from_buffer(
+        buffer, natnet.version.Version(3, 1))
+    # its corners are the first 9 floats; the 4th corner's 12 bytes become its plate type,
+    # channel data type and channel count (all 0), so the real ones are never read
+    assert [tuple(c) for c in desc.corners] == [(1.0, 2.0, 3.0), (4.0, 5.0, 6.0),
+                                                 (7.0, 8.0, 9.0)]
+    assert (desc.plate_type, desc.channel_data_type, list(desc.channel_list)) == (0, 0, [])
 
 
 def _exchange(version):
@@ -52,7 +83,7 @@ def _exchange(version):
     sock.settimeout(0.05)
     try:
         target = ('127.0.0.1', server.ports[0])
-        sock.sendto(codec.encode_connect(), target)
+        sock.sendto(codec.encode_connect(None), target)   # no version asked: the server's
         sock.sendto(codec.encode_request_modeldef(), target)
         deadline = time.monotonic() + BUDGET_S
         while (not server.done.is_set() or len(frames) < 20) and time.monotonic() < deadline:
@@ -60,6 +91,8 @@ def _exchange(version):
                 data = sock.recv(65535)
             except socket.timeout:
                 continue
+            if data[0] == MessageId.MODELDEF:
+                data = _without_force_plates(data, server.version)
             with contextlib.redirect_stdout(io.StringIO()):   # its size warnings
                 process(natnet.PacketBuffer(data))
     finally:

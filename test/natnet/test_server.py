@@ -141,9 +141,9 @@ def test_requests_answered_over_udp():
         reply = _reply(sock, MessageId.UNRECOGNIZED_REQUEST)
         assert reply == Response(MessageId.UNRECOGNIZED_REQUEST, b'')
         sock.sendto(b'\x00', target)                    # malformed: ignored, counted
-        sock.sendto(codec.encode_connect(), target)
+        sock.sendto(codec.encode_connect(), target)     # asks for 4.2: answered in 4.2
         info = _reply(sock, MessageId.SERVERINFO)
-        assert info.version == (4, 1) and info.data_port == server.ports[1]
+        assert info.version == (4, 2) and info.data_port == server.ports[1]
         assert server.stats.bad_requests == 1
     finally:
         sock.close()
@@ -172,7 +172,8 @@ def test_multicast_on_loopback():
                           data_port=port, multicast=True).start()
     try:
         try:
-            rx = NatNetReceiver('127.0.0.1', server.ports[0], multicast=True, data_port=port)
+            rx = NatNetReceiver('127.0.0.1', server.ports[0], multicast=True, data_port=port,
+                                multicast_interface='127.0.0.1')
         except OSError as exc:
             pytest.skip(f'multicast not available on loopback here: {exc}')
         with rx:
