@@ -252,6 +252,7 @@ class ClientProtocol:
             except DataError as exc:
                 self.stats.model_errors += 1
                 self.stats.last_error = str(exc)
+                self.needs_modeldef = True   # the receiver asks again (a set renamed back)
                 raise
         else:
             self.stats.other += 1

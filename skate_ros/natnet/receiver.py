@@ -15,7 +15,7 @@ from typing import Any, Sequence
 from skate_ros.core.errors import DataError, ProtocolError
 from skate_ros.core.interfaces import MarkerFrame
 from .client import ClientParams, ClientProtocol, ClientStats, NatNetVersionError, State
-from .transport import NatNetTimeoutError, UdpTransport
+from .transport import Datagram, NatNetTimeoutError, UdpTransport
 
 
 class NatNetReceiver:
@@ -76,19 +76,20 @@ class NatNetReceiver:
         timeout_s = self.params.connect_timeout_s if timeout_s is None else timeout_s
         deadline = time.monotonic() + timeout_s
         retry = self.params.modeldef_retry_s
-        last_sent = -float('inf')
+        last_sent, sent_in = -float('inf'), None
         while self.protocol.state is not State.READY:
             now = time.monotonic()
             if now >= deadline:
                 what = ('SERVERINFO' if self.protocol.state is State.IDLE else 'MODELDEF')
                 host, port = self.transport.server
                 raise NatNetTimeoutError(f'no {what} from {host}:{port} within {timeout_s} s')
-            if now - last_sent >= retry:
+            # ask again after ``retry``, and at once for the model when SERVERINFO came
+            if now - last_sent >= retry or self.protocol.state is not sent_in:
                 if self.protocol.state is State.IDLE:
                     self.transport.send(self.protocol.connect_request())
                 else:
                     self.transport.send(self.protocol.modeldef_request())
-                last_sent = now
+                last_sent, sent_in = now, self.protocol.state
             self._pending += self._handle(
                 self.transport.receive(min(retry, max(0.0, deadline - now))), raising=True)
         self._last_keepalive = time.monotonic()
@@ -108,14 +109,17 @@ class NatNetReceiver:
             timeout_s = 0.0
         return frames + self._handle(self.transport.receive(timeout_s))
 
-    def _handle(self, packets: list[bytes], raising: bool = False) -> list[MarkerFrame]:
-        """Feed ``packets``; errors are counted in the stats (text in ``last_error``). With
-        ``raising`` (while connecting) a version or model error is raised after the batch."""
+    def _handle(self, datagrams: list[Datagram], raising: bool = False) -> list[MarkerFrame]:
+        """Feed the server's datagrams, in order; others are counted as foreign, errors in the
+        stats (text in ``last_error``). With ``raising`` (while connecting) a version or model
+        error is raised after the batch."""
         frames: list[MarkerFrame] = []
         failure: Exception | None = None
-        for packet in packets:
+        for datagram in datagrams:
+            if not self.transport.accept(datagram):
+                continue
             try:
-                frames.extend(self.protocol.feed(packet))
+                frames.extend(self.protocol.feed(datagram.data))
             except ProtocolError:
                 continue  # a malformed packet: the next one may be fine
             except (NatNetVersionError, DataError) as exc:

@@ -4,18 +4,20 @@ A command socket talks to the server's command port (unicast; frames sent to thi
 received too, which is how a unicast Motive stream arrives). Optionally a data socket joins
 the multicast group on the data port. :meth:`UdpTransport.receive` waits at most its timeout.
 
-Only the server may speak: on the command socket a datagram is kept if it comes from the
-server's address and its command port, or from its data port once :meth:`allow_data_port`
-named it (SERVERINFO does); on the multicast socket, if it comes from the server's address.
-Everything else is discarded and counted in :attr:`UdpTransport.foreign`, so that a stray or
-forged SERVERINFO from another port cannot change the stream's version, and injected frames
-never reach the decoder.
+Only the server may speak. :meth:`UdpTransport.receive` hands out each datagram with its
+sender, in arrival order, and :meth:`UdpTransport.accept` judges it: on the command socket a
+datagram is kept if it comes from the server's address and its command port, or from its data
+port once :meth:`allow_data_port` named it (the receiver does, on SERVERINFO, before it judges
+the next datagram); on the multicast socket, if it comes from the server's address. The rest
+is counted in :attr:`UdpTransport.foreign`, so that a stray or forged SERVERINFO from another
+port cannot change the stream's version, and injected frames never reach the decoder.
 """
 from __future__ import annotations
 
 import selectors
 import socket
 import time
+from typing import NamedTuple
 
 from skate_ros.core.errors import SkateError
 
@@ -29,6 +31,12 @@ class TransportError(SkateError, OSError):
 
 class NatNetTimeoutError(SkateError, TimeoutError):
     """The server did not answer in time."""
+
+
+class Datagram(NamedTuple):
+    data: bytes
+    sender: tuple[str, int]
+    multicast: bool          # received on the multicast group's socket
 
 
 class UdpTransport:
@@ -107,10 +115,11 @@ class UdpTransport:
             raise TransportError(f'cannot send to {self.server[0]}:{self.server[1]}: '
                                  f'{exc}') from None
 
-    def receive(self, timeout_s: float) -> list[bytes]:
-        """Wait up to ``timeout_s`` for a datagram, then return everything queued (maybe [])."""
+    def receive(self, timeout_s: float) -> list[Datagram]:
+        """Wait up to ``timeout_s`` for a datagram, then return everything queued (maybe []),
+        unjudged: pass each to :meth:`accept` in order."""
         deadline = time.monotonic() + max(0.0, timeout_s)
-        out: list[bytes] = []
+        out: list[Datagram] = []
         while True:
             remaining = max(0.0, deadline - time.monotonic())
             ready = self._selector.select(remaining if not out else 0.0)
@@ -121,13 +130,21 @@ class UdpTransport:
             if out or remaining <= 0.0:
                 return out
 
-    def _accepts(self, sock, sender: tuple[str, int]) -> bool:
-        if sock is self.command:
-            return sender[:2] in self._allowed
-        return sender[0] == self.server[0]   # multicast: the group, sent by the server
+    def accept(self, datagram: Datagram) -> bool:
+        """True if the server sent ``datagram``; else it is counted in :attr:`foreign`."""
+        sender = datagram.sender[:2]
+        if datagram.multicast:
+            ok = sender[0] == self.server[0]   # the group's packets, sent by the server
+        else:
+            ok = sender in self._allowed
+        if not ok:
+            self.foreign += 1
+            self.last_foreign = sender
+        return ok
 
-    def _drain(self, sock) -> list[bytes]:
+    def _drain(self, sock) -> list[Datagram]:
         out = []
+        multicast = sock is self.data
         while True:
             try:
                 data, sender = sock.recvfrom(MAX_DATAGRAM)
@@ -136,11 +153,7 @@ class UdpTransport:
             except ConnectionRefusedError:
                 # ICMP port unreachable from an earlier send: nothing to read, keep going
                 return out
-            if self._accepts(sock, sender):
-                out.append(data)
-            else:
-                self.foreign += 1
-                self.last_foreign = sender[:2]
+            out.append(Datagram(data, sender, multicast))
 
     def close(self) -> None:
         """Close every socket (idempotent)."""

@@ -8,7 +8,8 @@ import pytest
 
 from skate_ros.core.errors import DataError, ParameterError, ProtocolError
 from skate_ros.natnet import codec
-from skate_ros.natnet.client import ClientParams, ClientProtocol, State, from_world, to_world
+from skate_ros.natnet.client import (ClientParams, ClientProtocol, NatNetVersionError, State,
+                                     from_world, to_world)
 from skate_ros.natnet.packets import (AnalogData, DeviceDescription, FrameOfData, LabeledMarker,
                                       MarkerSet, MarkerSetDescription, ModelDef, ServerInfo)
 
@@ -54,7 +55,7 @@ def test_states_and_frames_before_the_model_are_counted():
     assert proto.labels == ('board', 'front', 'rear')
 
 
-@pytest.mark.parametrize('version', [(3, 1), (4, 1)])
+@pytest.mark.parametrize('version', [(3, 1), (4, 1), (4, 2)])
 def test_labels_reordered_y_up_to_z_up_stamp_and_force(version):
     proto = _ready(labels=('rear', 'board'), version=version)
     [frame] = proto.feed(_frame(5, version=version))
@@ -103,6 +104,54 @@ def test_missing_stamp_falls_back_and_missing_force_is_nan():
     proto = _ready()
     [frame] = proto.feed(_frame(2, force=(math.nan,)))
     assert math.isnan(frame.force_n)
+
+
+def test_no_ticks_and_a_nan_timestamp_is_a_counted_per_frame_error():
+    proto = _ready()
+    record = codec.decode(_frame(1, ticks=0), (4, 1))
+    for stamp in (math.nan, math.inf):
+        bad = codec.encode_frame(FrameOfData(**{**{f: getattr(record, f) for f in
+                                                   record.__dataclass_fields__},
+                                                'frame_number': 2, 'timestamp': stamp}), (4, 1))
+        assert proto.feed(bad) == []
+    assert proto.stats.bad_stamps == 1 and 'timestamp nan' in proto.stats.last_error
+    [good] = proto.feed(_frame(3))
+    assert good.stamp_s == 3.0 and proto.stats.frames == 1
+
+
+def test_connect_asks_for_the_configured_version_and_serverinfo_decides():
+    proto = ClientProtocol(ClientParams.load(natnet_major=3, natnet_minor=1))
+    assert codec.decode(proto.connect_request()).version == (3, 1, 0, 0)
+    proto.feed(_info((4, 2)))            # the server answers 4.2: frames decode as 4.2
+    assert proto.version == (4, 2) and proto.stats.server_version == '4.2'
+    proto.feed(codec.encode_modeldef(MODEL, (4, 2)))
+    assert [f.frame_number for f in proto.feed(_frame(5, version=(4, 2)))] == [5]
+
+
+def test_unsupported_server_version_says_which_and_what_to_set_in_motive():
+    proto = ClientProtocol(ClientParams.load())
+    with pytest.raises(NatNetVersionError, match=r'streams NatNet 5\.0.*decodes 3\.0, 3\.1, '
+                       r'4\.0, 4\.1, 4\.2.*Bitstream Version to 4\.2'):
+        proto.feed(_info((5, 0)))
+    assert proto.state is State.IDLE and proto.stats.unsupported == 1
+    assert proto.stats.server_version == '5.0' and 'Motive' in proto.stats.last_error
+    assert proto.feed(_frame(1)) == [] and proto.stats.malformed == 0   # not decoded at all
+    proto.feed(_info((4, 1)))            # Motive reconfigured: the next answer connects
+    assert proto.state is State.CONNECTED
+    with pytest.raises(ParameterError, match='natnet_major.natnet_minor 2.9'):
+        ClientParams.load(natnet_major=2, natnet_minor=9)
+
+
+def test_a_model_without_the_marker_set_is_counted_and_asked_for_again():
+    proto = _ready()
+    with pytest.raises(DataError):
+        proto.feed(codec.encode_modeldef(ModelDef((MarkerSetDescription('renamed', ('a',)),)),
+                                         (4, 1)))
+    assert proto.stats.model_errors == 1 and "no marker set 'skateboard'" in \
+        proto.stats.last_error
+    assert proto.needs_modeldef                        # the receiver asks again
+    proto.feed(codec.encode_modeldef(MODEL, (4, 1)))   # the set is back: learnt again
+    assert not proto.needs_modeldef and proto.feed(_frame(9))
 
 
 def test_models_changed_asks_for_the_model_again():

@@ -4,6 +4,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import socket
+import struct
 import time
 
 import numpy as np
@@ -45,10 +46,17 @@ RATE_HZ = 500.0   # fast enough to keep the suite short, slow enough for 2 busy 
 BUDGET_S = 10.0   # give-up time for a run, not a timing assertion
 
 
+def _asking(version) -> dict:
+    """Receiver overrides that ask for ``version`` ('4.1')."""
+    major, minor = (int(v) for v in str(version).split('.'))
+    return {'natnet_major': major, 'natnet_minor': minor}
+
+
 def _serve(frames, version, faults=None, labels=None, rx_labels=None, **kw):
     server = NatNetServer(frames, labels, RATE_HZ, '127.0.0.1', 0, 0, version=version,
                           faults=faults, **kw).start()
     rx_kw = {k: kw[k] for k in ('up_axis', 'length_unit') if k in kw}
+    rx_kw.update(_asking(version or '4.2'))
     try:
         with NatNetReceiver('127.0.0.1', server.ports[0], labels=rx_labels, **rx_kw) as rx:
             rx.connect(2.0)
@@ -62,7 +70,7 @@ def _serve(frames, version, faults=None, labels=None, rx_labels=None, **kw):
         server.stop()
 
 
-@pytest.mark.parametrize('version', ['3.1', '4.1'])
+@pytest.mark.parametrize('version', ['3.1', '4.1', '4.2'])
 def test_frames_labels_positions_stamps_force(version):
     frames = make_frames(60, occlude_every=9)
     got, stats, server = _serve(frames, version)
@@ -149,6 +157,124 @@ def test_requests_answered_over_udp():
         sock.close()
         server.stop()
     assert not server._thread.is_alive()
+
+
+def test_each_client_gets_the_version_it_asks_for_with_every_section():
+    """Five receivers at once, asking 3.0 to 4.2, from a server configured for 3.1: each
+    decodes every frame from its connection on in its own layout, with the rigid body,
+    skeleton, (4.1+) asset, force plate and device sections present."""
+    frames = make_frames(250)     # 0.5 s: the receivers connect one after the other meanwhile
+    server = NatNetServer(frames, None, RATE_HZ, '127.0.0.1', 0, 0, version='3.1',
+                          start_trigger='connect').start()
+    asked = ['3.0', '3.1', '4.0', '4.1', '4.2']
+    receivers = [NatNetReceiver('127.0.0.1', server.ports[0], **_asking(v)) for v in asked]
+    raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # decodes the sections itself
+    raw.bind(('127.0.0.1', 0))
+    raw.settimeout(2.0)
+    try:
+        raw.sendto(codec.encode_connect((4, 2)), ('127.0.0.1', server.ports[0]))
+        assert _reply(raw, MessageId.SERVERINFO).version == (4, 2)
+        for rx in receivers:
+            rx.connect(2.0)
+        got = {v: [] for v in asked}
+        deadline = time.monotonic() + BUDGET_S
+        while not server.done.is_set() and time.monotonic() < deadline:
+            for v, rx in zip(asked, receivers):
+                got[v] += rx.poll(0.005)
+        for v, rx in zip(asked, receivers):
+            got[v] += rx.poll(0.05)
+            assert rx.server_info.version == tuple(int(x) for x in v.split('.'))
+            numbers = [f.frame_number for f in got[v]]
+            assert len(numbers) > 50 and numbers[-1] == frames[-1].frame_number, v
+            assert numbers == list(range(numbers[0], numbers[-1] + 1)), v
+            assert rx.stats.malformed == 0 and rx.stats.drops == 0
+        frame = codec.decode(_reply_raw(raw, MessageId.FRAMEOFDATA), (4, 2))
+        assert frame.rigid_bodies[0].id == server.params.rigid_body_id
+        assert frame.skeletons[0].rigid_bodies == frame.rigid_bodies
+        assert frame.assets[0].rigid_bodies == frame.rigid_bodies
+        assert len(frame.force_plates[0].channels) == 6 and frame.devices
+        assert server.stats.versions_asked == {**{v: 1 for v in asked}, '4.2': 2}
+    finally:
+        for rx in receivers:
+            rx.close()
+        raw.close()
+        server.stop()
+
+
+def test_every_request_form_of_the_sdk_clients_is_answered():
+    """The SDK Python sample's forms (CONNECT of 270 bytes + NUL with the version at byte
+    265; MODELDEF/FRAMEOFDATA/KEEPALIVE as n_bytes 0 + one NUL) and the C++ sample's
+    (the bare 4-byte header): none is dropped, the version asked is the one served."""
+    server = NatNetServer(make_frames(200), None, RATE_HZ, '127.0.0.1', 0, 0,
+                          start_trigger='immediate').start()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(('127.0.0.1', 0))
+    sock.settimeout(2.0)
+    target = ('127.0.0.1', server.ports[0])
+    python_connect = bytearray(270)
+    python_connect[0:4] = b'Ping'
+    python_connect[265:269] = bytes((4, 1, 0, 0))
+    python_connect = struct.pack('<HH', MessageId.CONNECT, 271) + python_connect + b'\0'
+    try:
+        sock.sendto(python_connect, target)
+        assert _reply(sock, MessageId.SERVERINFO).version == (4, 1)
+        for pad in (b'\0', b''):      # Python sample, then C++ sample
+            sock.sendto(struct.pack('<HH', MessageId.REQUEST_MODELDEF, 0) + pad, target)
+            model = codec.decode(_reply_raw(sock, MessageId.MODELDEF), (4, 1))
+            kinds = {type(d).__name__ for d in model.descriptions}
+            assert kinds == {'MarkerSetDescription', 'RigidBodyDescription',
+                             'SkeletonDescription', 'ForcePlateDescription',
+                             'DeviceDescription', 'CameraDescription', 'AssetDescription'}
+            sock.sendto(struct.pack('<HH', MessageId.REQUEST_FRAMEOFDATA, 0) + pad, target)
+            assert codec.decode(_reply_raw(sock, MessageId.FRAMEOFDATA), (4, 1)).frame_number
+            sock.sendto(struct.pack('<HH', MessageId.KEEPALIVE, 0) + pad, target)
+        sock.sendto(codec.encode_request(MessageId.REQUEST, 'Bitstream'), target)
+        assert _reply(sock, MessageId.RESPONSE).payload == b'Bitstream,4.1\0'
+        sock.sendto(codec.encode_request(MessageId.REQUEST, 'Bitstream,3.1'), target)
+        assert _reply(sock, MessageId.RESPONSE).payload == struct.pack('<i', 0)
+        sock.sendto(codec.encode_request(MessageId.REQUEST, 'Bitstream,2.9'), target)
+        assert _reply(sock, MessageId.RESPONSE).payload == struct.pack('<i', -1)
+        codec.decode(_reply_raw(sock, MessageId.FRAMEOFDATA), (3, 1))  # streamed in 3.1 now
+        assert server.stats.bad_requests == 0 and server.stats.requests == 10
+    finally:
+        sock.close()
+        server.stop()
+
+
+def _reply_raw(sock, message_id) -> bytes:
+    while True:
+        data = sock.recv(65535)
+        if data[0] == message_id:
+            return data
+
+
+def test_only_the_server_is_heard_a_forged_serverinfo_and_injected_frames_are_counted():
+    frames = make_frames(60)
+    server = NatNetServer(frames, None, RATE_HZ, '127.0.0.1', 0, 0, version='4.1').start()
+    rogue = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rogue.bind(('127.0.0.1', 0))                      # another local port
+    forged_info = codec.encode_server_info(dataclasses.replace(
+        server.server_info((3, 1)), app_name='rogue'))
+    injected = codec.encode_frame(server.frame_record(make_frames(1, first=5000)[0]), (4, 1))
+    try:
+        with NatNetReceiver('127.0.0.1', server.ports[0], **_asking('4.1')) as rx:
+            rx.connect(2.0)
+            got, forged = [], False
+            deadline = time.monotonic() + BUDGET_S
+            while not server.done.is_set() and time.monotonic() < deadline:
+                if len(got) >= 10 and not forged:
+                    for packet in (forged_info, injected, injected):
+                        rogue.sendto(packet, ('127.0.0.1', rx.transport.local_address[1]))
+                    forged = True
+                got += rx.poll(0.02)
+            got += rx.poll(0.05)
+            assert rx.server_info.version == (4, 1) and rx.server_info.app_name != 'rogue'
+            assert [f.frame_number for f in got] == [f.frame_number for f in frames]
+            assert rx.stats.foreign == 3 and rx.stats.malformed == 0
+            assert rx.transport.last_foreign == rogue.getsockname()
+    finally:
+        rogue.close()
+        server.stop()
 
 
 def test_connect_times_out_when_nobody_answers():
