@@ -26,27 +26,63 @@ def _ints(text: str) -> tuple[int, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('--session', help='session file to serve (any format read_session reads)')
-    parser.add_argument('--config', help='natnet YAML (default: config/natnet.yaml)')
-    parser.add_argument('--rate', type=float, help='frames per second (default: the session\'s '
-                        'own rate, else the config)')
-    parser.add_argument('--host', help='bind address (default 127.0.0.1 from the config)')
-    parser.add_argument('--command-port', type=int)
-    parser.add_argument('--data-port', type=int)
-    parser.add_argument('--natnet-version', choices=['3.0', '3.1', '4.0', '4.1'])
-    parser.add_argument('--up-axis', choices=['y', 'z'])
-    parser.add_argument('--units', choices=['m', 'mm'])
-    parser.add_argument('--multicast', action='store_true', help='send frames to the group')
+    from ..natnet.packets import SUPPORTED_VERSIONS, version_text
+    from ..natnet.server import FaultParams, ServerParams
+    try:   # the defaults shown are config/natnet.yaml's
+        d, f = ServerParams.load(), FaultParams.load()
+    except Exception:  # noqa: BLE001 - a broken config is reported when serving, not here
+        d = f = None
+
+    def default(text: str) -> str:
+        return f' (default: {text})' if d is not None else ''
+
+    versions = [version_text(v) for v in SUPPORTED_VERSIONS]
+    parser.add_argument('--session', help='session file to serve: C3D, CSV or MCAP bag '
+                        '(anything read_session reads); required')
+    parser.add_argument('--config', help='natnet YAML with server and faults sections '
+                        '(default: config/natnet.yaml)')
+    parser.add_argument('--rate', type=float, metavar='HZ',
+                        help='frames per second, Hz (default: the session\'s own rate)')
+    parser.add_argument('--host', help='bind address of both sockets; 0.0.0.0 = every '
+                        'interface' + default(d and d.host))
+    parser.add_argument('--command-port', type=int, metavar='PORT',
+                        help='UDP command port, 0 = ephemeral' + default(d and d.command_port))
+    parser.add_argument('--data-port', type=int, metavar='PORT',
+                        help='UDP data port (the group\'s port with --multicast), 0 = '
+                        'ephemeral' + default(d and d.data_port))
+    parser.add_argument('--natnet-version', choices=versions,
+                        help='stream layout for clients that ask for none or for one not '
+                        'served, and for multicast; a unicast client asking for one of '
+                        f'{", ".join(versions)} gets it'
+                        + default(d and version_text(d.version)))
+    parser.add_argument('--up-axis', choices=['y', 'z'],
+                        help='axes of the stream' + default(d and d.up_axis))
+    parser.add_argument('--units', choices=['m', 'mm'],
+                        help='length unit of the stream' + default(d and d.length_unit))
+    parser.add_argument('--multicast', action='store_true',
+                        help='send frames to the multicast group instead of to each client'
+                        + default(d and f'{d.multicast_address}, {"on" if d.multicast else "off"}'))
     parser.add_argument('--start', choices=['immediate', 'connect', 'modeldef'],
-                        help='when streaming starts')
-    parser.add_argument('--linger', type=float, default=0.0,
-                        help='keep answering requests this long after the last frame, s')
-    faults = parser.add_argument_group('faults')
-    faults.add_argument('--seed', type=int)
-    faults.add_argument('--drop-probability', type=float)
-    faults.add_argument('--occlusion-probability', type=float)
-    for name in ('skip', 'truncate', 'bad-count', 'garbage'):
-        faults.add_argument(f'--{name}-frames', type=_ints, metavar='N,N,...')
+                        help='when streaming starts: at once, at the first CONNECT, or at the '
+                        'first model request' + default(d and d.start_trigger))
+    parser.add_argument('--linger', type=float, default=0.0, metavar='S',
+                        help='keep answering requests this long after the last frame, s '
+                        '(default: 0)')
+    faults = parser.add_argument_group('faults (config/natnet.yaml faults section)')
+    faults.add_argument('--seed', type=int, help='seed of the random faults'
+                        + default(f and f.seed))
+    faults.add_argument('--drop-probability', type=float, metavar='P',
+                        help='chance 0-1 that a frame is not sent'
+                        + default(f and f.drop_probability))
+    faults.add_argument('--occlusion-probability', type=float, metavar='P',
+                        help='chance 0-1 that a marker is sent occluded in a frame'
+                        + default(f and f.occlusion_probability))
+    what = {'skip': 'never sent', 'truncate': 'sent cut short (header fixed up)',
+            'bad-count': 'sent with a marker-set count of 2^31-1',
+            'garbage': 'sent as random bytes after the header'}
+    for name, effect in what.items():
+        faults.add_argument(f'--{name}-frames', type=_ints, metavar='N,N,...',
+                            help=f'frame numbers {effect} (default: none)')
 
 
 def _overrides(args: argparse.Namespace) -> tuple[dict, dict]:

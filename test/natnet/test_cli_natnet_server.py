@@ -46,3 +46,16 @@ def test_missing_session_and_bad_flags_are_errors(capsys):
     with pytest.raises(SystemExit):
         build_parser().parse_args(['natnet-server', '--skip-frames', 'a,b'])
     assert main(['natnet-server', '--session', '/nonexistent/x.csv']) == 2
+
+
+def test_help_gives_every_option_its_default_and_units():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == 'command')
+    server = sub.choices['natnet-server']
+    for action in server._actions:
+        if action.dest in ('help', 'session'):
+            continue
+        assert '(default' in action.help, action.dest
+    helps = {a.dest: a.help for a in server._actions}
+    assert 'Hz' in helps['rate'] and ', s ' in helps['linger'] + ' '
+    assert '4.2' in helps['natnet_version'] and 'chance 0-1' in helps['drop_probability']
