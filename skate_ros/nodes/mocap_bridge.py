@@ -23,7 +23,7 @@ from skate_ros.core.estimation.frame_gate import DROP, RESTART, FrameGate
 from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
-from .sources import declare_natnet_parameters, make_source
+from .sources import declare_source_parameters, make_source
 
 OK, WARN, ERROR = 0, 1, 2
 
@@ -32,7 +32,7 @@ class MocapBridge(Node):
     def __init__(self, **node_kwargs):
         super().__init__('mocap_bridge', **node_kwargs)
         p = self.p = declare_from_config(self, 'mocap_bridge.yaml')
-        p['natnet'].update(declare_natnet_parameters(self))
+        declare_source_parameters(self, p)
         self.labels = tuple(p['marker_labels'])
         topics = p['topics']
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,

@@ -1,4 +1,5 @@
-"""Where the mocap bridge gets its frames: NatNet, a recorded file, or the simulated rider.
+"""Where the mocap bridge gets its frames: NatNet, Qualisys QTM, a recorded file, or the
+simulated rider.
 
 Plain Python (no rclpy): each source has ``open()``, ``poll(timeout_s) -> list[MarkerFrame]``
 (returns within the timeout, maybe empty), ``stats() -> dict`` and ``close()``, and
@@ -105,24 +106,72 @@ class NatNetSource:
         self.receiver.close()
 
 
+class QualisysSource:
+    """Frames from Qualisys QTM (or ``skate-ros qtm-server``) through qtm-rt."""
+
+    finished = False
+
+    def __init__(self, labels, **client_overrides: Any):
+        from ..qualisys.client import QtmReceiver
+        self.receiver = QtmReceiver(labels=labels, **client_overrides)
+        self.connected = False
+
+    def open(self) -> None:
+        pass  # connection is attempted (and retried) from poll, so start-up never blocks
+
+    def poll(self, timeout_s: float) -> list[MarkerFrame]:
+        from skate_ros.core.errors import SkateError
+        if not self.connected or not self.receiver.stats.connected:
+            try:
+                self.receiver.connect()
+                self.connected = True
+            except (SkateError, OSError):   # no QTM yet, or a bad label: retry
+                self.connected = False
+                time.sleep(timeout_s)
+                return []
+        return self.receiver.poll(timeout_s)
+
+    def stats(self) -> dict[str, Any]:
+        return {k: v for k, v in vars(self.receiver.stats).items()
+                if isinstance(v, (int, float, str))}
+
+    def close(self) -> None:
+        self.receiver.close()
+
+
+# Qualisys client settings a bridge takes as ``qualisys.<key>`` node parameters (defaults
+# from config/qualisys.yaml's client section).
+QUALISYS_NODE_KEYS = ('host', 'port', 'up_axis', 'length_unit', 'force_device_name',
+                      'force_channel')
+
+
 # NatNet client settings a bridge takes as ``natnet.<key>`` node parameters, with their
 # defaults from config/natnet.yaml's client section (so the bridge's own YAML stays short).
 NATNET_NODE_KEYS = ('local_host', 'multicast_interface', 'natnet_major', 'natnet_minor')
 
 
-def declare_natnet_parameters(node) -> dict[str, Any]:
-    """Declare ``natnet.<key>`` for each of :data:`NATNET_NODE_KEYS` on ``node``; returns
-    their values (a ``-p natnet.local_host:=10.0.0.2`` override included)."""
+def _declare(node, prefix: str, keys, defaults: dict) -> dict[str, Any]:
     from rcl_interfaces.msg import ParameterDescriptor
-    from ..natnet.client import natnet_parameters
-    defaults = natnet_parameters('client')
     out = {}
-    for key in NATNET_NODE_KEYS:
-        name = f'natnet.{key}'
+    for key in keys:
+        name = f'{prefix}.{key}'
         if not node.has_parameter(name):
             node.declare_parameter(name, defaults[key], ParameterDescriptor(dynamic_typing=True))
         out[key] = node.get_parameter(name).value
     return out
+
+
+def declare_source_parameters(node, params: dict) -> None:
+    """Declare the live sources' client settings on the bridge ``node`` and add them to its
+    nested ``params``: ``natnet.<key>`` for :data:`NATNET_NODE_KEYS` (defaults from
+    config/natnet.yaml, e.g. ``-p natnet.local_host:=10.0.0.2``) and ``qualisys.<key>`` for
+    :data:`QUALISYS_NODE_KEYS` (config/qualisys.yaml)."""
+    from ..natnet.client import natnet_parameters
+    from ..qualisys.client import qualisys_parameters
+    params.setdefault('natnet', {}).update(
+        _declare(node, 'natnet', NATNET_NODE_KEYS, natnet_parameters('client')))
+    params.setdefault('qualisys', {}).update(
+        _declare(node, 'qualisys', QUALISYS_NODE_KEYS, qualisys_parameters('client')))
 
 
 def make_source(params: dict, labels) -> Any:
@@ -135,6 +184,9 @@ def make_source(params: dict, labels) -> Any:
         return NatNetSource(n['server_host'], int(n['command_port']), labels,
                             up_axis=n['up_axis'], length_unit=n['length_unit'],
                             multicast=bool(n['multicast']), **extra)
+    if kind == 'qualisys':
+        q = params['qualisys']
+        return QualisysSource(labels, **{k: q[k] for k in QUALISYS_NODE_KEYS if k in q})
     if kind == 'file':
         from ..formats import read_session
         if not params['file']:
@@ -147,4 +199,5 @@ def make_source(params: dict, labels) -> Any:
         sim = simulate_session(RiderParams.from_config(params['rider_config']), labels=labels)
         return PacedSession(sim.session, bool(params['realtime']), bool(params['loop']),
                             float(params['start_delay_s']))
-    raise ParameterError(f'mocap_bridge: unknown source {kind!r} (natnet, file or simulated)')
+    raise ParameterError(f'mocap_bridge: unknown source {kind!r} (natnet, qualisys, file or '
+                         'simulated)')
