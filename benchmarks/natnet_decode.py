@@ -1,9 +1,11 @@
-"""Per-frame NatNet cost: encode, decode and decode + convert to MarkerFrame, for 3.1 and 4.1.
+"""Per-frame NatNet cost: encode, decode and decode + convert to MarkerFrame, for 3.1-4.2.
 
     python benchmarks/natnet_decode.py [--short]
 
-Prints microseconds per frame for a skateboard frame (3 markers in one marker set, 3 labeled
-markers, one force device), and for a larger 40-marker frame.
+Prints microseconds per frame for the simulator's skateboard frame (3 markers in one marker
+set, 3 labeled markers, the board as a rigid body, a skeleton, an asset from 4.1, a force
+plate and the force device), and for a larger 40-marker frame. A full run writes
+docs/benchmarks/natnet_decode.md.
 """
 from __future__ import annotations
 
@@ -54,12 +56,21 @@ def main() -> None:
     args = parser.parse_args()
     repeats = 300 if args.short else 5000
     print(f'natnet_decode: {repeats} frames per case')
+    rows = ['| markers | NatNet | bytes | encode, us | decode, us | decode + MarkerFrame, us |',
+            '|---|---|---|---|---|---|']
     for n in (3, 40):
-        for version in ('3.1', '4.1'):
+        for version in ('3.1', '4.1', '4.2'):
             r = _case(n, version, repeats)
             print(f'  {n:3d} markers NatNet {version}: {r["bytes"]:5d} B  encode '
                   f'{r["encode_us"]:7.1f} us  decode {r["decode_us"]:7.1f} us  '
                   f'decode+MarkerFrame {r["feed_us"]:7.1f} us')
+            rows.append(f'| {n} | {version} | {r["bytes"]} | {r["encode_us"]:.1f} | '
+                        f'{r["decode_us"]:.1f} | {r["feed_us"]:.1f} |')
+    if not args.short:
+        from record import record
+        record('natnet_decode', 'NatNet per-frame cost',
+               f'{repeats} frames per case, one process; the machine is shared, so read the '
+               'ratios between rows rather than the absolute times.\n\n' + '\n'.join(rows))
 
 
 if __name__ == '__main__':

@@ -21,6 +21,7 @@ COMMANDS = {
     'analyze': 'analyze',
     'replay': 'replay',
     'natnet-server': 'natnet_server',
+    'qtm-server': 'qtm_server',
     'bag-info': 'bag_info',
     'mujoco-session': 'mujoco_session',
 }
