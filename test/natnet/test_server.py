@@ -332,3 +332,39 @@ def test_bad_server_parameters_and_inputs():
         server.frame_record(early)
     server.stop()
     assert math.isfinite(server.params.rate_hz)
+
+
+def test_a_server_of_an_unsupported_version_is_reported_with_what_to_set():
+    """A server answering CONNECT with NatNet 5.0: the bridge's source says so (number and
+    what to set in Motive) in the stats the bridge puts in /diagnostics, and retries."""
+    from skate_ros.natnet.packets import ServerInfo
+    from skate_ros.nodes.sources import make_source
+    fake = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    fake.bind(('127.0.0.1', 0))
+    fake.settimeout(0.02)
+    info = codec.encode_server_info(ServerInfo('Motive', (9, 0, 0, 0), (5, 0, 0, 0), 10**7,
+                                               1511, False))
+    natnet = {'server_host': '127.0.0.1', 'command_port': fake.getsockname()[1],
+              'up_axis': 'y', 'length_unit': 'm', 'multicast': False}
+    source = make_source({'source': 'natnet', 'natnet': natnet}, LABELS)
+    answered = 0
+    try:
+        deadline = time.monotonic() + BUDGET_S
+        while answered < 2 and time.monotonic() < deadline:
+            assert source.poll(0.05) == []
+            try:
+                data, addr = fake.recvfrom(65535)
+            except socket.timeout:
+                continue
+            if codec.decode(data).message_id == MessageId.CONNECT:
+                fake.sendto(info, addr)
+                answered += 1
+        assert source.poll(0.2) == []
+        stats = source.stats()
+    finally:
+        source.close()
+        fake.close()
+    assert not stats['connected'] and stats['server_version'] == '5.0'
+    assert stats['unsupported'] >= 1
+    assert 'streams NatNet 5.0' in stats['last_error']
+    assert 'Bitstream Version to 4.2' in stats['last_error']
