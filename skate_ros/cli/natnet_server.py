@@ -61,7 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='length unit of the stream' + default(d and d.length_unit))
     parser.add_argument('--multicast', action='store_true',
                         help='send frames to the multicast group instead of to each client'
-                        + default(d and f'{d.multicast_address}, {"on" if d.multicast else "off"}'))
+                        + default(d and f'{d.multicast_address}, '
+                                  f'{"on" if d.multicast else "off"}'))
     parser.add_argument('--start', choices=['immediate', 'connect', 'modeldef'],
                         help='when streaming starts: at once, at the first CONNECT, or at the '
                         'first model request' + default(d and d.start_trigger))

@@ -137,7 +137,7 @@ def encode_analog(blocks: Sequence[AnalogBlock]) -> bytes:
 
 
 def encode_data(frame_number: int, timestamp_us: int, components: Sequence[bytes]) -> bytes:
-    """A data packet holding ``components`` (from :func:`encode_markers` / :func:`encode_analog`)."""
+    """A data packet holding ``components`` (:func:`encode_markers`, :func:`encode_analog`)."""
     payload = DATA_HEADER.pack(int(timestamp_us), int(frame_number) & 0xFFFFFFFF,
                                len(components)) + b''.join(components)
     return encode_packet(PacketType.DATA, payload)

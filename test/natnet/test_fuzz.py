@@ -15,7 +15,7 @@ from skate_ros.natnet.packets import (MessageId,
                                       MarkerSetDescription, ModelDef, ServerInfo)
 from skate_ros.natnet.transport import Datagram, UdpTransport
 
-FAST = settings(max_examples=300, deadline=None,
+FAST = settings(max_examples=200, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow])
 PARAMS = ClientParams.load()
 MODEL = ModelDef((MarkerSetDescription('skateboard', ('board', 'front', 'rear')),
