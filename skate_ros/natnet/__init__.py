@@ -4,15 +4,17 @@ No rclpy here; bridge nodes use :class:`NatNetReceiver`, tests and the demo :cla
 """
 from __future__ import annotations
 
-from .client import ClientParams, ClientProtocol, ClientStats, State, from_world, to_world
+from .client import (ClientParams, ClientProtocol, ClientStats, NatNetVersionError, State,
+                     from_world, to_world)
 from .codec import decode, encode_frame, encode_modeldef, encode_server_info
 from .packets import FrameOfData, MessageId, ModelDef, ServerInfo
 from .receiver import NatNetReceiver
 from .server import FaultParams, NatNetServer, ServerParams, ServerStats
-from .transport import NatNetTimeoutError, TransportError, UdpTransport
+from .transport import Datagram, NatNetTimeoutError, TransportError, UdpTransport
 
-__all__ = ['ClientParams', 'ClientProtocol', 'ClientStats', 'FaultParams', 'FrameOfData',
-           'MessageId', 'ModelDef', 'NatNetReceiver', 'NatNetServer', 'NatNetTimeoutError',
+__all__ = ['ClientParams', 'ClientProtocol', 'ClientStats', 'Datagram', 'FaultParams',
+           'FrameOfData', 'MessageId', 'ModelDef', 'NatNetReceiver', 'NatNetServer',
+           'NatNetTimeoutError', 'NatNetVersionError',
            'ServerInfo', 'ServerParams', 'ServerStats', 'State', 'TransportError',
            'UdpTransport', 'decode', 'encode_frame', 'encode_modeldef', 'encode_server_info',
            'from_world', 'to_world']
