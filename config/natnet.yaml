@@ -67,5 +67,5 @@
       skip_frames: []                 # frame numbers never sent
       occlusion_probability: 0.0      # chance that a marker is occluded in a frame
       truncate_frames: []             # frame numbers sent cut short (header fixed up)
-      bad_count_frames: []            # frame numbers sent with a labeled-marker count too big
+      bad_count_frames: []            # frame numbers sent with a marker-set count of 2^31-1
       garbage_frames: []              # frame numbers replaced by random bytes
