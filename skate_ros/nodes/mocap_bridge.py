@@ -34,7 +34,7 @@ from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
 from .runner import where
-from .sources import make_source
+from .sources import make_source, source_parameter_defaults
 
 OK, WARN, ERROR = 0, 1, 2
 LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR'}
@@ -46,7 +46,8 @@ class MocapBridge(Node):
     def __init__(self, **node_kwargs):
         super().__init__('mocap_bridge', **node_kwargs)
         p = self.p = declare_from_config(self, 'mocap_bridge.yaml',
-                                         runtime_keys=('natnet.marker_set',))
+                                         runtime_keys=('natnet.marker_set',),
+                                         extra_defaults=source_parameter_defaults())
         self.labels = tuple(p['marker_labels'])
         topics = p['topics']
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,

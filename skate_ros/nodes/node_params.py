@@ -150,13 +150,22 @@ SPECS: dict[str, dict[str, Spec]] = {
         'topics.': NAME,
     },
     'mocap_bridge': {
-        'source': _s('simulated', 'natnet', 'file'),
+        'source': _s('simulated', 'natnet', 'qualisys', 'file'),
         'file': TEXT,                      # needed (and checked) for source = file
         'rider_config': NAME,
         'realtime': BOOL, 'loop': BOOL,
         'start_delay_s': _f(0.0, 3600.0, 's'),
         'natnet.server_host': NAME,
-        'natnet.local_host': NAME,
+        'natnet.local_host': TEXT,          # '' = every interface
+        'natnet.multicast_interface': TEXT, # '' = local_host
+        'natnet.natnet_major': _i(2, 4),    # the NatNet version asked for; the server decides
+        'natnet.natnet_minor': _i(0, 9),
+        'qualisys.host': NAME,
+        'qualisys.port': _i(1, 65535),
+        'qualisys.up_axis': _s('y', 'z'),
+        'qualisys.length_unit': _s('m', 'mm'),
+        'qualisys.force_device_name': TEXT,
+        'qualisys.force_channel': _i(0, 65535),
         'natnet.command_port': _i(1, 65535),
         'natnet.up_axis': _s('y', 'z'),
         'natnet.length_unit': _s('m', 'mm'),
@@ -359,7 +368,8 @@ def typed_overrides(node_name: str, argv: Sequence[str] | None = None) -> dict[s
 
 def declare_from_config(node: Node, config: str | None,
                         validate: Callable[[dict], None] | None = None,
-                        runtime_keys: tuple[str, ...] = ()) -> dict[str, Any]:
+                        runtime_keys: tuple[str, ...] = (),
+                        extra_defaults: dict[str, Any] | None = None) -> dict[str, Any]:
     """Declare every parameter of the node's config, typed and ranged; return them nested.
 
     Args:
@@ -368,6 +378,8 @@ def declare_from_config(node: Node, config: str | None,
         validate: called with the nested values at start and after a change; raises
             SkateError to refuse (checks that span several parameters).
         runtime_keys: dotted-name prefixes the node applies live; any other is read_only.
+        extra_defaults: more parameters by dotted name whose defaults live in another config
+            file (the bridge's NatNet and Qualisys client settings); the node's own YAML wins.
 
     Raises:
         ParameterError: an override of the wrong type or outside its range (names it, says
@@ -379,6 +391,8 @@ def declare_from_config(node: Node, config: str | None,
         doc_sections = _sections(config)
         section = node_name if node_name in doc_sections else next(iter(doc_sections))
     defaults = config_defaults(config, section)
+    for name, default in (extra_defaults or {}).items():
+        defaults.setdefault(name, default)
     specs = {}
     for name, default in defaults.items():
         spec = spec_for(node_name, name, default)

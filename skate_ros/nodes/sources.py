@@ -1,4 +1,5 @@
-"""Where the mocap bridge gets its frames: NatNet, a recorded file, or the simulated rider.
+"""Where the mocap bridge gets its frames: NatNet, Qualisys QTM, a recorded file, or the
+simulated rider.
 
 Plain Python (no rclpy): each source has ``open()``, ``poll(timeout_s) -> list[MarkerFrame]``
 (returns within the timeout, maybe empty), ``stats() -> dict``, ``close()``, ``describe()`` (for
@@ -201,17 +202,77 @@ class NatNetSource:
         self.receiver.close()
 
 
+class QualisysSource:
+    """Frames from Qualisys QTM (or ``skate-ros qtm-server``) through qtm-rt."""
+
+    finished = False
+
+    def __init__(self, labels, **client_overrides: Any):
+        from ..qualisys.client import QtmReceiver
+        self.receiver = QtmReceiver(labels=labels, **client_overrides)
+        self.connected = False
+
+    def open(self) -> None:
+        pass  # connection is attempted (and retried) from poll, so start-up never blocks
+
+    def poll(self, timeout_s: float) -> list[MarkerFrame]:
+        from skate_ros.core.errors import SkateError
+        if not self.connected or not self.receiver.stats.connected:
+            try:
+                self.receiver.connect()
+                self.connected = True
+            except (SkateError, OSError):   # no QTM yet, or a bad label: retry
+                self.connected = False
+                time.sleep(timeout_s)
+                return []
+        return self.receiver.poll(timeout_s)
+
+    def stats(self) -> dict[str, Any]:
+        return {k: v for k, v in vars(self.receiver.stats).items()
+                if isinstance(v, (int, float, str))}
+
+    def close(self) -> None:
+        self.receiver.close()
+
+
+# Qualisys client settings a bridge takes as ``qualisys.<key>`` node parameters (defaults
+# from config/qualisys.yaml's client section).
+QUALISYS_NODE_KEYS = ('host', 'port', 'up_axis', 'length_unit', 'force_device_name',
+                      'force_channel')
+
+
+# NatNet client settings a bridge takes as ``natnet.<key>`` node parameters, with their
+# defaults from config/natnet.yaml's client section (so the bridge's own YAML stays short).
+NATNET_NODE_KEYS = ('local_host', 'multicast_interface', 'natnet_major', 'natnet_minor')
+
+
+def source_parameter_defaults() -> dict[str, Any]:
+    """The live sources' client settings a bridge takes as node parameters, by dotted name
+    (``natnet.<key>`` for :data:`NATNET_NODE_KEYS`, defaults from config/natnet.yaml, e.g.
+    ``-p natnet.local_host:=10.0.0.2``; ``qualisys.<key>`` for :data:`QUALISYS_NODE_KEYS`,
+    from config/qualisys.yaml), so that the bridge's own YAML stays short and each default
+    has one home."""
+    from ..natnet.client import natnet_parameters
+    from ..qualisys.client import qualisys_parameters
+    natnet, qualisys = natnet_parameters('client'), qualisys_parameters('client')
+    return {**{f'natnet.{k}': natnet[k] for k in NATNET_NODE_KEYS},
+            **{f'qualisys.{k}': qualisys[k] for k in QUALISYS_NODE_KEYS}}
+
+
 def make_source(params: dict, labels) -> Any:
     """The source named by the bridge's ``source`` parameter."""
     from skate_ros.core.errors import ParameterError
     kind = params['source']
     if kind == 'natnet':
         n = params['natnet']
-        overrides = {k: n[k] for k in ('up_axis', 'length_unit', 'marker_set', 'local_host')
+        overrides = {k: n[k] for k in ('up_axis', 'length_unit', 'marker_set', *NATNET_NODE_KEYS)
                      if k in n}
         return NatNetSource(n['server_host'], int(n['command_port']), labels,
                             float(n['recheck_model_after_s']), multicast=bool(n['multicast']),
                             **overrides)
+    if kind == 'qualisys':
+        q = params['qualisys']
+        return QualisysSource(labels, **{k: q[k] for k in QUALISYS_NODE_KEYS if k in q})
     if kind == 'file':
         from ..formats import read_session
         if not params['file']:
@@ -224,4 +285,5 @@ def make_source(params: dict, labels) -> Any:
         sim = simulate_session(RiderParams.from_config(params['rider_config']), labels=labels)
         return PacedSession(sim.session, bool(params['realtime']), bool(params['loop']),
                             float(params['start_delay_s']), name='simulated rider')
-    raise ParameterError(f'mocap_bridge: unknown source {kind!r} (natnet, file or simulated)')
+    raise ParameterError(f'mocap_bridge: unknown source {kind!r} (natnet, qualisys, file or '
+                         'simulated)')

@@ -24,6 +24,7 @@ from skate_ros.nodes.mocap_bridge import MocapBridge
 from skate_ros.nodes.node_params import declare_from_config, spec_for
 from skate_ros.nodes.player import Player
 from skate_ros.nodes.recorder import Recorder
+from skate_ros.nodes.sources import source_parameter_defaults
 from skate_ros.nodes.wobble_monitor import WobbleMonitor
 
 CONFIGS = {'mocap_bridge': 'mocap_bridge.yaml', 'estimator': 'estimator_node.yaml',
@@ -91,7 +92,10 @@ def outside(spec) -> list:
 def start(ros, node_name, overrides):
     node = Node(node_name, context=ros, parameter_overrides=overrides)
     try:
-        return declared(node) if declare_from_config(node, CONFIGS[node_name]) else {}
+        # the bridge also declares its live sources' client settings (natnet.yaml, qualisys.yaml)
+        extra = source_parameter_defaults() if node_name == 'mocap_bridge' else None
+        return (declared(node) if declare_from_config(node, CONFIGS[node_name],
+                                                      extra_defaults=extra) else {})
     finally:
         node.destroy_node()
 
