@@ -11,10 +11,17 @@ first frame number is also kept exactly in SKATE_ROS:FIRST_FRAME as two float wo
 Reading: units from POINT:UNITS (mm, cm, m -> m), rate from POINT:RATE, frame numbers from
 SKATE_ROS:FIRST_FRAME or else the header's first frame, ``t = (frame - first) / rate``; a
 marker is occluded where its residual is negative or a coordinate NaN. The force is the first
-analog sample of each frame.
+analog sample of each frame. The header and parameter section are checked in Python first
+(:mod:`.c3d_check`), and ezc3d reads the file in a child process with a time and memory limit:
+a malformed file is a FormatError naming it and what is wrong, never a crash or a hang.
 """
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 from typing import Sequence
 
@@ -22,6 +29,7 @@ import numpy as np
 
 from skate_ros.core.errors import FormatError
 from skate_ros.core.interfaces import Session
+from .c3d_check import check_c3d
 from .settings import C3dParams, TopicsParams, c3d_params, topics_params
 
 UNITS_TO_M = {'mm': 1e-3, 'cm': 1e-2, 'm': 1.0}
@@ -86,78 +94,174 @@ def write_c3d(session: Session, path: str | Path, params: C3dParams | None = Non
         raise FormatError(f'{path}: cannot write C3D: {exc}') from None
 
 
-def _param(c, group: str, name: str, path: Path):
-    try:
-        return c['parameters'][group][name]['value']
-    except KeyError:
-        raise FormatError(f'{path}: C3D has no {group}:{name} parameter') from None
+def _read_in_child(path: Path, params: C3dParams) -> dict[str, np.ndarray]:
+    """ezc3d's view of ``path``, read in a child process with a time and memory limit."""
+    _ezc3d()  # a missing ezc3d is said here, not as a child's exit code
+    child = Path(__file__).with_name('_ezc3d_child.py')
+    with tempfile.TemporaryDirectory(prefix='skate_c3d_') as tmp:
+        out = Path(tmp) / 'c3d.npz'
+        env = dict(os.environ, OMP_NUM_THREADS='1', OPENBLAS_NUM_THREADS='1')
+        cmd = [sys.executable, str(child), str(path), str(out), repr(params.read_timeout_s),
+               str(int(params.reader_memory_mb) * 2**20)]
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, env=env)
+        try:
+            _, err = proc.communicate(timeout=params.read_timeout_s)
+        except subprocess.TimeoutExpired:
+            raise FormatError(f'{path}: the C3D reader (ezc3d) did not finish within '
+                              f'{params.read_timeout_s:g} s (c3d.read_timeout_s): the file is '
+                              'malformed') from None
+        finally:  # also on Ctrl-C: never leave the child behind
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        code = proc.returncode
+        if code < 0:
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = f'signal {-code}'
+            raise FormatError(f'{path}: the C3D reader (ezc3d) died with {name} on this file: '
+                              'it is malformed')
+        if code != 0:
+            reason = err.decode('utf-8', 'replace').strip().splitlines()
+            raise FormatError(f'{path}: not a readable C3D file '
+                              f'({reason[-1] if reason else f"exit code {code}"})')
+        try:
+            with np.load(out, allow_pickle=False) as z:
+                return {k: z[k] for k in z.files}
+        except (OSError, ValueError) as exc:
+            raise FormatError(f'{path}: the C3D reader gave no usable output ({exc})') from None
+
+
+class _Params:
+    """The C3D parameters as read, each access checked: a missing, empty, non-finite or
+    wrongly typed value is a FormatError naming it."""
+
+    def __init__(self, raw: dict[str, np.ndarray], path: Path):
+        self.path = path
+        self.values = {k[len('param/'):]: v for k, v in raw.items() if k.startswith('param/')}
+
+    def has(self, group: str, name: str) -> bool:
+        return f'{group}/{name}' in self.values
+
+    def _get(self, group: str, name: str) -> np.ndarray:
+        if not self.has(group, name):
+            raise FormatError(f'{self.path}: C3D has no {group}:{name} parameter')
+        return self.values[f'{group}/{name}']
+
+    def texts(self, group: str, name: str) -> list[str]:
+        v = self._get(group, name)
+        if v.dtype.kind != 'U':
+            raise FormatError(f'{self.path}: C3D {group}:{name} holds numbers, expected text')
+        return [str(x).strip() for x in v.reshape(-1)]
+
+    def numbers(self, group: str, name: str, count: int | None = None) -> np.ndarray:
+        v = self._get(group, name)
+        if v.dtype.kind == 'U':
+            raise FormatError(f'{self.path}: C3D {group}:{name} holds text, expected numbers')
+        v = v.astype(float).reshape(-1)
+        if count is not None and v.size != count:
+            raise FormatError(f'{self.path}: C3D {group}:{name} holds {v.size} value(s), '
+                              f'expected {count}')
+        if v.size == 0:
+            raise FormatError(f'{self.path}: C3D {group}:{name} is empty')
+        if not np.isfinite(v).all():
+            raise FormatError(f'{self.path}: C3D {group}:{name} holds a non-finite value {v}')
+        return v
+
+
+def _first_frame(par: _Params, header_first: int, path: Path) -> int:
+    if not par.has('SKATE_ROS', 'FIRST_FRAME'):
+        return header_first
+    hi, lo = par.numbers('SKATE_ROS', 'FIRST_FRAME', count=2)
+    if hi != int(hi) or lo != int(lo) or hi < 0 or not 0 <= lo < _WORD:
+        raise FormatError(f'{path}: C3D SKATE_ROS:FIRST_FRAME [{hi}, {lo}] is not two words '
+                          f'[hi, lo] (0 <= lo < {_WORD})')
+    return int(hi) * _WORD + int(lo)
 
 
 def read_c3d(path: str | Path, labels: Sequence[str] | None = None,
-             force_label: str | None = None, topics: TopicsParams | None = None) -> Session:
+             force_label: str | None = None, topics: TopicsParams | None = None,
+             params: C3dParams | None = None) -> Session:
     """Read the markers ``labels`` (default the config labels) and force from a C3D file.
 
+    The header and parameter section are checked first (:func:`.c3d_check.check_c3d`); ezc3d
+    then reads the file in a child process with a time and memory limit
+    (``config/formats.yaml`` ``c3d.*``), so a file ezc3d cannot handle is an error, never a
+    crash or a hang of the caller.
+
     Raises:
-        FormatError: not a C3D file, a label missing (named), unknown units, a bad rate, or
-        ``force_label`` given explicitly but absent.
+        FormatError: naming the file and what is wrong: not a C3D file, a truncated or corrupt
+        header, parameter or data section, a label missing (named), unknown units, a bad rate
+        or first frame, or ``force_label`` given explicitly but absent.
     """
-    ezc3d = _ezc3d()
     topics = topics or topics_params()
+    params = params or c3d_params()
     path = Path(path)
     if not path.is_file():
         raise FormatError(f'{path}: no such C3D file')
-    try:
-        c = ezc3d.c3d(str(path))
-    except Exception as exc:  # ezc3d raises bare RuntimeError/IOError on malformed files
-        raise FormatError(f'{path}: not a readable C3D file ({exc})') from None
+    layout = check_c3d(path, params.max_rate_hz, params.max_frames)
+    raw = _read_in_child(path, params)
+    par = _Params(raw, path)
     want = tuple(labels) if labels is not None else topics.marker_labels
-    have = [str(x).strip() for x in _param(c, 'POINT', 'LABELS', path)]
+    have = par.texts('POINT', 'LABELS')
     i = 2
-    while f'LABELS{i}' in c['parameters']['POINT']:
-        have += [str(x).strip() for x in c['parameters']['POINT'][f'LABELS{i}']['value']]
+    while par.has('POINT', f'LABELS{i}'):
+        have += par.texts('POINT', f'LABELS{i}')
         i += 1
     missing = [x for x in want if x not in have]
     if missing:
         raise FormatError(f'{path}: marker label(s) {missing} not in POINT:LABELS {have}')
-    units_val = _param(c, 'POINT', 'UNITS', path)
-    units = str(units_val[0]).strip().lower() if len(units_val) else ''
+    units_val = par.texts('POINT', 'UNITS')
+    units = units_val[0].lower() if units_val else ''
     if units not in UNITS_TO_M:
         raise FormatError(f'{path}: POINT:UNITS {units!r} unknown (expected one of '
                           f'{sorted(UNITS_TO_M)})')
-    rate = float(np.asarray(_param(c, 'POINT', 'RATE', path)).reshape(-1)[0])
-    if not np.isfinite(rate) or rate <= 0:
-        raise FormatError(f'{path}: POINT:RATE {rate} is not a positive rate')
+    rate = float(par.numbers('POINT', 'RATE')[0])
+    if not 0 < rate <= params.max_rate_hz:
+        raise FormatError(f'{path}: POINT:RATE {rate:g} Hz is not a capture rate '
+                          f'(0 < rate <= {params.max_rate_hz:g}, c3d.max_rate_hz)')
 
-    pts = np.asarray(c['data']['points'], dtype=float)
+    pts = raw['points']
+    if pts.ndim != 3 or pts.shape[0] < 3:
+        raise FormatError(f'{path}: C3D point data has shape {pts.shape}, expected (4, points, '
+                          'frames)')
     n = pts.shape[2]
     cols = [have.index(x) for x in want]
+    if cols and max(cols) >= pts.shape[1]:
+        raise FormatError(f'{path}: POINT:LABELS names {len(have)} markers but the data holds '
+                          f'{pts.shape[1]} points')
+    if n != layout.frames:
+        raise FormatError(f'{path}: ezc3d read {n} frames, the header says {layout.frames}')
     markers = np.transpose(pts[:3, cols, :], (2, 1, 0)) * UNITS_TO_M[units]
-    res = np.asarray(c['data']['meta_points']['residuals'], dtype=float)
-    if res.shape == (1, len(have), n):
+    res = raw['residuals']
+    if res.shape == (1, pts.shape[1], n):
         markers[(res[0][cols].T < 0)] = np.nan
-    markers[np.isnan(markers).any(axis=2)] = np.nan
+    markers[~np.isfinite(markers).all(axis=2)] = np.nan
 
-    if 'SKATE_ROS' in c['parameters'] and 'FIRST_FRAME' in c['parameters']['SKATE_ROS']:
-        hi, lo = np.asarray(c['parameters']['SKATE_ROS']['FIRST_FRAME']['value']).reshape(-1)[:2]
-        first = int(hi) * _WORD + int(lo)
-    else:
-        first = int(c['header']['points']['first_frame'])
+    first = _first_frame(par, int(raw['header_first_frame']), path)
     frames = first + np.arange(n, dtype=np.int64)
 
     force = np.full(n, np.nan)
     fl = force_label or topics.force_label
-    a_labels = [str(x).strip() for x in c['parameters']['ANALOG']['LABELS']['value']]
+    a_labels = par.texts('ANALOG', 'LABELS') if par.has('ANALOG', 'LABELS') else []
     if fl in a_labels:
-        a_units = c['parameters']['ANALOG'].get('UNITS', {}).get('value', [])
+        a_units = par.texts('ANALOG', 'UNITS') if par.has('ANALOG', 'UNITS') else []
         j = a_labels.index(fl)
-        unit = str(a_units[j]).strip() if len(a_units) > j else ''
+        unit = a_units[j] if len(a_units) > j else ''
         if unit != FORCE_UNITS:
             raise FormatError(f'{path}: analog {fl!r} is in {unit!r}, expected {FORCE_UNITS!r}')
-        analogs = np.asarray(c['data']['analogs'], dtype=float)[0, j]
+        all_analogs = raw['analogs']
+        if all_analogs.ndim != 3 or all_analogs.shape[1] <= j:
+            raise FormatError(f'{path}: ANALOG:LABELS names {len(a_labels)} channels but the '
+                              f'data has shape {all_analogs.shape}')
+        analogs = all_analogs[0, j]
         if n and analogs.size % n:
             raise FormatError(f'{path}: {analogs.size} analog samples for {n} frames')
-        if n:
-            force = analogs[:: analogs.size // n][:n] if analogs.size else force
+        if n and analogs.size:
+            force = analogs[:: analogs.size // n][:n].astype(float)
+            force[~np.isfinite(force)] = np.nan
     elif force_label is not None:
         raise FormatError(f'{path}: analog channel {force_label!r} not in ANALOG:LABELS '
                           f'{a_labels}')

@@ -21,6 +21,7 @@ from .settings import CsvParams, csv_params
 MAGIC = '# skate_ros session v1'
 UNITS_TO_M = {'m': 1.0, 'cm': 1e-2, 'mm': 1e-3}
 AXES = ('x', 'y', 'z')
+FRAME_MAX = 2**63 - 1  # frame numbers are held as int64
 
 
 def write_csv(session: Session, path: str | Path, units: str = 'm',
@@ -151,9 +152,12 @@ def read_csv(path: str | Path, labels: Sequence[str] | None = None,
         if math.isnan(t[r]):
             raise FormatError(f'{path}:{lineno}: t_s is empty')
         try:
-            frames[r] = int(cells[1].strip())
+            frame = int(cells[1].strip())
         except ValueError:
             raise FormatError(f'{path}:{lineno}: frame {cells[1]!r} is not an integer') from None
+        if not 0 <= frame <= FRAME_MAX:
+            raise FormatError(f'{path}:{lineno}: frame {frame} is outside 0 .. {FRAME_MAX}')
+        frames[r] = frame
         for k, lab in enumerate(want):
             for a, axis in enumerate(AXES):
                 name = f'{lab}_{axis}'

@@ -278,6 +278,43 @@ class BagWriter:
         tmp.replace(self.bag_dir / 'metadata.yaml')  # atomic: never a half-written file
 
 
+def _custom_data_of(info: Any, where: str) -> dict[str, str]:
+    if not isinstance(info, dict):
+        raise FormatError(f'{where}: not a mapping')
+    custom = info.get('custom_data')
+    if custom is None:
+        return {}
+    if not isinstance(custom, dict) or not all(isinstance(k, str) and isinstance(v, str)
+                                               for k, v in custom.items()):
+        raise FormatError(f'{where}: custom_data must map strings to strings, got {custom!r:.80}')
+    return dict(custom)
+
+
+def read_metadata_yaml(meta: Path) -> dict[str, Any]:
+    """``rosbag2_bagfile_information`` of a bag's metadata.yaml, with the fields a reader uses
+    checked: ``relative_file_paths`` a list of file names, ``custom_data`` strings.
+
+    Raises:
+        FormatError: unreadable, not UTF-8, not YAML, or a field of the wrong type (named).
+    """
+    try:
+        text = meta.read_text(encoding='utf-8')
+        doc = yaml.safe_load(text)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise FormatError(f'{meta}: not a readable rosbag2 metadata file ({exc})') from None
+    info = doc.get('rosbag2_bagfile_information') if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        raise FormatError(f'{meta}: no rosbag2_bagfile_information mapping')
+    names = info.get('relative_file_paths')
+    if not isinstance(names, list) or not all(isinstance(n, str) and n and
+                                              Path(n).name == n for n in names):
+        raise FormatError(f'{meta}: relative_file_paths must be a list of file names, got '
+                          f'{names!r:.80}')
+    info = dict(info)
+    info['custom_data'] = _custom_data_of(info, str(meta))
+    return info
+
+
 class _FileScan(NamedTuple):
     path: Path
     schemas: dict[int, Schema]
@@ -367,14 +404,9 @@ class BagReader:
             return [self.path]
         meta = self.path / 'metadata.yaml'
         if meta.is_file():
-            try:
-                doc = yaml.safe_load(meta.read_text(encoding='utf-8'))
-                info = doc['rosbag2_bagfile_information']
-                names = list(info['relative_file_paths'])
-            except (yaml.YAMLError, KeyError, TypeError) as exc:
-                raise FormatError(f'{meta}: not a rosbag2 metadata file ({exc})') from None
+            info = read_metadata_yaml(meta)
             self.metadata = info
-            files = [self.path / n for n in names]
+            files = [self.path / n for n in info['relative_file_paths']]
             missing = [str(p) for p in files if not p.is_file()]
             if missing:
                 raise FormatError(f'{meta}: lists missing files {missing}')
@@ -392,9 +424,9 @@ class BagReader:
             text = scan.metadata.get('rosbag2', {}).get('serialized_metadata')
             if text:
                 try:
-                    return dict(yaml.safe_load(text).get('custom_data') or {})
-                except (yaml.YAMLError, AttributeError, TypeError, ValueError):
-                    LOG.warning('%s: unreadable rosbag2 serialized_metadata', scan.path)
+                    return _custom_data_of(yaml.safe_load(text), 'serialized_metadata')
+                except (yaml.YAMLError, FormatError) as exc:
+                    LOG.warning('%s: unreadable rosbag2 serialized_metadata (%s)', scan.path, exc)
         return {}
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:

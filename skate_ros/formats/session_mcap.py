@@ -160,13 +160,13 @@ def read_session_bag(path: str | Path, labels: Sequence[str] | None = None,
     frame_arr = np.asarray(frames, dtype=np.int64)[order]
     markers = np.asarray(rows, dtype=float).reshape(len(rows), len(want), 3)[order]
 
-    rate = float(bag.custom_data[KEY_RATE]) if KEY_RATE in bag.custom_data else \
+    rate = _custom_number(bag, KEY_RATE, float) if KEY_RATE in bag.custom_data else \
         _estimate_rate(stamp_arr, frame_arr)
     if not np.isfinite(rate) or rate <= 0:
         raise FormatError(f'{bag.path}: capture rate {rate} is not positive')
     frame_arr = _fill_frame_numbers(stamp_arr, frame_arr, rate)
     if KEY_EPOCH in bag.custom_data:
-        start_ns = int(bag.custom_data[KEY_EPOCH])
+        start_ns = _custom_number(bag, KEY_EPOCH, int)
     else:
         start_ns = int(stamp_arr[0]) if stamp_arr.size else 0
     t = (stamp_arr - start_ns) * 1e-9
@@ -175,6 +175,15 @@ def read_session_bag(path: str | Path, labels: Sequence[str] | None = None,
     meta = {'source': str(path), 'format': 'rosbag2-mcap', 'start_epoch_ns': start_ns,
             'damage': bag.damage}
     return Session(rate, want, t, frame_arr, markers, force, force_label, meta)
+
+
+def _custom_number(bag: BagReader, key: str, kind: type) -> Any:
+    text = bag.custom_data[key]
+    try:
+        return kind(text)
+    except (TypeError, ValueError):
+        raise FormatError(f'{bag.path}: custom_data {key} = {text!r:.40} is not a number') \
+            from None
 
 
 def _fill_frame_numbers(stamps: np.ndarray, frames: np.ndarray, rate: float) -> np.ndarray:

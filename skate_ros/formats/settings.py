@@ -35,6 +35,21 @@ class SessionParams:
 
     start_epoch_ns: int = field(metadata=spec('ns', 'int>=0', 'epoch of t = 0 when writing'))
     force_match_periods: float = field(metadata=spec('1', 'positive', 'force/frame stamp match'))
+    max_rate_hz: float = field(metadata=spec('Hz', 'positive', 'highest capture rate read'))
+    max_duration_s: float = field(metadata=spec('s', 'positive', 'longest session read'))
+    step_rate_ratio_max: float = field(metadata=spec('1', 'positive', 'median step x rate'))
+    max_abs_position_m: float = field(metadata=spec('m', 'positive', 'largest coordinate'))
+    max_abs_force_n: float = field(metadata=spec('N', 'positive', 'largest force'))
+    board_extent_m: tuple = field(metadata=spec('m', 'list:positive',
+                                                     'widest marker distance range'))
+
+    def validate(self, where: str) -> None:
+        lo_hi = self.board_extent_m
+        if len(lo_hi) != 2 or not lo_hi[0] < lo_hi[1]:
+            raise ParameterError(f'{where}: board_extent_m must be [low, high] m, 0 < low < '
+                                 f'high, got {list(lo_hi)}')
+        if self.step_rate_ratio_max < 1:
+            raise ParameterError(f'{where}: step_rate_ratio_max must be >= 1')
 
 
 @dataclass(frozen=True)
@@ -42,6 +57,10 @@ class C3dParams:
     """C3D writing (``c3d.*``)."""
 
     analog_ratio: int = field(metadata=spec('1', 'int>0', 'analog samples per point frame'))
+    read_timeout_s: float = field(metadata=spec('s', 'positive', 'ezc3d child time limit'))
+    reader_memory_mb: int = field(metadata=spec('MiB', 'int>0', 'ezc3d child address space'))
+    max_rate_hz: float = field(metadata=spec('Hz', 'positive', 'highest POINT:RATE accepted'))
+    max_frames: int = field(metadata=spec('1', 'int>0', 'most frames accepted'))
 
 
 @dataclass(frozen=True)

@@ -148,7 +148,7 @@ def test_csv_malformed_row_names_the_line(tmp_path, rows, match):
 
 
 def test_csv_empty_and_nan_cells_are_occlusions(tmp_path):
-    (tmp_path / 'ok.csv').write_text(CSV_HEAD + '0,1,1,2,3,4\n# note\n\n0.5,2,,nan,3,\n')
+    (tmp_path / 'ok.csv').write_text(CSV_HEAD + '0,1,1,2,3,4\n# note\n\n0.00833,2,,nan,3,\n')
     s = read_session(tmp_path / 'ok.csv')
     assert s.labels == ('board',) and len(s) == 2
     assert np.isnan(s.markers[1]).all() and np.isnan(s.force_n[1])
