@@ -7,11 +7,11 @@ prints the summary; ``--json OUT`` writes the result in the JSON contract of doc
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from skate_ros.core.errors import DataError
+from .jsonout import write_json
 
 HELP = 'residual analysis of a session: missing effects, error before and after'
 
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     for line in summary_lines(result):
         print(line)
     if args.json:
-        Path(args.json).write_text(json.dumps(result.to_json(), indent=2) + '\n')
+        write_json(args.json, result.to_json(), indent=2)
         progress(f'wrote {args.json}')
     if args.report:
         from .report import write_report

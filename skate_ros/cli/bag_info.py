@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import argparse
-import json
+
+from .jsonout import print_json
 
 HELP = 'list the topics, types and message counts of a bag, and report any damage'
 
@@ -19,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
             'topics': {t.name: {'type': t.msg_type, 'count': t.message_count}
                        for t in reader.topics.values()}}
     if args.json:
-        print(json.dumps(info, indent=1))
+        print_json(info)
     else:
         print(f"{info['bag']}: {info['messages']} messages")
         for name, t in sorted(info['topics'].items()):

@@ -3,10 +3,11 @@ wobble monitor, all recorded to an MCAP bag; prints a summary of what was measur
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
+
+from .jsonout import print_json, write_json
 
 HELP = ('run the whole graph on the simulated rider (served over NatNet on loopback) and record '
         'it to bags/')
@@ -92,11 +93,11 @@ def run(args: argparse.Namespace) -> int:
         log(f'WARNING: node processes exited with {codes}')
     result.bag_path = result.bag_path or str(out)
     truth = sim.truth_dict()
-    Path(str(out) + '.truth.json').write_text(json.dumps(truth))
+    write_json(str(out) + '.truth.json', truth, indent=None)
     summary = summarize(result, truth, server, sim)
-    Path(str(out) + '.summary.json').write_text(json.dumps(summary, indent=1))
+    write_json(str(out) + '.summary.json', summary)
     if args.json:
-        print(json.dumps(summary, indent=1))
+        print_json(summary)
     else:
         print_summary(summary)
     return 0 if summary['frames']['estimated'] > 0 else 1

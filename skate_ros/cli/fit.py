@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
 import numpy as np
 
 from skate_ros.core.errors import DataError
 from skate_ros.core.interfaces import SINE_FIT_KEYS
+from .jsonout import print_json
 
 HELP = 'fit the Table 1 row (online estimator or the paper\'s method) to a session'
 TABLE_KEYS = ('f_hz', 'phi1_deg', 'phi2_deg', 'phiF_deg', 'A1_deg', 'A2_deg', 'FA_N', 'TA_Nm')
@@ -79,7 +79,7 @@ def run(args) -> int:
     result = fit_online(session, args.config) if args.method == 'online' \
         else fit_paper(session)
     if args.json:
-        print(json.dumps(result, indent=1))
+        print_json(result)
         return 0
     print(f"method: {result['method']}   frames: {len(session)}")
     for key in TABLE_KEYS:

@@ -3,7 +3,8 @@ compared with Ito's reduced model (docs/MUJOCO.md)."""
 from __future__ import annotations
 
 import argparse
-import json
+
+from .jsonout import print_json
 
 HELP = ('simulate the caster board in MuJoCo, write the session (C3D, CSV or MCAP by extension) '
         'and its truth JSON, compare with the reduced model')
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     if args.ablations:
         report['ablations'] = ablations(board, params, inputs, duration)
     if args.json:
-        print(json.dumps(report, indent=1))
+        print_json(report)
         return 0
     print(f"trial {params.trial}: MuJoCo vs reduced model (dx, dy: m; dtheta: deg)")
     for row in report['comparison']:

@@ -12,6 +12,8 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
+from .jsonout import print_json
+
 HELP = 'replay a bag through the estimator and wobble monitor into a new bag'
 
 
@@ -89,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         print(f'WARNING: {n_frames - obs.frames} of {n_frames} frames were not delivered at rate '
               f'{args.rate:g}: replay slower (--rate 1 is real time)', file=sys.stderr)
     if args.json:
-        print(json.dumps(summary, indent=1))
+        print_json(summary)
     else:
         for key, value in summary.items():
             print(f'{key}: {value}')

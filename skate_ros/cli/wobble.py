@@ -2,10 +2,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
 from skate_ros.core.wobble.wobble import DEFAULT_CONFIG, RosatelloParams, WobbleAnalyzer, WobbleState
+from .jsonout import print_json
 
 HELP = "Poles, margins and critical speeds of Rosatello's speed-wobble Models 1 and 2"
 _KMH_PER_MPS = 3.6
@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     state = WobbleAnalyzer(params).at_speed(speed)
     doc = report(state, str(args.config or DEFAULT_CONFIG))
     if args.json:
-        print(json.dumps(doc, allow_nan=False))
+        print_json(doc, indent=None)
         return 0
     u = state.speed_mps
     print(f'Rosatello speed wobble at u = {u:.3f} m/s ({u * _KMH_PER_MPS:.1f} km/h), '
