@@ -6,5 +6,9 @@ player:
     only_topics: []            # empty: every topic of the bag
     publish_clock: true        # rosgraph_msgs/Clock from the bag's time (for use_sim_time)
     clock_period_s: 0.01       # at most this often
-    wait_for_subscribers_s: 2.0  # wait up to this long for a subscriber on each topic
+    # Wait up to this long until a subscriber is matched and so is every subscription the
+    # graph knows of on each topic (a loaded machine can take seconds to discover), then
+    # this long for late ones.
+    wait_for_subscribers_s: 10.0
+    discovery_settle_s: 0.3
     queue_depth: 1000

@@ -22,6 +22,7 @@ COMMANDS = {
     'replay': 'replay',
     'natnet-server': 'natnet_server',
     'bag-info': 'bag_info',
+    'bag-repair': 'bag_repair',
     'mujoco-session': 'mujoco_session',
 }
 

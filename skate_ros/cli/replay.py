@@ -1,7 +1,8 @@
 """skate-ros replay: a recorded bag through the estimator and the wobble monitor, into a new bag.
 
 The player republishes the bag's mocap topics (markers, labels, F_N) with /clock; the estimator
-and monitor run as live; the recorder writes everything to a new bag. If ``<bag>.truth.json``
+and monitor run as live; the recorder writes everything to a new bag, logged on the player's
+/clock (the original log times, to within the clock period) unless ``--wall-clock``. If ``<bag>.truth.json``
 lies beside the bag (simulated sessions), the estimates are compared with it.
 """
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -24,7 +26,37 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='1 = real time (default), 2 = twice as fast, 0 = as fast as possible')
     p.add_argument('--somatosensory-weight', type=float,
                    help="the rider's W_s for Model 2 (default: config/wobble_monitor.yaml)")
+    p.add_argument('--wall-clock', action='store_true',
+                   help='log the new bag at wall-clock receive time (default: the original '
+                   'log times, from the /clock the player publishes)')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')
+
+
+class Drained:
+    """Done once the player (last node) has played everything, the recorder (first node) holds
+    every message it played, and nothing has been recorded for QUIET_S: the estimator and
+    monitor have answered the last frame. Stopping at the player's end instead drops what a
+    loaded machine still has queued."""
+
+    QUIET_S = 1.0
+
+    def __init__(self) -> None:
+        self._last: tuple[int, float] | None = None
+
+    def __call__(self, nodes) -> bool:
+        recorder, player = nodes[0], nodes[-1]
+        if not player.done.is_set():
+            return False
+        if recorder.writer.closed:  # a write error: nothing more will come
+            return True
+        if any(recorder.counts.get(t, 0) < n for t, n in player.played_by_topic.items()):
+            self._last = None
+            return False
+        total, now = sum(recorder.counts.values()), time.monotonic()
+        if self._last is None or self._last[0] != total:
+            self._last = (total, now)
+            return False
+        return now - self._last[1] >= self.QUIET_S
 
 
 def truth_beside(bag: Path) -> dict | None:
@@ -66,12 +98,13 @@ def run(args: argparse.Namespace) -> int:
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
+        # the recorder logs on the player's /clock: the new bag keeps the original times
         result = run_graph(context, [
-            (Recorder, {'output_dir': str(out.parent), 'bag_name': out.name}),
+            (Recorder, {'output_dir': str(out.parent), 'bag_name': out.name,
+                        'use_sim_time': not args.wall_clock}),
             (Estimator, {}), (WobbleMonitor, monitor),
             (Player, {'bag': str(bag), 'rate': args.rate, 'only_topics': inputs}),
-        ], topics, done=lambda nodes: nodes[-1].done.is_set(),
-            timeout_s=3600.0, progress=lambda t: log(f'  {t:4.0f} s'))
+        ], topics, done=Drained(), timeout_s=3600.0, progress=lambda t: log(f'  {t:4.0f} s'))
     finally:
         context.try_shutdown()
     obs = result.observer

@@ -11,6 +11,7 @@ whenever a topic is added, and rewritten with the final counts at :meth:`BagWrit
 """
 from __future__ import annotations
 
+import contextlib
 import heapq
 import logging
 import threading
@@ -131,20 +132,32 @@ class BagWriter:
         self._writer = Writer(self._stream, chunk_size=self.params.chunk_size_bytes,
                               compression=_COMPRESSION[self.params.compression],
                               enable_data_crcs=True)
-        self._writer.start(profile=PROFILE, library='skate_ros')
+        try:
+            self._writer.start(profile=PROFILE, library='skate_ros')
+        except OSError as exc:
+            self._stream.close()
+            raise FormatError(f'cannot write {self.mcap_path}: {exc}') from None
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, tuple[int, str, str, str]] = {}  # name -> id, type, qos, hash
         self._counts: dict[str, int] = {}
+        self._disk_counts: dict[str, int] = {}  # the counts of the chunks handed to the OS
         self._t_min: int | None = None
         self._t_max: int | None = None
         self._chunk_t: tuple[int, int] | None = None  # log-time span of the chunk being filled
         self._span_ns = int(self.params.chunk_max_span_s * 1e9)
         self.closed = False
+        self.failed: str | None = None  # what a write error stopped, once one has
+        self.error_errno: int | None = None
         self._write_metadata_yaml()
 
-    def add_topic(self, name: str, msg_type: str, qos_profile_yaml: str | None = None) -> None:
+    def add_topic(self, name: str, msg_type: str, qos_profile_yaml: str | None = None,
+                  schema: Schema | None = None, type_hash: str | None = None) -> None:
         """Declare topic ``name`` of ``msg_type`` (``pkg/msg/Type``); again with the same type is
         a no-op.
+
+        Args:
+            schema, type_hash: the schema record and hash to store (e.g. copied from another
+                bag); default the installed interface's text and hash.
 
         Raises:
             FormatError: the topic exists with another type, or the type's interface files are
@@ -159,14 +172,18 @@ class BagWriter:
                                       f'not {msg_type}')
                 return
             qos = DEFAULT_QOS if qos_profile_yaml is None else qos_profile_yaml
-            rihs = msgdefs.type_hash(msg_type)
+            rihs = msgdefs.type_hash(msg_type) if type_hash is None else type_hash
             if msg_type not in self._schemas:
-                text = msgdefs.schema_text(msg_type)
-                self._schemas[msg_type] = self._writer.register_schema(
-                    msg_type, SCHEMA_ENCODING, text.encode('utf-8'))
-            cid = self._writer.register_channel(
-                name, MESSAGE_ENCODING, self._schemas[msg_type],
-                {'offered_qos_profiles': qos, 'topic_type_hash': rihs})
+                if schema is None:
+                    schema = Schema(id=0, name=msg_type, encoding=SCHEMA_ENCODING,
+                                    data=msgdefs.schema_text(msg_type).encode('utf-8'))
+                with self._io('registering a schema'):
+                    self._schemas[msg_type] = self._writer.register_schema(
+                        msg_type, schema.encoding, bytes(schema.data))
+            with self._io('registering a channel'):
+                cid = self._writer.register_channel(
+                    name, MESSAGE_ENCODING, self._schemas[msg_type],
+                    {'offered_qos_profiles': qos, 'topic_type_hash': rihs})
             self._topics[name] = (cid, msg_type, qos, rihs)
             self._counts[name] = 0
             self._write_metadata_yaml()
@@ -195,12 +212,17 @@ class BagWriter:
                 self._flush_locked()
                 lo = hi = log_time_ns
             before = self._stream.tell()
-            self._writer.add_message(self._topics[topic][0], log_time_ns, data, publish)
+            with self._io('writing a message'):
+                self._writer.add_message(self._topics[topic][0], log_time_ns, data, publish)
             self._counts[topic] += 1
             self._t_min = log_time_ns if self._t_min is None else min(self._t_min, log_time_ns)
             self._t_max = log_time_ns if self._t_max is None else max(self._t_max, log_time_ns)
             # the size bound may have closed the chunk (this message included)
-            self._chunk_t = None if self._stream.tell() != before else (lo, hi)
+            if self._stream.tell() != before:
+                self._chunk_t = None
+                self._disk_counts = dict(self._counts)
+            else:
+                self._chunk_t = (lo, hi)
 
     def flush(self) -> None:
         """Close the chunk being filled and hand it to the OS (a recorder may call this on a
@@ -209,19 +231,42 @@ class BagWriter:
             if not self.closed:
                 self._flush_locked()
 
+    def update_metadata(self) -> None:
+        """Close the open chunk and rewrite metadata.yaml with the counts on disk, so that a
+        bag cut short by a crash still says what it holds (a recorder calls this on a timer)."""
+        with self._lock:
+            if not self.closed:
+                self._flush_locked()
+                self._write_metadata_yaml()
+
     def close(self) -> None:
-        """Finish the file (metadata record, summary, footer) and rewrite metadata.yaml."""
+        """Finish the file (metadata record, summary, footer) and rewrite metadata.yaml.
+
+        After a write error (:attr:`failed`) it only closes the file: what is on disk up to the
+        error stays readable (``skate-ros bag-repair`` makes it a complete bag).
+
+        Raises:
+            FormatError: the file cannot be finished (e.g. the disk is full); the file is
+            closed either way.
+        """
         with self._lock:
             if self.closed:
                 return
-            self._flush_locked()
-            info = self._bag_info()
-            self._writer.add_metadata('rosbag2', {
-                'serialized_metadata': yaml.safe_dump(info, sort_keys=False).strip()})
-            self._writer.finish()
-            self._stream.close()
-            self.closed = True
-            self._write_metadata_yaml()
+            try:
+                if self.failed is None:
+                    self._flush_locked()
+                    info = self._bag_info()
+                    with self._io('finishing the file'):
+                        self._writer.add_metadata('rosbag2', {
+                            'serialized_metadata': yaml.safe_dump(info, sort_keys=False).strip()})
+                        self._writer.finish()
+            finally:
+                self.closed = True
+                try:
+                    self._stream.close()
+                except OSError:  # the data that did not fit is lost either way
+                    pass
+                self._write_metadata_yaml()
 
     def __enter__(self) -> BagWriter:
         return self
@@ -235,17 +280,36 @@ class BagWriter:
         return {name: v[1] for name, v in self._topics.items()}
 
     def _check_open(self) -> None:
+        if self.failed is not None:
+            raise FormatError(f'bag {self.path} stopped after a write error: {self.failed}')
         if self.closed:
             raise FormatError(f'bag {self.path} is closed')
 
+    @contextlib.contextmanager
+    def _io(self, what: str) -> Iterator[None]:
+        """An OSError (disk full, I/O error) while ``what`` fails the writer for good: the mcap
+        writer's state no longer matches the file."""
+        try:
+            yield
+        except OSError as exc:
+            self.failed = f'{what} to {self.mcap_path}: {exc}'
+            self.error_errno = exc.errno
+            raise FormatError(f'bag {self.path}: {self.failed}') from exc
+
     def _flush_locked(self) -> None:
-        self._writer.flush()
+        if self.failed is None:
+            with self._io('writing a chunk'):
+                self._writer.flush()
+            self._disk_counts = dict(self._counts)
         self._chunk_t = None
 
     def _bag_info(self) -> dict[str, Any]:
         start = self._t_min or 0
         duration = (self._t_max - self._t_min) if self._t_min is not None else 0
-        count = sum(self._counts.values())
+        # after a write error only what reached the file counts
+        counts = self._counts if self.failed is None else \
+            {name: self._disk_counts.get(name, 0) for name in self._counts}
+        count = sum(counts.values())
         qos_list = {name: yaml.safe_load(v[2]) or [] for name, v in self._topics.items()}
         return {
             'version': BAG_VERSION,
@@ -258,7 +322,7 @@ class BagWriter:
                 {'topic_metadata': {'name': name, 'type': v[1], 'serialization_format': 'cdr',
                                     'offered_qos_profiles': qos_list[name],
                                     'type_description_hash': v[3]},
-                 'message_count': self._counts[name]}
+                 'message_count': counts[name]}
                 for name, v in self._topics.items()],
             'compression_format': '',
             'compression_mode': '',
@@ -274,8 +338,12 @@ class BagWriter:
             return
         text = yaml.safe_dump({'rosbag2_bagfile_information': self._bag_info()}, sort_keys=False)
         tmp = self.bag_dir / 'metadata.yaml.tmp'
-        tmp.write_text(text, encoding='utf-8')
-        tmp.replace(self.bag_dir / 'metadata.yaml')  # atomic: never a half-written file
+        try:
+            tmp.write_text(text, encoding='utf-8')
+            tmp.replace(self.bag_dir / 'metadata.yaml')  # atomic: never a half-written file
+        except OSError as exc:  # e.g. a full disk: the last complete metadata.yaml stays
+            LOG.warning('bag %s: cannot rewrite metadata.yaml: %s', self.path, exc)
+            tmp.unlink(missing_ok=True)
 
 
 def _custom_data_of(info: Any, where: str) -> dict[str, str]:

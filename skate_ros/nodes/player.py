@@ -36,17 +36,31 @@ class Player(Node):
                 message_class(info.msg_type), name, qos)
         self.pub_clock = self.create_publisher(Clock, p['topics']['clock'], 10)
         self.played = 0
+        self.played_by_topic: dict[str, int] = {}
         self.done = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._play, name='player', daemon=True)
         self._thread.start()
 
+    def _all_matched(self) -> bool:
+        """Someone subscribes, and every subscription the graph knows of on each topic is
+        matched: a message published before a subscriber matched would be lost to it."""
+        matched = [pub.get_subscription_count() for pub in self.publishers_by_topic.values()]
+        known = [self.count_subscribers(name) for name in self.publishers_by_topic]
+        return any(matched) and all(m >= k for m, k in zip(matched, known))
+
     def _wait_for_subscribers(self) -> None:
         deadline = time.monotonic() + float(self.p['wait_for_subscribers_s'])
         while time.monotonic() < deadline and not self._stop.is_set():
-            if all(pub.get_subscription_count() > 0 for pub in self.publishers_by_topic.values()):
-                return
+            if self._all_matched():
+                time.sleep(float(self.p['discovery_settle_s']))
+                if self._all_matched():  # no late subscriber appeared meanwhile
+                    return
             time.sleep(0.02)
+        if not self._stop.is_set():
+            self.get_logger().warning(
+                f'playing after {self.p["wait_for_subscribers_s"]} s without every subscriber '
+                'matched: the unmatched ones miss the first messages')
 
     def _play(self) -> None:
         self._wait_for_subscribers()
@@ -70,6 +84,7 @@ class Player(Node):
                 last_clock = msg.log_time_ns
             self.publishers_by_topic[msg.topic].publish(msg.data)
             self.played += 1
+            self.played_by_topic[msg.topic] = self.played_by_topic.get(msg.topic, 0) + 1
         self.done.set()
 
     def destroy_node(self):

@@ -1,9 +1,16 @@
 """Recorder node: writes every topic of the graph to a rosbag2-compatible MCAP bag.
 
 It subscribes with ``raw=True`` and writes the serialized bytes it received (re-serialising can
-add bytes that strict CDR readers reject), with log_time = receive time and publish_time = the
-publisher's source time, as rosbag2 does. The writer flushes every chunk to disk, so a SIGINT or
-a crash loses at most the last chunk.
+add bytes that strict CDR readers reject), with publish_time = the publisher's source time and
+log_time = receive time, or, with ``use_sim_time``, the ROS clock (/clock) at receipt, so that
+a replayed bag is logged at its original time. A topic's channel is stored at its first message
+with the QoS its publishers offer (``offered_qos_profiles``, as rosbag2 stores them).
+
+The writer hands every chunk to the OS; every ``metadata_period_s`` the open chunk is closed and
+metadata.yaml rewritten with the counts on disk, so a crash loses at most that period and the
+bag still says what it holds (``skate-ros bag-repair`` rebuilds its index). A write error (a
+full disk) stops the recording, is reported on the console and in /diagnostics (ERROR), and
+leaves the node and the graph running.
 """
 from __future__ import annotations
 
@@ -13,14 +20,22 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+import yaml
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from diagnostic_msgs.msg import DiagnosticArray
+
+from skate_ros.core.errors import SkateError
 from ..formats import BagWriter, qos_profile_yaml
 from . import convert
 from .node_params import declare_from_config
 
 IGNORED = ('/parameter_events', '/rosout')
+OK, ERROR = 0, 2
+# rmw's "infinite" duration as rosbag2 writes it in QoS YAML
+_INFINITE = {'sec': 9223372036, 'nsec': 854775807}
+_INFINITE_NS = 2**63 - 1
 
 
 def message_class(msg_type: str):
@@ -33,6 +48,29 @@ def latched_topics(p: dict) -> set[str]:
     return {p['topics']['marker_labels']}
 
 
+def _duration(d) -> dict[str, int]:
+    ns = int(d.nanoseconds)
+    if ns >= _INFINITE_NS or ns < 0:
+        return dict(_INFINITE)
+    return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
+
+
+def offered_qos_yaml(endpoints) -> str | None:
+    """The publishers' QoS (rclpy TopicEndpointInfo list) as rosbag2's offered_qos_profiles
+    YAML; None when no publisher is known."""
+    profiles = []
+    for info in endpoints:
+        q = info.qos_profile
+        profiles.append({
+            'history': q.history.name.lower(), 'depth': int(q.depth),
+            'reliability': q.reliability.name.lower(), 'durability': q.durability.name.lower(),
+            'deadline': _duration(q.deadline), 'lifespan': _duration(q.lifespan),
+            'liveliness': q.liveliness.name.lower(),
+            'liveliness_lease_duration': _duration(q.liveliness_lease_duration),
+            'avoid_ros_namespace_conventions': bool(q.avoid_ros_namespace_conventions)})
+    return yaml.safe_dump(profiles, sort_keys=False) if profiles else None
+
+
 class Recorder(Node):
     def __init__(self, **node_kwargs):
         super().__init__('recorder', **node_kwargs)
@@ -43,10 +81,16 @@ class Recorder(Node):
         self._lock = threading.Lock()
         self.subscribed: dict[str, str] = {}
         self.counts: dict[str, int] = {}
+        self.dropped = 0          # messages not written after a write error
+        self.error: str | None = None
+        self._pending: list[tuple[str, bytes, int]] = []  # sim time: held until /clock starts
+        self.pub_diag = self.create_publisher(DiagnosticArray, p['topics']['diagnostics'], 10)
         for key, topic in p['topics'].items():  # the graph's own topics: no discovery needed
             if key != 'clock':
                 self.subscribe(topic, convert.TOPIC_TYPES[key])
         self.create_timer(float(p['discovery_period_s']), self.discover)
+        self.create_timer(float(p['metadata_period_s']), self.update_metadata)
+        self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
 
     def discover(self) -> None:
         if self.writer.closed:
@@ -69,26 +113,95 @@ class Recorder(Node):
             self.get_logger().warning(f'cannot record {topic}: unknown type {msg_type}')
             self.subscribed[topic] = msg_type
             return
-        self.writer.add_topic(topic, msg_type, qos_profile_yaml(
-            durability='transient_local' if latched else 'volatile', depth=qos.depth))
+        fallback_qos = qos_profile_yaml(durability='transient_local' if latched else 'volatile',
+                                        depth=qos.depth)
         self.counts[topic] = 0
 
-        def on_message(data: bytes, info, topic=topic) -> None:
+        def on_message(data: bytes, info, topic=topic, msg_type=msg_type) -> None:
             receive = info.get('received_timestamp') or time.time_ns()
             source = info.get('source_timestamp') or receive
-            with self._lock:  # close() takes the same lock: nothing is written after it
-                if self.writer.closed:
-                    return
-                self.writer.write(topic, data, int(receive), int(source))
-            self.counts[topic] += 1
+            if topic not in self.writer.topics and not self.writer.closed:
+                # the first message: its publishers are discovered, store what they offer
+                offered = offered_qos_yaml(self.get_publishers_info_by_topic(topic))
+                self._guarded(self.writer.add_topic, topic, msg_type, offered or fallback_qos)
+            self._write(topic, data, int(receive), int(source))
 
         self.create_subscription(cls, topic, on_message, qos, raw=True)
         self.subscribed[topic] = msg_type
 
+    def _log_time(self, receive_ns: int) -> int | None:
+        if not self.get_parameter('use_sim_time').value:
+            return receive_ns
+        now = self.get_clock().now().nanoseconds
+        return now if now > 0 else None  # no /clock yet
+
+    def _write(self, topic: str, data: bytes, receive_ns: int, source_ns: int) -> None:
+        with self._lock:  # close() takes the same lock: nothing is written after it
+            if self.writer.closed:
+                if self.error is not None:
+                    self.dropped += 1
+                return
+            log_ns = self._log_time(receive_ns)
+            if log_ns is None:
+                self._pending.append((topic, bytes(data), source_ns))
+                return
+            for held_topic, held, held_source in self._pending:  # logged when /clock started
+                if self._guarded(self.writer.write, held_topic, held, log_ns, held_source):
+                    self.counts[held_topic] += 1
+            self._pending.clear()
+            if self._guarded(self.writer.write, topic, data, log_ns, source_ns):
+                self.counts[topic] += 1
+
+    def _guarded(self, fn, *args) -> bool:
+        """Run a writer call; a write error (ENOSPC...) stops the recording, the node lives."""
+        if self.error is not None:
+            self.dropped += 1
+            return False
+        try:
+            fn(*args)
+            return True
+        except SkateError as exc:
+            if self.writer.failed is None:  # not an I/O error: this message only
+                self.get_logger().error(f'not recorded: {exc}')
+                return False
+            self.error = str(exc)
+            self.dropped += 1
+            self.get_logger().error(f'recording stopped: {exc}; what was written before stays '
+                                    f'readable (skate-ros bag-repair {self.bag_path})')
+            try:
+                self.writer.close()
+            except SkateError:
+                pass
+            self.publish_diagnostics()
+            return False
+
+    def update_metadata(self) -> None:
+        with self._lock:
+            if not self.writer.closed:
+                self._guarded(self.writer.update_metadata)
+
+    def publish_diagnostics(self) -> None:
+        total = sum(self.counts.values())
+        values = {'bag': str(self.bag_path), 'messages': total, 'topics': len(self.counts),
+                  'dropped': self.dropped}
+        if self.error is not None:
+            values['error'] = self.error
+            status = (ERROR, 'recorder', 'skate_ros', 'recording stopped: write error', values)
+        elif self.writer.closed:
+            status = (OK, 'recorder', 'skate_ros', 'closed', values)
+        else:
+            status = (OK, 'recorder', 'skate_ros', 'recording', values)
+        self.pub_diag.publish(convert.diagnostic_array(
+            self.get_clock().now().nanoseconds * 1e-9, [status]))
+
     def close(self) -> None:
         with self._lock:
             if not self.writer.closed:
-                self.writer.close()
+                try:
+                    self.writer.close()
+                except SkateError as exc:
+                    self.error = self.error or str(exc)
+                    self.get_logger().error(f'closing the bag: {exc}')
 
     def destroy_node(self):
         self.close()
