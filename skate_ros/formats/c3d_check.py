@@ -51,6 +51,7 @@ class C3dLayout:
         data_offset: byte offset of the data section; ``frame_bytes``: bytes per frame.
         rate_hz: POINT:RATE.
         params: group -> parameter -> value (list of str for char data, else a float array).
+        offsets: 'GROUP:NAME' -> (byte offset of the data, type, dimensions).
     """
 
     processor: str
@@ -64,6 +65,7 @@ class C3dLayout:
     frame_bytes: int
     rate_hz: float
     params: dict[str, dict[str, Any]]
+    offsets: dict[str, tuple[int, int, tuple]]
 
 
 def _dec_floats(raw: bytes) -> np.ndarray:
@@ -103,11 +105,13 @@ def _header_float(b: _Bytes, pos: int, what: str) -> float:
     return float(b.floats(pos, 1, what)[0])
 
 
-def _parse_parameters(b: _Bytes, start: int, stop: int) -> dict[str, dict[str, Any]]:
-    """Group and parameter records of the section [start, stop)."""
+def _parse_parameters(b: _Bytes, start: int, stop: int) -> tuple[dict, dict]:
+    """Group and parameter records of the section [start, stop): the values by group and
+    name, and where each parameter's data lies ('GROUP:NAME' -> (offset, type, dimensions))."""
     path = b.path
     groups: dict[int, str] = {}
     by_group: dict[int, dict[str, Any]] = {}
+    offsets: dict[tuple[int, str], tuple[int, int, tuple]] = {}
     pos = start
     while pos < stop:
         (name_len, group_id) = b.ints(pos, 'bb', 'parameter record', stop)
@@ -148,6 +152,7 @@ def _parse_parameters(b: _Bytes, start: int, stop: int) -> dict[str, dict[str, A
             nbytes = count * TYPE_BYTES[dtype]
             b.need(data_at, nbytes, f'data of parameter {name}', after)
             by_group.setdefault(group_id, {})[name] = _value(b, data_at, dtype, dims, name)
+            offsets[(group_id, name)] = (data_at, dtype, dims)
             b.ints(data_at + nbytes, 'B', f'description length of parameter {name}', after)
         if not offset:
             break
@@ -158,7 +163,8 @@ def _parse_parameters(b: _Bytes, start: int, stop: int) -> dict[str, dict[str, A
             raise FormatError(f'{path}: C3D parameter(s) {sorted(params)} belong to group id '
                               f'{gid}, which has no group record')
         out[groups[gid]].update(params)
-    return out
+    where = {f'{groups[gid]}:{name}': v for (gid, name), v in offsets.items()}
+    return out, where
 
 
 def _value(b: _Bytes, pos: int, dtype: int, dims: tuple, name: str) -> Any:
@@ -166,8 +172,8 @@ def _value(b: _Bytes, pos: int, dtype: int, dims: tuple, name: str) -> Any:
     if dtype == -1:  # char: the first dimension is the string length
         raw = b.data[pos:pos + count]
         width = dims[0] if dims else 1
-        if width == 0:
-            return []
+        if width == 0:  # strings of length 0: one empty string per column
+            return [''] * (math.prod(dims[1:]) if len(dims) > 1 else 0)
         return [raw[i:i + width].decode('latin-1').strip() for i in range(0, len(raw), width)]
     if dtype == 1:
         return np.frombuffer(b.data[pos:pos + count], dtype='i1').astype(float)
@@ -236,7 +242,7 @@ def check_c3d(path: str | Path, max_rate_hz: float, max_frames: int) -> C3dLayou
     (data_block,) = b.ints(16, 'H', 'header data start')
     if not math.isfinite(scale) or scale == 0:
         raise FormatError(f'{path}: C3D header scale factor {scale} (must be finite, not 0)')
-    params = _parse_parameters(b, p0 + 4, p_end)
+    params, offsets = _parse_parameters(b, p0 + 4, p_end)
     if 'POINT' not in params:
         raise FormatError(f'{path}: C3D has no POINT group')
 
@@ -279,4 +285,4 @@ def check_c3d(path: str | Path, max_rate_hz: float, max_frames: int) -> C3dLayou
                           f'byte {data_offset} need {needed} bytes, the file has {len(data)} '
                           f'({whole} whole frames)')
     return C3dLayout(PROCESSORS[proc], points, analog, first, last, frames, scale < 0,
-                     data_offset, frame_bytes, rate, params)
+                     data_offset, frame_bytes, rate, params, offsets)
