@@ -95,7 +95,7 @@ def check_session(session: Session, where: str | Path,
         if (steps <= 0).any():
             k = int(np.flatnonzero(steps <= 0)[0])
             raise FormatError(f'{where}: frame times must increase: frame {k + 1} is at '
-                              f'{t[k + 1]!r} s after {t[k]!r} s')
+                              f'{float(t[k + 1])!r} s after {float(t[k])!r} s')
         ratio = float(np.median(steps)) * rate
         if not 1 / params.step_rate_ratio_max <= ratio <= params.step_rate_ratio_max:
             raise FormatError(f'{where}: the typical frame step {np.median(steps):.6g} s does '
