@@ -34,13 +34,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 class Drained:
     """Done once the player (last node) has played everything, the recorder (first node) holds
-    every message it played, and nothing has been recorded for QUIET_S: the estimator and
-    monitor have answered the last frame. Stopping at the player's end instead drops what a
+    every message it played, and nothing but the periodic topics has been recorded for QUIET_S:
+    the estimator and monitor have answered the last frame. Stopping at the player's end instead drops what a
     loaded machine still has queued."""
 
     QUIET_S = 1.0
 
-    def __init__(self) -> None:
+    def __init__(self, periodic: tuple[str, ...]) -> None:
+        self.periodic = periodic  # topics published on timers (/diagnostics): never quiet
         self._last: tuple[int, float] | None = None
 
     def __call__(self, nodes) -> bool:
@@ -52,7 +53,8 @@ class Drained:
         if any(recorder.counts.get(t, 0) < n for t, n in player.played_by_topic.items()):
             self._last = None
             return False
-        total, now = sum(recorder.counts.values()), time.monotonic()
+        total = sum(n for t, n in recorder.counts.items() if t not in self.periodic)
+        now = time.monotonic()
         if self._last is None or self._last[0] != total:
             self._last = (total, now)
             return False
@@ -104,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
                         'use_sim_time': not args.wall_clock}),
             (Estimator, {}), (WobbleMonitor, monitor),
             (Player, {'bag': str(bag), 'rate': args.rate, 'only_topics': inputs}),
-        ], topics, done=Drained(), timeout_s=3600.0, progress=lambda t: log(f'  {t:4.0f} s'))
+        ], topics, done=Drained((topics['diagnostics'],)), timeout_s=3600.0, progress=lambda t: log(f'  {t:4.0f} s'))
     finally:
         context.try_shutdown()
     obs = result.observer

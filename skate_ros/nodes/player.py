@@ -7,10 +7,10 @@ import time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 
 from ..formats import BagReader
-from . import convert
 from .node_params import declare_from_config
 from .recorder import message_class
 
@@ -34,7 +34,7 @@ class Player(Node):
                                          else DurabilityPolicy.VOLATILE))
             self.publishers_by_topic[name] = self.create_publisher(
                 message_class(info.msg_type), name, qos)
-        self.pub_clock = self.create_publisher(Clock, p['topics']['clock'], 10)
+        self.pub_clock = self.create_publisher(Clock, p['topics']['clock'], int(p['queue_depth']))
         self.played = 0
         self.played_by_topic: dict[str, int] = {}
         self.done = threading.Event()
@@ -45,8 +45,11 @@ class Player(Node):
     def _all_matched(self) -> bool:
         """Someone subscribes, and every subscription the graph knows of on each topic is
         matched: a message published before a subscriber matched would be lost to it."""
-        matched = [pub.get_subscription_count() for pub in self.publishers_by_topic.values()]
-        known = [self.count_subscribers(name) for name in self.publishers_by_topic]
+        pubs = dict(self.publishers_by_topic)
+        if self.p['publish_clock']:  # a node on sim time must see /clock from the first message
+            pubs[self.p['topics']['clock']] = self.pub_clock
+        matched = [pub.get_subscription_count() for pub in pubs.values()]
+        known = [self.count_subscribers(name) for name in pubs]
         return any(matched) and all(m >= k for m, k in zip(matched, known))
 
     def _wait_for_subscribers(self) -> None:
@@ -80,7 +83,8 @@ class Player(Node):
                     time.sleep(wait)
             if self.p['publish_clock'] and (last_clock is None
                                             or msg.log_time_ns - last_clock >= clock_period_ns):
-                self.pub_clock.publish(Clock(clock=convert.to_time(msg.log_time_ns * 1e-9)))
+                sec, nsec = divmod(msg.log_time_ns, 1_000_000_000)  # exact: no float seconds
+                self.pub_clock.publish(Clock(clock=Time(sec=sec, nanosec=nsec)))
                 last_clock = msg.log_time_ns
             self.publishers_by_topic[msg.topic].publish(msg.data)
             self.played += 1

@@ -2,8 +2,8 @@
 
 It subscribes with ``raw=True`` and writes the serialized bytes it received (re-serialising can
 add bytes that strict CDR readers reject), with publish_time = the publisher's source time and
-log_time = receive time, or, with ``use_sim_time``, the ROS clock (/clock) at receipt, so that
-a replayed bag is logged at its original time. A topic's channel is stored at its first message
+log_time = receive time, or, with ``use_sim_time``, the /clock value in force when the message
+was received (by DDS receive stamps), so that a replayed bag is logged at its original time. A topic's channel is stored at its first message
 with the QoS its publishers offer (``offered_qos_profiles``, as rosbag2 stores them).
 
 The writer hands every chunk to the OS; every ``metadata_period_s`` the open chunk is closed and
@@ -14,6 +14,7 @@ leaves the node and the graph running.
 """
 from __future__ import annotations
 
+import bisect
 import importlib
 import threading
 import time
@@ -25,6 +26,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rosgraph_msgs.msg import Clock
 
 from skate_ros.core.errors import SkateError
 from ..formats import BagWriter, qos_profile_yaml
@@ -36,6 +38,7 @@ OK, ERROR = 0, 2
 # rmw's "infinite" duration as rosbag2 writes it in QoS YAML
 _INFINITE = {'sec': 9223372036, 'nsec': 854775807}
 _INFINITE_NS = 2**63 - 1
+CLOCK_POINTS = 4096  # /clock points kept to date messages by (40 s at the 10 ms clock period)
 
 
 def message_class(msg_type: str):
@@ -83,8 +86,16 @@ class Recorder(Node):
         self.counts: dict[str, int] = {}
         self.dropped = 0          # messages not written after a write error
         self.error: str | None = None
-        self._pending: list[tuple[str, bytes, int]] = []  # sim time: held until /clock starts
+        self._pending: list[tuple] = []  # sim time: held until the first /clock
         self.pub_diag = self.create_publisher(DiagnosticArray, p['topics']['diagnostics'], 10)
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._clock_receive: list[int] = []  # /clock points: DDS receive time -> clock value
+        self._clock_sim: list[int] = []
+        if self.sim_time:
+            # as deep as the data subscriptions: a busy executor must not drop clock points
+            self.create_subscription(Clock, p['topics']['clock'], self._on_clock,
+                                     QoSProfile(depth=int(p['queue_depth']),
+                                                reliability=ReliabilityPolicy.RELIABLE))
         for key, topic in p['topics'].items():  # the graph's own topics: no discovery needed
             if key != 'clock':
                 self.subscribe(topic, convert.TOPIC_TYPES[key])
@@ -129,11 +140,27 @@ class Recorder(Node):
         self.create_subscription(cls, topic, on_message, qos, raw=True)
         self.subscribed[topic] = msg_type
 
+    def _on_clock(self, msg: Clock, info) -> None:
+        receive = int(info.get('received_timestamp') or time.time_ns())
+        sim = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        with self._lock:
+            if self._clock_receive and receive < self._clock_receive[-1]:
+                return  # out of order: the points must stay sorted by receive time
+            self._clock_receive.append(receive)
+            self._clock_sim.append(sim)
+            if len(self._clock_receive) > 2 * CLOCK_POINTS:
+                del self._clock_receive[:CLOCK_POINTS], self._clock_sim[:CLOCK_POINTS]
+
     def _log_time(self, receive_ns: int) -> int | None:
-        if not self.get_parameter('use_sim_time').value:
+        """Receive time; on sim time the /clock value in force when the message was received
+        (both DDS receive stamps, so a busy executor does not shift it); None before the first
+        /clock."""
+        if not self.sim_time:
             return receive_ns
-        now = self.get_clock().now().nanoseconds
-        return now if now > 0 else None  # no /clock yet
+        if not self._clock_sim:
+            return None
+        i = bisect.bisect_right(self._clock_receive, receive_ns) - 1
+        return self._clock_sim[max(i, 0)]  # before the first /clock (latched): its first value
 
     def _write(self, topic: str, data: bytes, receive_ns: int, source_ns: int) -> None:
         with self._lock:  # close() takes the same lock: nothing is written after it
@@ -143,10 +170,11 @@ class Recorder(Node):
                 return
             log_ns = self._log_time(receive_ns)
             if log_ns is None:
-                self._pending.append((topic, bytes(data), source_ns))
+                self._pending.append((topic, bytes(data), receive_ns, source_ns))
                 return
-            for held_topic, held, held_source in self._pending:  # logged when /clock started
-                if self._guarded(self.writer.write, held_topic, held, log_ns, held_source):
+            for held_topic, held, held_receive, held_source in self._pending:
+                if self._guarded(self.writer.write, held_topic, held,
+                                 self._log_time(held_receive), held_source):
                     self.counts[held_topic] += 1
             self._pending.clear()
             if self._guarded(self.writer.write, topic, data, log_ns, source_ns):

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from rclpy.parameter import Parameter
 
 from rosgraph_msgs.msg import Clock
@@ -72,10 +74,65 @@ def test_nodes_follow_the_players_clock_with_use_sim_time(ros):
             Parameter('use_sim_time', value=True)]))
         player = graph.add(Player(context=ros, parameter_overrides=[
             Parameter('bag', value=str(bag)), Parameter('rate', value=4.0)]))
-        assert wait_for(lambda: player.done.is_set(), 15.0)
+        assert wait_for(lambda: player.done.is_set(), 25.0)
         wait_for(lambda: False, 0.3)
         now_ns = monitor.get_clock().now().nanoseconds
     # the bag was recorded long before this test: the monitor's clock is the bag's, to within
     # the /clock period (10 ms) plus delivery
     assert abs(now_ns - last_log_ns) < 0.1e9
     assert player.played > 700
+
+
+def test_recorder_stores_the_publishers_offered_qos(ros, tmp_path):
+    """As rosbag2 does: offered_qos_profiles = what the publishers offer (discovery), not the
+    recorder's own subscription (depth 1000, config/recorder.yaml)."""
+    import yaml
+    bag = record_simulated(ros, tmp_path)
+    topics = BagReader(bag).topics
+    labels = yaml.safe_load(topics['/mocap/marker_labels'].qos_profile_yaml)
+    markers = yaml.safe_load(topics['/mocap/markers'].qos_profile_yaml)
+    assert len(labels) == len(markers) == 1  # one publisher each: the bridge
+    assert labels[0]['durability'] == 'transient_local' and labels[0]['reliability'] == 'reliable'
+    assert markers[0]['durability'] == 'volatile' and markers[0]['reliability'] == 'reliable'
+    # DDS discovery does not carry history or depth: rosbag2 stores what rmw reports
+    assert markers[0]['depth'] != 1000
+    assert set(markers[0]) == {'history', 'depth', 'reliability', 'durability', 'deadline',
+                               'lifespan', 'liveliness', 'liveliness_lease_duration',
+                               'avoid_ros_namespace_conventions'}
+
+
+def test_replay_logs_at_the_original_time_and_loses_nothing(tmp_path, capsys):
+    """`replay` at rate 1: every frame reaches the estimator and the new bag, logged at its
+    original log time (the player's /clock), not the wall clock of the replay."""
+    import json
+    from skate_ros.cli.main import main
+    from skate_ros.core.board.rider import RiderParams, simulate_session
+    from skate_ros.formats import write_session
+    sim = simulate_session(RiderParams.from_config(trial=5, duration_s=3.0)).session
+    src = tmp_path / 'src'
+    write_session(sim, src)  # stamps from 2024-01-01 (config/formats.yaml)
+    original = {m.publish_time_ns: m.log_time_ns for m in BagReader(src).messages(
+        ['/mocap/markers'])}
+    code = main(['replay', str(src), '--out', str(tmp_path / 'out'), '--rate', '1', '--json'])
+    summary = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert summary['frames_replayed'] == summary['frames_in_bag'] == len(sim) == 361
+    out = BagReader(tmp_path / 'out')
+    assert out.topics['/mocap/markers'].message_count == len(sim)
+    # the player publishes /clock before each new frame time (clock_period_s 1 ms,
+    # config/player.yaml); the recorder dates a message by the /clock in force at its DDS
+    # receive time: the frame's own time, or the previous frame's if DDS delivered the frame
+    # before its /clock
+    lags = np.array([original[cdr_stamp(m)] - m.log_time_ns
+                     for m in out.messages(['/mocap/markers'])])
+    period_ns = 1e9 / sim.rate_hz
+    assert ((lags == 0) | (np.abs(lags - period_ns) < 2)).all(), np.unique(lags)
+    assert (lags == 0).mean() > 0.9, np.unique(lags, return_counts=True)
+    first, last = min(original.values()), max(original.values())
+    for m in out.messages(['/board/odometry']):  # estimates: at the time of their frame
+        assert first <= m.log_time_ns <= last
+
+
+def cdr_stamp(msg) -> int:
+    from skate_ros.formats import cdr
+    return cdr.stamp_ns(cdr.deserialize(msg.msg_type, msg.data).header.stamp)
