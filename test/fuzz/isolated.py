@@ -30,7 +30,9 @@ def config_with(tmp: Path, c3d_timeout_s: float) -> Path:
     if not out.exists():
         shutil.copytree(REPO / 'config', out)
     doc = yaml.safe_load((out / 'formats.yaml').read_text())
-    doc['/**']['ros__parameters']['c3d']['read_timeout_s'] = float(c3d_timeout_s)
+    c3d = doc['/**']['ros__parameters']['c3d']
+    if 'read_timeout_s' in c3d:
+        c3d['read_timeout_s'] = float(c3d_timeout_s)
     (out / 'formats.yaml').write_text(yaml.safe_dump(doc))
     return out
 
@@ -40,7 +42,9 @@ class IsolatedReader:
 
     def __init__(self, limit_s: float, config_dir: Path | None = None):
         self.limit_s = limit_s
-        self.env = dict(os.environ)
+        # this tree's skate_ros, whatever the environment has installed
+        self.env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+            [str(REPO)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
         if config_dir is not None:
             self.env['SKATE_ROS_CONFIG_DIR'] = str(config_dir)
         self.proc: subprocess.Popen | None = None

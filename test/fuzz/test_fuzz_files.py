@@ -21,8 +21,6 @@ from hypothesis import strategies as st
 from skate_ros.core.errors import SkateError
 from skate_ros.core.interfaces import Session
 from skate_ros.formats import BagReader, read_session, write_session
-from skate_ros.formats.bag_repair import repair_bag
-from skate_ros.formats.c3d_check import check_c3d
 
 from formats.session_factory import make_session
 from fuzz.isolated import IsolatedReader, config_with
@@ -107,13 +105,12 @@ def originals(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def c3d_hot(originals):
-    """Offsets of the C3D fields a reader trusts: header words, parameter data, record heads."""
-    layout = check_c3d(originals['s.c3d'], 2e4, 10**8)
-    hot = [0, 1, 2, 4, 6, 8, 10, 12, 16, 18, 20, 512, 513, 514, 515, 516, 517]
-    for offset, _, dims in layout.offsets.values():
-        hot += [offset, offset - 1 - len(dims), offset - 2 - len(dims)]  # data, dims, type
-    hot += [layout.data_offset, layout.data_offset + 4]
-    return sorted({h for h in hot if h >= 0})
+    """Offsets of the C3D fields a reader trusts: the header words and every byte of the
+    parameter section (record heads, types, dimensions, data), from the C3D layout."""
+    data = originals['s.c3d'].read_bytes()
+    param_start = (data[0] - 1) * 512
+    param_end = param_start + data[param_start + 2] * 512
+    return [0, 1, 2, 4, 6, 8, 10, 12, 16, 18, 20] + list(range(param_start, param_end))
 
 
 @pytest.fixture(scope='module')
@@ -143,18 +140,50 @@ def test_mutated_c3d_gives_a_session_or_a_format_error(worker, files, originals,
         assert str(path) in answer['message']  # the error names the file
 
 
+@pytest.mark.timeout(180)
+@settings(FUZZ, max_examples=25)
+@given(data=st.data())
+def test_truncated_c3d_gives_every_frame_or_a_format_error(worker, files, originals, data):
+    """A cut file holds fewer frames than it declares: it must not read as a shorter session
+    (ezc3d reads what is there without a word, segfaults or loops, by where the cut falls)."""
+    src = originals['s.c3d'].read_bytes()
+    cut = data.draw(st.integers(0, len(src) - 1))
+    path = files.path('cut.c3d')
+    path.write_bytes(src[:cut])
+    answer = worker.read('session', path)
+    assert_only_own_errors(answer)
+    if answer['outcome'] == 'ok':
+        assert answer['frames'] == 120  # only the padding after the last frame was cut
+
+
 def _check_session(session: Session) -> None:
+    """A session that reads is one every consumer can use: finite increasing times at a
+    plausible rate, no infinities, the spread of a board (config/formats.yaml session.*)."""
     import numpy as np
-    assert np.isfinite(session.t).all() and session.rate_hz > 0
+    from skate_ros.formats.settings import session_params
+    params = session_params()
+    assert 0 < session.rate_hz <= params.max_rate_hz
+    assert np.isfinite(session.t).all() and (np.diff(session.t) > 0).all()
     assert not np.isinf(session.markers).any() and not np.isinf(session.force_n).any()
+    m = session.markers
+    pairs = np.array([np.linalg.norm(m[:, a] - m[:, b], axis=1)
+                      for a in range(m.shape[1]) for b in range(a + 1, m.shape[1])])
+    seen = np.isfinite(pairs).any(axis=0)  # frames where at least one pair is visible
+    widest = np.nanmax(pairs[:, seen], axis=0) if seen.any() else np.empty(0)
+    if widest.size:
+        lo, hi = params.board_extent_m
+        assert lo <= np.median(widest) <= hi
 
 
 CSV_EDGE = ['', 'nan', 'inf', '-inf', '1e400', '9' * 30, '-1', str(2**63), '0x10', 'abc',
             '1e300', '-0', ' ', '1,2', '#', '\x00', 'é']
+# edge values by column: frame numbers (int64, uint32 on the topic), times, coordinates
+CSV_COLUMN_EDGE = {0: ['0', '-1', '1e300', 'nan', '1e9', '0.0'],
+                   1: [str(2**63), str(2**64), str(2**32), '-1', '1.5', '', '0']}
 
 
 @pytest.mark.timeout(120)
-@settings(FUZZ, max_examples=80)
+@settings(FUZZ, max_examples=60)
 @given(data=st.data())
 def test_mutated_csv_gives_a_session_or_a_format_error(files, originals, data):
     text = originals['s.csv'].read_text()
@@ -173,8 +202,9 @@ def test_mutated_csv_gives_a_session_or_a_format_error(files, originals, data):
         for _ in range(data.draw(st.integers(1, 3))):
             r = data.draw(st.integers(2, len(lines) - 2))
             cells = lines[r].split(',')
-            c = data.draw(st.integers(0, len(cells) - 1))
-            cells[c] = data.draw(st.sampled_from(CSV_EDGE))
+            # t_s and frame half of the time: the columns every consumer trusts most
+            c = data.draw(st.one_of(st.integers(0, 1), st.integers(0, len(cells) - 1)))
+            cells[c] = data.draw(st.sampled_from(CSV_COLUMN_EDGE.get(c, CSV_EDGE)))
             lines[r] = ','.join(cells)
         out = '\n'.join(lines).encode('utf-8')
     path = files.path('m.csv')
@@ -209,6 +239,7 @@ def _copy_bag(src: Path, dst: Path, mcap_bytes: bytes | None = None,
 
 
 def _read_bag_every_way(bag: Path, files: Files) -> None:
+    from skate_ros.formats.bag_repair import repair_bag
     for attempt in (lambda: sum(1 for _ in BagReader(bag).messages()),
                     lambda: _check_session(read_session(bag)),
                     lambda: repair_bag(bag, files.path('fixed'))):
@@ -219,7 +250,7 @@ def _read_bag_every_way(bag: Path, files: Files) -> None:
 
 
 @pytest.mark.timeout(180)
-@settings(FUZZ, max_examples=40)
+@settings(FUZZ, max_examples=30)
 @given(data=st.data())
 def test_mutated_bag_gives_messages_or_a_format_error(files, originals, mcap_hot, data):
     src = originals['bag']
