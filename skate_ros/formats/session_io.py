@@ -68,8 +68,8 @@ def check_session(session: Session, where: str | Path,
                   params: SessionParams | None = None) -> None:
     """Refuse a session no consumer can use: every reader's result passes through here.
 
-    Checks (bounds in ``config/formats.yaml`` ``session.*``): a capture rate; finite, strictly increasing times of a plausible duration whose typical step matches
-    the rate; frame numbers that fit the markers topic's uint32; positions and force finite or
+    Checks (bounds in ``config/formats.yaml`` ``session.*``): a capture rate; finite times of a plausible duration whose typical step matches the rate (rows out
+    of order or repeated are left to the consumers); frame numbers that fit the markers topic's uint32; positions and force finite or
     NaN (missing) and of physical size; and the markers' spread that of a board (catches
     millimetres declared as metres and the like).
 
@@ -91,15 +91,15 @@ def check_session(session: Session, where: str | Path,
         raise FormatError(f'{where}: frame times {t[0]:g} .. {t[-1]:g} s span more than '
                           f'{params.max_duration_s:g} s (session.max_duration_s)')
     if n > 1:
-        steps = np.diff(t)
-        if (steps <= 0).any():
-            k = int(np.flatnonzero(steps <= 0)[0])
-            raise FormatError(f'{where}: frame times must increase: frame {k + 1} is at '
-                              f'{float(t[k + 1])!r} s after {float(t[k])!r} s')
-        ratio = float(np.median(steps)) * rate
-        if not 1 / params.step_rate_ratio_max <= ratio <= params.step_rate_ratio_max:
-            raise FormatError(f'{where}: the typical frame step {np.median(steps):.6g} s does '
-                              f'not match the rate {rate:g} Hz (period {1 / rate:.6g} s)')
+        # Rows out of order or repeated are left to the consumers (the bridge's frame gate
+        # counts them); times that do not advance at the rate are no capture at all.
+        step = float(np.median(np.diff(t)))
+        if step <= 0:
+            raise FormatError(f'{where}: frame times do not advance (median step {step:g} s '
+                              f'over {n} frames)')
+        if not 1 / params.step_rate_ratio_max <= step * rate <= params.step_rate_ratio_max:
+            raise FormatError(f'{where}: the typical frame step {step:.6g} s does not match '
+                              f'the rate {rate:g} Hz (period {1 / rate:.6g} s)')
     fn = session.frame_numbers
     if fn.min() < 0 or fn.max() > _FRAME_NUMBER_MAX:
         raise FormatError(f'{where}: frame numbers {fn.min()} .. {fn.max()} do not fit the '

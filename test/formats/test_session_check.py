@@ -36,7 +36,7 @@ def _rows(n=5, t=None, frames=None, spacing=0.6):
     (_rows(frames=[1, 2, 3, 4, 2**63]), r's\.csv:7: frame 9223372036854775808 is outside'),
     (_rows(frames=[1, 2, 3, 4, 2**40]), r'frame numbers 1 \.\. 1099511627776 do not fit'),
     (_rows(frames=[-5, 2, 3, 4, 5]), r'frame -5 is outside|frame numbers -5'),
-    (_rows(t=np.zeros(5)), r'frame times must increase: frame 1 is at 0\.0 s after 0\.0 s'),
+    (_rows(t=np.zeros(5)), r'frame times do not advance \(median step 0 s over 5 frames\)'),
     (_rows(t=np.array([0, 1, 2, 3, 1e300])), r'span more than'),
     (_rows(t=np.arange(5) * 8.333), r'typical frame step 8\.333 s does not match the rate 120'),
     (_rows(spacing=600.0), r'the markers span 600 m .* in m\): are the units right\?'),
@@ -93,7 +93,7 @@ def test_analysis_of_a_1e9_hz_session_is_an_error_not_a_crash(tmp_path):
 def test_identification_of_constant_times_is_an_error_not_a_traceback(tmp_path):
     path = _csv(tmp_path, _rows(n=400, t=np.full(400, 5.0)))
     result = _cli('analyze', str(path))
-    assert result.returncode == 2 and 'frame times must increase' in result.stderr, \
+    assert result.returncode == 2 and 'frame times do not advance' in result.stderr, \
         result.stderr[-2000:]
     assert 'Traceback' not in result.stderr
 
