@@ -26,5 +26,6 @@ def run(args: argparse.Namespace) -> int:
         for name, t in sorted(info['topics'].items()):
             print(f"  {name:28s} {t['type']:36s} {t['count']:7d}")
         if reader.damage:
-            print(f'DAMAGED: {reader.damage} (everything before it is readable)')
+            print(f'DAMAGED: {reader.damage} (everything before it is readable; '
+                  f'`skate-ros bag-repair {args.bag}` writes a complete copy)')
     return 1 if reader.damage else 0
