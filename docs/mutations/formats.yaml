@@ -25,7 +25,7 @@
   why: a corrupt chunk is skipped and the chunks after it are kept
   test: test/formats/test_bag_repair.py::test_a_corrupt_chunk_is_skipped_and_the_rest_kept
 - file: skate_ros/nodes/recorder.py
-  find: "offered or fallback_qos)"
-  replace: "fallback_qos)"
+  find: "                                     offered or fallback_qos):"
+  replace: "                                     fallback_qos):"
   why: offered_qos_profiles must be the publishers' QoS, as rosbag2 stores it
   test: test/nodes/test_record_replay.py::test_recorder_stores_the_publishers_offered_qos

@@ -134,7 +134,9 @@ class Recorder(Node):
             if topic not in self.writer.topics and not self.writer.closed:
                 # the first message: its publishers are discovered, store what they offer
                 offered = offered_qos_yaml(self.get_publishers_info_by_topic(topic))
-                self._guarded(self.writer.add_topic, topic, msg_type, offered or fallback_qos)
+                if not self._guarded(self.writer.add_topic, topic, msg_type,
+                                     offered or fallback_qos):
+                    return
             self._write(topic, data, int(receive), int(source))
 
         self.create_subscription(cls, topic, on_message, qos, raw=True)
