@@ -2,8 +2,8 @@
 
 The player republishes the bag's mocap topics (markers, labels, F_N) with /clock; the estimator
 and monitor run as live; the recorder writes everything to a new bag, logged on the player's
-/clock (the original log times, to within the clock period) unless ``--wall-clock``. If ``<bag>.truth.json``
-lies beside the bag (simulated sessions), the estimates are compared with it.
+/clock (the original log times) unless ``--wall-clock``. If ``<bag>.truth.json`` lies beside
+the bag (simulated sessions), the estimates are compared with it.
 """
 from __future__ import annotations
 
@@ -35,8 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 class Drained:
     """Done once the player (last node) has played everything, the recorder (first node) holds
     every message it played, and nothing but the periodic topics has been recorded for QUIET_S:
-    the estimator and monitor have answered the last frame. Stopping at the player's end instead drops what a
-    loaded machine still has queued."""
+    the estimator and monitor have answered the last frame. Stopping at the player's end
+    instead drops what a loaded machine still has queued."""
 
     QUIET_S = 1.0
 
@@ -106,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
                         'use_sim_time': not args.wall_clock}),
             (Estimator, {}), (WobbleMonitor, monitor),
             (Player, {'bag': str(bag), 'rate': args.rate, 'only_topics': inputs}),
-        ], topics, done=Drained((topics['diagnostics'],)), timeout_s=3600.0, progress=lambda t: log(f'  {t:4.0f} s'))
+        ], topics, done=Drained((topics['diagnostics'],)), timeout_s=3600.0,
+            progress=lambda t: log(f'  {t:4.0f} s'))
     finally:
         context.try_shutdown()
     obs = result.observer

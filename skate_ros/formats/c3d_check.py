@@ -182,7 +182,8 @@ def _value(b: _Bytes, pos: int, dtype: int, dims: tuple, name: str) -> Any:
     return b.floats(pos, count, f'data of parameter {name}')
 
 
-def _scalar(params: dict, group: str, name: str, path: Path, required: bool = True) -> float | None:
+def _scalar(params: dict, group: str, name: str, path: Path,
+            required: bool = True) -> float | None:
     value = params.get(group, {}).get(name)
     if value is None:
         if required:

@@ -68,10 +68,11 @@ def check_session(session: Session, where: str | Path,
                   params: SessionParams | None = None) -> None:
     """Refuse a session no consumer can use: every reader's result passes through here.
 
-    Checks (bounds in ``config/formats.yaml`` ``session.*``): a capture rate; finite times of a plausible duration whose typical step matches the rate (rows out
-    of order or repeated are left to the consumers); frame numbers that fit the markers topic's uint32; positions and force finite or
-    NaN (missing) and of physical size; and the markers' spread that of a board (catches
-    millimetres declared as metres and the like).
+    Checks (bounds in ``config/formats.yaml`` ``session.*``): a capture rate; finite times of a
+    plausible duration whose typical step matches the rate (rows out of order or repeated are
+    left to the consumers); frame numbers that fit the markers topic's uint32; positions and
+    force finite or NaN (missing) and of physical size; and the markers' spread that of a
+    board (catches millimetres declared as metres and the like).
 
     Raises:
         FormatError: naming ``where`` and the first thing that is wrong.

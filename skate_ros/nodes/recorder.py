@@ -3,8 +3,9 @@
 It subscribes with ``raw=True`` and writes the serialized bytes it received (re-serialising can
 add bytes that strict CDR readers reject), with publish_time = the publisher's source time and
 log_time = receive time, or, with ``use_sim_time``, the /clock value in force when the message
-was received (by DDS receive stamps), so that a replayed bag is logged at its original time. A topic's channel is stored at its first message
-with the QoS its publishers offer (``offered_qos_profiles``, as rosbag2 stores them).
+was received (by DDS receive stamps), so that a replayed bag is logged at its original time.
+A topic's channel is stored at its first message with the QoS its publishers offer
+(``offered_qos_profiles``, as rosbag2 stores them).
 
 The writer hands every chunk to the OS; every ``metadata_period_s`` the open chunk is closed and
 metadata.yaml rewritten with the counts on disk, so a crash loses at most that period and the
