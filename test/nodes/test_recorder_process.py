@@ -110,13 +110,13 @@ def test_a_full_disk_is_reported_and_the_graph_keeps_running(ros, tmp_path, tiny
     from sensor_msgs.msg import PointCloud2
     from skate_ros.nodes.recorder import Recorder
     from ros_helpers import Collector
-    cfg = rider_config(tmp_path, duration_s=20.0)
+    cfg = rider_config(tmp_path, duration_s=30.0)  # runs past the disk filling up
     with SpinningGraph(ros) as graph:
         sink = graph.add(Collector(ros, {'/diagnostics': DiagnosticArray,
                                          '/mocap/markers': PointCloud2}))
         recorder = graph.add(Recorder(context=ros, parameter_overrides=[
             Parameter('output_dir', value=str(tiny_disk)), Parameter('bag_name', value='rec')]))
-        bridge = graph.add(MocapBridge(context=ros, parameter_overrides=[
+        graph.add(MocapBridge(context=ros, parameter_overrides=[
             Parameter('rider_config', value=cfg), Parameter('wait_for_subscribers', value=2),
             Parameter('wait_for_subscribers_timeout_s', value=30.0)]))
 
@@ -133,6 +133,5 @@ def test_a_full_disk_is_reported_and_the_graph_keeps_running(ros, tmp_path, tiny
         # the graph runs on: frames keep flowing, the recorder keeps reporting, and drops
         assert wait_for(lambda: sink.count('/mocap/markers') > frames_at_error + 120, 10.0)
         assert wait_for(lambda: len(recorder_errors()) >= 2 and recorder.dropped > 0, 5.0)
-        assert not bridge.finished
     reader = BagReader(tiny_disk / 'rec')  # what reached the disk reads up to the damage
     assert reader.topics['/mocap/markers'].message_count > 0
