@@ -23,6 +23,7 @@ COMMANDS = {
     'natnet-server': 'natnet_server',
     'qtm-server': 'qtm_server',
     'bag-info': 'bag_info',
+    'bag-repair': 'bag_repair',
     'mujoco-session': 'mujoco_session',
     'top': 'top',
 }
