@@ -57,6 +57,15 @@
       reorder_tolerance_s: 0.5             # an older frame within this is dropped; beyond, restart
       max_step_s: 0.05                     # coasting is integrated in steps no longer than this
       fit_window_s: 2.0                    # fit_valid once this long since the (re)start
+      # Coasting without usable markers: the model alone carries the state (speed, heading)
+      # for at most max_coast_s, and only while the centre's position sigma stays below
+      # max_coast_position_sigma_m; then "no fix": no estimates until two complete frames.
+      max_coast_s: 1.0
+      max_coast_position_sigma_m: 0.05     # 100 marker sigmas; see docs/ESTIMATION.md
+      # Input plausibility: a coordinate or an F_N beyond these is a corrupt sample, not a
+      # measurement (a mocap volume is tens of metres; a rider's push is hundreds of N).
+      max_coordinate_m: 1000.0
+      max_force_n: 10000.0
     window_fit:
       # Sliding-window fit of alpha_1, alpha_2, F_N with one shared frequency over the last
       # online.fit_window_s (core/estimation/window_fit.py); it supplies the Table 1 row once valid.

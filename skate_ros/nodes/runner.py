@@ -1,32 +1,129 @@
-"""Running nodes: as separate processes (console scripts) or several in one process."""
+"""Running nodes: as separate processes (console scripts) or several in one process.
+
+The executor is rclpy's EventsExecutor by default (``config/executor.yaml``: ``executor``;
+``single_threaded`` falls back to the SingleThreadedExecutor). A process may also pin itself to
+CPUs and ask for a real-time priority (``cpu_affinity``, ``fifo_priority``), e.g.
+``--ros-args -p cpu_affinity:=[1] -p fifo_priority:=10``.
+"""
 from __future__ import annotations
 
+import faulthandler
+import os
 import sys
 import threading
 
 import rclpy
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
 
-from skate_ros.core.errors import SkateError
+from skate_ros.core.errors import ParameterError, SkateError
+from skate_ros.core.params import load_ros_parameters
+
+EXECUTOR_CONFIG = 'executor.yaml'
+EXECUTORS = ('events', 'single_threaded')
 
 
-def make_executor(context=None):
-    """A SingleThreadedExecutor: under the GIL, more threads only add the MultiThreaded
-    executor's overhead per callback. (rclpy 9's experimental EventsExecutor hung here.)"""
-    return SingleThreadedExecutor(context=context)
+def executor_defaults(node_name: str | None = None) -> dict:
+    """``config/executor.yaml`` for a node: executor, cpu_affinity, fifo_priority (the
+    section ``/**``, then the node's own section on top)."""
+    values = dict(load_ros_parameters(EXECUTOR_CONFIG, '/**'))
+    try:
+        values.update(load_ros_parameters(EXECUTOR_CONFIG, node_name) if node_name else {})
+    except ParameterError:      # no section of its own
+        pass
+    return values
+
+
+def make_executor(context=None, kind: str | None = None):
+    """The executor named ``kind`` (default: config/executor.yaml).
+
+    Raises:
+        ParameterError: an unknown kind.
+    """
+    kind = kind or executor_defaults()['executor']
+    if kind == 'events':
+        return _events_executor(context)
+    if kind == 'single_threaded':
+        return SingleThreadedExecutor(context=context)
+    raise ParameterError(f'executor must be one of {list(EXECUTORS)}, got {kind!r}')
+
+
+def _events_executor(context):
+    """rclpy's EventsExecutor. Its factory calls ``faulthandler.enable()``, which raises
+    ``io.UnsupportedOperation`` when ``sys.stderr`` has no file descriptor (a captured or
+    redirected stream: pytest, a GUI); then the executor is built as the factory builds it,
+    with the fault handler on the process's own stderr."""
+    from rclpy.experimental import EventsExecutor
+    try:
+        sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):   # io.UnsupportedOperation is an OSError
+        pass
+    else:
+        return EventsExecutor(context=context)
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+    context = context or rclpy.get_default_context()
+    try:
+        faulthandler.enable(file=sys.__stderr__)
+    except (AttributeError, OSError, ValueError):
+        pass
+    executor = rclpy_implementation.EventsExecutor(context)
+    context.on_shutdown(executor.wake)
+    return executor
+
+
+def apply_scheduling(cpus, fifo_priority: int, log=print) -> dict:
+    """Pin this process to ``cpus`` and set SCHED_FIFO at ``fifo_priority`` (0: leave the
+    scheduler alone). What could not be applied is logged, not raised (an unprivileged
+    process may not raise its priority). Returns what is in effect."""
+    cpus = [int(c) for c in cpus]
+    if cpus:
+        try:
+            os.sched_setaffinity(0, cpus)
+        except (OSError, ValueError) as exc:
+            log(f'cpu_affinity {cpus} not applied: {exc}')
+    if fifo_priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(fifo_priority)))
+        except (OSError, ValueError) as exc:
+            log(f'fifo_priority {fifo_priority} not applied ({exc}): normal scheduler')
+    return {'cpus': sorted(os.sched_getaffinity(0)),
+            'fifo': os.sched_getscheduler(0) == os.SCHED_FIFO}
+
+
+def _process_settings(node) -> dict:
+    """The executor parameters of this process, declared on its first node (defaults from
+    config/executor.yaml, overridden by ``--ros-args -p``)."""
+    values = {}
+    for name, default in executor_defaults(node.get_name()).items():
+        if not node.has_parameter(name):
+            if isinstance(default, list) and not default:
+                node.declare_parameter(name, Parameter.Type.INTEGER_ARRAY)
+            else:
+                node.declare_parameter(name, default)
+        try:
+            value = node.get_parameter(name).value
+        except ParameterUninitializedException:   # an empty list nobody has set
+            value = None
+        values[name] = default if value is None else value
+    return values
 
 
 def run_nodes(args, node_classes, until=None) -> None:
     """Init rclpy, spin the nodes until Ctrl-C (or ``until(nodes)`` is true), shut down cleanly."""
     rclpy.init(args=args)
     nodes = []
+    executor = None
     try:
         try:
             nodes = [cls() for cls in node_classes]
+            settings = _process_settings(nodes[0])
+            executor = make_executor(kind=settings['executor'])
         except SkateError as exc:  # a bad parameter or file: say so, no traceback
             print(f'ERROR: {exc}', file=sys.stderr)
             raise SystemExit(2) from None
-        executor = make_executor()
+        log = nodes[0].get_logger()
+        apply_scheduling(settings['cpu_affinity'], settings['fifo_priority'], log.warning)
         for node in nodes:
             executor.add_node(node)
         try:
@@ -36,48 +133,90 @@ def run_nodes(args, node_classes, until=None) -> None:
             pass
     finally:
         for node in nodes:
+            if executor is not None:
+                executor.remove_node(node)
             node.destroy_node()
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         if rclpy.ok():
             rclpy.try_shutdown()
 
 
 class SpinningGraph:
-    """Nodes spun by one executor in a background thread (demo, replay, tests).
+    """Nodes spun in background threads (demo, replay, tests): one executor and thread per
+    executor kind, so a node on the single-threaded executor (the recorder) never delays
+    the others' callbacks.
 
-    Use as a context manager; nodes are destroyed and the thread joined on exit, before the
-    context is shut down (otherwise the process aborts at exit).
+    Use as a context manager; nodes are destroyed and the threads joined on exit, before the
+    context is shut down (otherwise the process aborts at exit). An exception escaping an
+    executor stops its thread and is raised again on exit.
+
+    Args:
+        context: the rclpy context.
+        executor: ``events`` or ``single_threaded`` for every node (default: each node's
+            entry in config/executor.yaml).
     """
 
-    def __init__(self, context=None):
+    def __init__(self, context=None, executor: str | None = None):
         self.context = context
-        self.executor = make_executor(context)
+        self.kind = executor
+        self.executors: dict[str, object] = {}
         self.nodes = []
-        self._thread = None
+        self._threads: list[threading.Thread] = []
         self._stop = threading.Event()
+        self._entered = False
+        self.errors: list[BaseException] = []
+
+    @property
+    def executor(self):
+        """The executor of the graph's main kind (config/executor.yaml's ``/**``)."""
+        return self._executor(self.kind or executor_defaults()['executor'])
+
+    def _executor(self, kind: str):
+        if kind not in self.executors:
+            self.executors[kind] = make_executor(self.context, kind)
+            if self._entered:
+                self._start_thread(self.executors[kind])
+        return self.executors[kind]
 
     def add(self, node):
-        self.nodes.append(node)
-        self.executor.add_node(node)
+        kind = self.kind or executor_defaults(node.get_name())['executor']
+        self.nodes.append((node, kind))
+        self._executor(kind).add_node(node)
         return node
 
     def __enter__(self):
-        self._thread = threading.Thread(target=self._spin, name='graph', daemon=True)
-        self._thread.start()
+        for executor in self.executors.values():
+            self._start_thread(executor)
+        self._entered = True
+        self.executor                         # the main executor spins from the start
         return self
 
-    def _spin(self):
+    def _start_thread(self, executor) -> None:
+        thread = threading.Thread(target=self._spin, args=(executor,), name='graph',
+                                  daemon=True)
+        self._threads.append(thread)
+        thread.start()
+
+    def _spin(self, executor):
         while not self._stop.is_set():
             try:
-                self.executor.spin_once(timeout_sec=0.05)
+                executor.spin_once(timeout_sec=0.05)
             except (ExternalShutdownException, KeyboardInterrupt):
+                break
+            except Exception as exc:          # raised again in __exit__: never a silent stop
+                self.errors.append(exc)
                 break
 
     def __exit__(self, *exc):
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-        for node in reversed(self.nodes):
-            self.executor.remove_node(node)
+        for thread in self._threads:
+            thread.join(timeout=5.0)
+        for node, kind in reversed(self.nodes):
+            self.executors[kind].remove_node(node)
             node.destroy_node()
-        self.executor.shutdown(timeout_sec=1.0)
+        for executor in self.executors.values():
+            executor.shutdown(timeout_sec=1.0)
         self.nodes.clear()
+        if self.errors and exc[0] is None:
+            raise RuntimeError(f'an executor stopped: {self.errors[0]!r}') from self.errors[0]

@@ -40,75 +40,20 @@ sinusoid fit: ``(a1, r1/omega_f)`` is ``A1 (sin th1, cos th1)`` and so on (see s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import predict as kalman_predict
 from filterpy.kalman import update as kalman_update
 
 from skate_ros.core.board.caster import BoardParams
-from skate_ros.core.errors import ParameterError
-from skate_ros.core.params import spec
+from skate_ros.core.estimation.online_params import OnlineParams
 
 N_STATE = 16
 (IX, IY, ITH, IU, IA1, IR1, IA2, IR2, IF, IDF, IT, IDT, IW, IOX, IOY,
  IWD) = range(N_STATE)
 OSCILLATORS = ((IA1, IR1), (IA2, IR2), (IF, IDF), (IT, IDT))
 MAX_ROWS = 7   # 3 markers x 2 axes + force (or the same-phase pseudo-measurement)
-
-
-@dataclass(frozen=True)
-class OnlineParams:
-    """``config/estimator.yaml`` section ``online`` (see the comments there)."""
-
-    marker_roles: tuple = field(metadata=spec('', 'list'))
-    marker_noise_m: float = field(metadata=spec('m', 'positive'))
-    force_noise_n: float = field(metadata=spec('N', 'positive'))
-    toe_marker_offset_m: tuple = field(metadata=spec('m', 'list:finite'))
-    toe_marker_offset_sigma_m: float = field(metadata=spec('m', 'nonnegative'))
-    initial_speed_sigma_mps: float = field(metadata=spec('m/s', 'positive'))
-    initial_frequency_hz: float = field(metadata=spec('Hz', 'positive'))
-    initial_frequency_sigma_hz: float = field(metadata=spec('Hz', 'positive'))
-    initial_frequency_rate_sigma_hz_per_s: float = field(metadata=spec('Hz/s', 'positive'))
-    initial_wheel_angle_sigma_rad: float = field(metadata=spec('rad', 'positive'))
-    initial_force_sigma_n: float = field(metadata=spec('N', 'positive'))
-    initial_torque_sigma_nm: float = field(metadata=spec('N m', 'positive'))
-    q_position_m: float = field(metadata=spec('m/sqrt(s)', 'nonnegative'))
-    q_heading_rad: float = field(metadata=spec('rad/sqrt(s)', 'nonnegative'))
-    q_speed_mps: float = field(metadata=spec('m/s/sqrt(s)', 'nonnegative'))
-    q_wheel_angle_rad: float = field(metadata=spec('rad/sqrt(s)', 'nonnegative'))
-    q_force_n: float = field(metadata=spec('N/sqrt(s)', 'nonnegative'))
-    q_torque_nm: float = field(metadata=spec('N m/sqrt(s)', 'nonnegative'))
-    q_frequency_hz: float = field(metadata=spec('Hz/sqrt(s)', 'nonnegative'))
-    q_frequency_rate_hz_per_s: float = field(metadata=spec('Hz/s/sqrt(s)', 'nonnegative'))
-    frequency_min_hz: float = field(metadata=spec('Hz', 'positive'))
-    frequency_max_hz: float = field(metadata=spec('Hz', 'positive'))
-    frequency_rate_max_hz_per_s: float = field(metadata=spec('Hz/s', 'positive'))
-    nis_time_constant_s: float = field(metadata=spec('s', 'positive'))
-    nis_threshold: float = field(metadata=spec('', 'positive'))
-    nis_max_q_scale: float = field(metadata=spec('', 'positive'))
-    same_phase_sigma: float = field(metadata=spec('', 'positive'))
-    gate_chi2_marker: float = field(metadata=spec('', 'positive'))
-    gate_chi2_force: float = field(metadata=spec('', 'positive'))
-    max_consecutive_rejections: int = field(metadata=spec('', 'int>0'))
-    max_plausible_speed_mps: float = field(metadata=spec('m/s', 'positive'))
-    restart_gap_s: float = field(metadata=spec('s', 'positive'))
-    reorder_tolerance_s: float = field(metadata=spec('s', 'nonnegative'))
-    max_step_s: float = field(metadata=spec('s', 'positive'))
-    fit_window_s: float = field(metadata=spec('s', 'positive'))
-
-    def validate(self, where: str) -> None:
-        if len(self.marker_roles) != 3 or not all(isinstance(r, str) for r in self.marker_roles):
-            raise ParameterError(f'{where}: marker_roles must be 3 labels [board, front, rear], '
-                                 f'got {list(self.marker_roles)}')
-        if len(self.toe_marker_offset_m) != 2:
-            raise ParameterError(f'{where}: toe_marker_offset_m must be [x, y]')
-        if not self.frequency_min_hz < self.initial_frequency_hz < self.frequency_max_hz:
-            raise ParameterError(f'{where}: initial_frequency_hz must lie inside '
-                                 f'(frequency_min_hz, frequency_max_hz)')
-        if self.nis_max_q_scale < 1.0:
-            raise ParameterError(f'{where}: nis_max_q_scale must be >= 1, got '
-                                 f'{self.nis_max_q_scale}')
 
 
 @dataclass
@@ -319,6 +264,15 @@ class BoardEKF:
         x = self.kf.x
         return bool(abs(x[IU]) <= self.p.max_plausible_speed_mps
                     and abs(x[IA1]) < 0.5 * math.pi and abs(x[IA2]) < 0.5 * math.pi)
+
+    def finite(self) -> bool:
+        """No NaN or infinity in the state or its covariance."""
+        return math.isfinite(float(self.kf.x.sum()) + float(self.kf.P.sum()))
+
+    def position_sigma(self) -> float:
+        """1-sigma of the centre's position, m (the root of the trace of its 2x2 block)."""
+        P = self.kf.P
+        return math.sqrt(max(P[IX, IX] + P[IY, IY], 0.0))
 
     def _clamp(self) -> None:
         x = self.kf.x

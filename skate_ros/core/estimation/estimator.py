@@ -1,12 +1,18 @@
-"""The online estimator: one mocap frame in, one :class:`BoardEstimate` out.
+"""The online estimator: one mocap frame in, one :class:`BoardEstimate` (or None) out.
 
-It owns the board EKF (:mod:`skate_ros.core.estimation.ekf`), screens the frame stream (out-of-order,
-duplicate and backwards frames, gaps, occlusions, a missing force channel) and reports the
-Table 1 row from a sliding-window shared-frequency fit (:mod:`skate_ros.core.estimation.window_fit`) once
-that is valid, else from the EKF's oscillators (:mod:`skate_ros.core.estimation.sinefit`; T_A always
-from the EKF). Phases are referred to the
-session's first frame; a stamp that goes back by more than ``reorder_tolerance_s`` starts a new
-session (status 'restarted').
+It screens the frame stream (out-of-order, duplicate and backwards frames, gaps, occlusions,
+implausible coordinates, a missing force channel), runs the board EKF
+(:mod:`skate_ros.core.estimation.ekf`) on every frame, and feeds two sliding-window fits in
+stages: the output-error fit to the raw markers (:mod:`.marker_fit`) and the shared-frequency
+fit of the EKF's wheel angles (:mod:`.window_fit`). The reported Table 1 row comes from the
+most accurate source that is valid (:mod:`.row_arbiter`: markers, window, EKF). Phases are
+referred to the session's first frame (t = 0); a stamp that goes back by more than
+``reorder_tolerance_s`` starts a new session.
+
+Without usable markers the EKF coasts on its model for at most ``max_coast_s``, and only while
+its position sigma stays below ``max_coast_position_sigma_m``; then there is no fix: no
+estimate is returned (``status`` says ``no_fix``) until two complete frames start the filter
+again.
 """
 from __future__ import annotations
 
@@ -17,33 +23,40 @@ from typing import Any
 import numpy as np
 
 from skate_ros.core.board.caster import BoardParams
-from skate_ros.core.estimation.ekf import (IA1, IDT, IF, IOX, IOY, IR1, IW, IWD, N_STATE, BoardEKF, OnlineParams)
+from skate_ros.core.estimation.ekf import (IA1, IA2, IDT, IF, IOX, IOY, IR1, IR2, IT, ITH, IU,
+                                           IW, IWD, IX, IY, N_STATE, BoardEKF)
+from skate_ros.core.estimation.marker_fit import MarkerFit, MarkerFitParams
+from skate_ros.core.estimation.online_params import OnlineParams
+from skate_ros.core.estimation.row_arbiter import choose_row
+from skate_ros.core.estimation.sinefit import row_from_oscillators
+from skate_ros.core.estimation.window_fit import WindowFit, WindowFitParams
 from skate_ros.core.errors import ParameterError
 from skate_ros.core.interfaces import BoardEstimate, MarkerFrame
 from skate_ros.core.params import from_mapping, load_ros_parameters
-from skate_ros.core.estimation.sinefit import canonical_row, row_from_oscillators
-from skate_ros.core.estimation.marker_fit import MarkerFit, MarkerFitParams
-from skate_ros.core.estimation.window_fit import WindowFit, WindowFitParams
 
 ESTIMATOR_CONFIG = 'estimator.yaml'
 FIT_STATES = list(range(IA1, IDT + 1)) + [IW]   # a1 r1 a2 r2 F dF T dT omega_f
 FIT_SLICE = slice(IA1, IW + 1)                   # the same states, contiguous: a view
 assert FIT_STATES == list(range(N_STATE))[FIT_SLICE]
-UNIFORM_PHASE_SIGMA = math.pi / math.sqrt(3.0)
-TWO_PI = 2.0 * math.pi   # sd of a phase uniform on (-pi, pi]
+TWO_PI = 2.0 * math.pi
+UNIFORM_PHASE_SIGMA = math.pi / math.sqrt(3.0)   # sd of a phase uniform on (-pi, pi]
 
 
 class OnlineEstimator:
     """Frame-by-frame estimator of the board state, wheel angles, F_N, T and the Table 1 row.
 
-    The Table 1 row comes from the sliding-window fit (:mod:`skate_ros.core.estimation.window_fit`) once
-    it is valid, from the EKF's oscillators otherwise (diagnostics ``row_source``); T_A is
-    always the EKF's (T is not in the window data).
+    Attributes:
+        status: the last frame's outcome: ``waiting`` (no complete frame yet), ``ok``,
+            ``converging`` (less than ``fit_window_s`` since the start), ``coasting`` (no
+            usable marker this frame), ``restarted``, ``no_fix`` (coasted too long: no
+            estimates until the filter has started again).
+        counts: frames seen, dropped (by reason), restarts, coasted and no-fix frames.
 
     Args:
         params: the ``online`` section of config/estimator.yaml.
         board: board parameters (config/ito_board.yaml by default).
         window: the ``window_fit`` section (default: the package's config/estimator.yaml).
+        marker_fit: the ``marker_fit`` section (default: likewise).
     """
 
     def __init__(self, params: OnlineParams, board: BoardParams | None = None,
@@ -55,11 +68,17 @@ class OnlineEstimator:
         self.ekf = BoardEKF(self.board, params)
         self.window_params = window or WindowFitParams.from_config()
         self.marker_fit_params = marker_fit or MarkerFitParams.from_config()
-        self.window = self._new_window()
-        self.marker_fit = self._new_marker_fit()
+        self.window = WindowFit(self.window_params, params.fit_window_s,
+                                params.frequency_min_hz, params.frequency_max_hz)
+        self.marker_fit = MarkerFit(self.marker_fit_params, self.board, params.fit_window_s,
+                                    params.marker_noise_m, params.force_noise_n,
+                                    params.frequency_min_hz, params.frequency_max_hz,
+                                    fit_offset=params.toe_marker_offset_sigma_m > 0)
         self._defer_fits = False
         self.counts = {'frames': 0, 'dropped_out_of_order': 0, 'dropped_duplicate': 0,
-                       'dropped_invalid': 0, 'restarts': 0, 'coasted': 0, 'rejected': 0}
+                       'dropped_invalid': 0, 'implausible_markers': 0, 'restarts': 0,
+                       'coasted': 0, 'no_fix': 0, 'rejected': 0, 'singular_updates': 0,
+                       'implausible_states': 0}
         self.reset()
 
     @classmethod
@@ -83,17 +102,6 @@ class OnlineEstimator:
         return cls(from_mapping(OnlineParams, {**raw['online'], **overrides},
                                 f'{path}: online'), board, *sections)
 
-    def _new_window(self) -> WindowFit:
-        p = self.params
-        return WindowFit(self.window_params, p.fit_window_s, p.frequency_min_hz,
-                         p.frequency_max_hz)
-
-    def _new_marker_fit(self) -> MarkerFit:
-        p = self.params
-        return MarkerFit(self.marker_fit_params, self.board, p.fit_window_s, p.marker_noise_m,
-                         p.force_noise_n, p.frequency_min_hz, p.frequency_max_hz,
-                         fit_offset=p.toe_marker_offset_sigma_m > 0)
-
     def reset(self) -> None:
         """Forget everything: the next usable frame starts a new session."""
         self.t0: float | None = None          # session's first frame stamp
@@ -110,10 +118,12 @@ class OnlineEstimator:
         self.marker_fit.clear()
         self._win_diag = None                 # (solution, its diagnostics)
         self._markers_now = None              # this frame's (3, 2) markers
+        self.status = 'waiting'
 
     # ---- frame screening ---------------------------------------------------------------------
     def _markers(self, frame: MarkerFrame) -> np.ndarray:
-        """(3, 2) centre, front, rear positions; a row of NaN if absent or not finite."""
+        """(3, 2) centre, front, rear positions; a row of NaN if absent, not finite or
+        farther than ``max_coordinate_m`` from the origin on any axis (counted)."""
         labels = frame.labels
         if labels is not self._labels_seen:            # the role -> row map, once per labels
             self._labels_seen = labels
@@ -123,12 +133,18 @@ class OnlineEstimator:
         if pos.ndim != 2 or pos.shape[1] < 2:
             return np.array([nan2] * 3)
         cols = min(pos.shape[1], 3)
+        limit = self.params.max_coordinate_m
         allrows = pos.tolist()
         out = []
         for i in self._rows:
-            row = allrows[i] if 0 <= i < len(allrows) else None
-            out.append(row[:2] if row is not None and math.isfinite(sum(row[:cols]))
-                       else nan2)
+            row = allrows[i][:cols] if 0 <= i < len(allrows) else None
+            if row is None or not math.isfinite(sum(row)):
+                out.append(nan2)
+            elif max(row) > limit or min(row) < -limit:
+                self.counts['implausible_markers'] += 1
+                out.append(nan2)
+            else:
+                out.append(row[:2])
         return np.array(out)
 
     def _restart(self, stamp: float, new_session: bool) -> None:
@@ -142,16 +158,22 @@ class OnlineEstimator:
         self._restarted = True
         self.counts['restarts'] += 1
 
-    def update(self, frame: MarkerFrame, defer_fits: bool = False) -> BoardEstimate | None:
-        """Fuse one frame. None until two consecutive frames with all three markers.
+    def _lose_fix(self, stamp: float) -> None:
+        """Coasted too long: no estimates until two complete frames start the filter."""
+        self._restart(stamp, new_session=False)
+        self.status = 'no_fix'
 
-        Out-of-order and duplicate frames are dropped (None, counted); a stamp more than
+    def update(self, frame: MarkerFrame, defer_fits: bool = False) -> BoardEstimate | None:
+        """Fuse one frame. None until two consecutive frames with all three markers, for a
+        dropped frame, and while there is no fix.
+
+        Out-of-order and duplicate frames are dropped (counted); a stamp more than
         ``reorder_tolerance_s`` behind the newest restarts the estimator as a new session.
 
         ``defer_fits``: leave this frame's stage of the window and marker fits to
-        :meth:`advance_fits`, so that a live node can publish the EKF's state first (the
-        fits' stage is off the latency path to the warning; the row then adopts a new
-        solution one frame later). Offline (False) the stage runs here, as before.
+        :meth:`advance_fits`, so that a live node publishes the EKF's state first (the fits'
+        stage is off the latency path to the warning; the row adopts a new solution one frame
+        later). With False the stage runs here.
         """
         self._defer_fits = defer_fits
         p = self.params
@@ -173,32 +195,23 @@ class OnlineEstimator:
         markers = self._markers(frame)
         self._markers_now = markers
         force = float(frame.force_n)
-        force = force if math.isfinite(force) else float('nan')
+        force = force if math.isfinite(force) and abs(force) <= p.max_force_n else math.nan
         if math.isfinite(force):
             self.last_force = stamp
-        if self.started_at is not None and self.last_fix is not None \
-                and stamp - self.last_fix > p.restart_gap_s \
-                and np.isfinite(markers).all():
+        complete = bool(np.isfinite(markers).all())
+        if self.started_at is not None and stamp - self.last_fix > p.restart_gap_s \
+                and complete:
             self._restart(stamp, new_session=False)   # a long gap: clean restart, same t = 0
         if self.started_at is None:
-            if not np.isfinite(markers).all():
-                return None                            # cannot place the board yet
-            if self.t0 is None:
-                self.t0 = stamp
-            pending, self._pending = self._pending, (stamp, markers)
-            if pending is None or not 0 < stamp - pending[0] <= p.max_step_s:
-                return None                            # two complete frames give the speed
-            dt = stamp - pending[0]
-            axis = markers[1] - markers[2]
-            heading = axis / max(float(np.hypot(*axis)), 1e-9)
-            # u: the centre's displacement along the heading; sigma from the marker noise
-            speed = float(np.dot(markers[0] - pending[1][0], heading)) / dt
-            speed_sigma = 2.0 * math.sqrt(2.0) * p.marker_noise_m / dt
-            self.ekf.initialise(markers[0], markers[1], markers[2], force, speed, speed_sigma)
-            self.started_at = self.last_fix = self.last_stamp = stamp
-            self.last_frame = frame.frame_number
-            self._pending = None
-            return self._estimate(frame, force, {'markers_used': 3, 'rejected': 0}, False)
+            if self.status == 'no_fix' and not complete:
+                self.counts['no_fix'] += 1
+            return self._start(frame, stamp, markers, force) if complete else None
+        if stamp - self.last_fix > p.max_coast_s:
+            # the model alone would carry the state across this gap: no fix (a gap this long
+            # ending in a complete frame restarted above)
+            self._lose_fix(stamp)
+            self.counts['no_fix'] += 1
+            return None
         self.ekf.predict(stamp - self.last_stamp)
         self.last_stamp, self.last_frame = stamp, frame.frame_number
         info = self.ekf.update(markers, force, same_phase=not math.isfinite(force))
@@ -206,94 +219,93 @@ class OnlineEstimator:
         if info['markers_used']:
             self.last_fix = stamp
         coasting = info['markers_used'] == 0
+        if info.get('singular'):
+            self.counts['singular_updates'] += 1
+            self._restart(stamp, new_session=False)   # a degenerate covariance: start over
+            return None
+        if not self.ekf.finite() or not self.ekf.plausible():
+            # diverged (e.g. integrated across a time jump): start over from the next frames
+            self.counts['implausible_states'] += 1
+            self._restart(stamp, new_session=False)
+            return None
+        if coasting and self.ekf.position_sigma() > p.max_coast_position_sigma_m:
+            self._lose_fix(stamp)
+            self.counts['no_fix'] += 1
+            return None
         self.counts['coasted'] += int(coasting)
         estimate = self._estimate(frame, force, info, coasting)
-        if info.get('singular'):
-            self.counts['singular_updates'] = self.counts.get('singular_updates', 0) + 1
-            self._restart(stamp, new_session=False)   # a degenerate covariance: start over
-        elif not self.ekf.plausible():
-            # diverged (e.g. integrated across a time jump): start over from the next frames
-            self.counts['implausible_states'] = self.counts.get('implausible_states', 0) + 1
-            self._restart(stamp, new_session=False)
-        elif self.ekf.consecutive_rejections >= p.max_consecutive_rejections:
+        if self.ekf.consecutive_rejections >= p.max_consecutive_rejections:
             self._restart(stamp, new_session=False)   # the filter lost the board: start over
         return estimate
+
+    def _start(self, frame: MarkerFrame, stamp: float, markers: np.ndarray,
+               force: float) -> BoardEstimate | None:
+        """(Re)start the filter from two complete frames at most ``max_step_s`` apart: the
+        second one's pose and the centre's displacement between them (the speed)."""
+        p = self.params
+        if self.t0 is None:
+            self.t0 = stamp
+        pending, self._pending = self._pending, (stamp, markers)
+        if pending is None or not 0 < stamp - pending[0] <= p.max_step_s:
+            return None
+        dt = stamp - pending[0]
+        axis = markers[1] - markers[2]
+        heading = axis / max(float(np.hypot(*axis)), 1e-9)
+        # u: the centre's displacement along the heading; sigma from the marker noise
+        speed = float(np.dot(markers[0] - pending[1][0], heading)) / dt
+        speed_sigma = 2.0 * math.sqrt(2.0) * p.marker_noise_m / dt
+        self.ekf.initialise(markers[0], markers[1], markers[2], force, speed, speed_sigma)
+        if not self.ekf.finite() or not self.ekf.plausible():
+            self.counts['implausible_states'] += 1    # e.g. two frames giving 1e6 m/s
+            self._pending = None
+            return None
+        self.started_at = self.last_fix = self.last_stamp = stamp
+        self.last_frame = frame.frame_number
+        self._pending = None
+        return self._estimate(frame, force, {'markers_used': 3, 'rejected': 0}, False)
 
     # ---- output ------------------------------------------------------------------------------
     def _estimate(self, frame: MarkerFrame, force: float, info: dict,
                   coasting: bool) -> BoardEstimate:
         ekf, p = self.ekf, self.params
         x, P = ekf.kf.x, ekf.kf.P
-        if not math.isfinite(float(x.sum()) + float(P.sum())):   # any NaN/inf in x or P
-            # numerical failure: fall back to the last finite posterior and restart from the
-            # next complete frame; never emit NaN
-            ekf.kf.x, ekf.kf.P = self._good[0].copy(), self._good[1].copy()
-            x, P = ekf.kf.x, ekf.kf.P
-            self._restart(float(frame.stamp_s), new_session=False)
-            self._restarted = False
-            status_override = 'restarted'
-        else:
-            self._good = (x.copy(), P.copy())
-            status_override = None
+        stamp = float(frame.stamp_s)
         state, state_cov = ekf.board_state()
-        t = float(frame.stamp_s) - float(self.t0)
-        fit, fit_sigma = row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)
+        t = stamp - float(self.t0)
+        ekf_row, ekf_sigma = row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)
         sd = np.sqrt(np.maximum(P.diagonal(), 0.0))
-        win = self._window_step(t, x, P, force, coasting, status_override is not None)
-        row_source = 'ekf'
-        mp = self.marker_fit_params
-        f_ekf = x[IW] / TWO_PI
-        f_tol = mp.max_ekf_disagreement * math.sqrt(P[IW, IW]) / TWO_PI
-        if win is not None and win.valid and abs(win.row[0] - f_ekf) <= f_tol:
-            fit, fit_sigma = self._window_row(win, fit, fit_sigma)
-            row_source = 'window'
-        mfit = self._marker_fit_step(t, x, force, fit, status_override is not None)
-        # both fits describe windows that ended up to ~0.3 s ago, as an average over them: a
-        # step since shows in the EKF's frequency first, and under a drift (the EKF's rate
-        # state) the average lags by fdot (t - t_c)
-        # and the EKF must lead the fit in the rate's direction, as a drift makes it: while the
-        # EKF settles after a start its rate is its own convergence (0.4 Hz on trial 4, the
-        # EKF starting at 2.9 Hz), which moves it *towards* the fit, not away
-        drifting = False
-        if mfit is not None:
-            rate_hz = x[IWD] / TWO_PI
-            lead = (f_ekf - mfit.row[0]) * math.copysign(1.0, rate_hz)
-            lag = abs(rate_hz) * (t - mfit.centre_s)      # the fit's lag, were it a drift
-            # (and the fit lags by a good share of that: an EKF overshooting while it settles
-            # has a rate 3x what the fit's lag shows, 0.17 Hz/s against 21 mHz, trial 4)
-            drifting = lag > mp.max_drift_lag_hz and \
-                lead > max(0.5 * mp.max_drift_lag_hz, mp.drift_lead_share * lag) and \
-                abs(x[IWD]) > mp.drift_rate_sigmas * math.sqrt(P[IWD, IWD])
-        if mfit is not None and mfit.valid and abs(mfit.row[0] - f_ekf) <= f_tol \
-                and not drifting:
-            fit, fit_sigma = canonical_row(mfit.row), mfit.sigma.copy()
-            row_source = 'markers'
-        force_sigma, torque_sigma = float(sd[IF]), float(sd[IF + 2])
+        win = self._window_step(t, x, P, force, coasting)
+        mfit = self._marker_fit_step(t, x, force, lambda: choose_row(
+            ekf_row, ekf_sigma, win, None, x, P, t, self.marker_fit_params).row)
+        fit, fit_sigma, row_source = choose_row(ekf_row, ekf_sigma, win, mfit, x, P, t,
+                                                self.marker_fit_params)
+        force_sigma, torque_sigma = float(sd[IF]), float(sd[IT])
         # Without F_N for a whole fit window, F_A (and with it T_A) is not observed: the same-
         # phase model leaves a F_N + b T with little to separate them (its CRB from the markers
         # alone is tens of N, benchmarks/accuracy.py 'CRB noF'), and the EKF's linearised
-        # sigma then claims far more than it knows. Report the prior sigma instead.
-        force_observed = (self.last_force is not None
-                          and float(frame.stamp_s) - self.last_force <= p.fit_window_s)
+        # sigma then claims far more than it knows. The prior sigma is reported instead.
+        force_observed = self.last_force is not None and stamp - self.last_force <= p.fit_window_s
         if not force_observed:
+            fit_sigma = fit_sigma.copy()
             fit_sigma[3] = max(fit_sigma[3], UNIFORM_PHASE_SIGMA)   # phi_F: unknown too
             fit_sigma[6] = max(fit_sigma[6], p.initial_force_sigma_n)
             fit_sigma[7] = max(fit_sigma[7], p.initial_torque_sigma_nm)
             force_sigma = max(force_sigma, p.initial_force_sigma_n)
             torque_sigma = max(torque_sigma, p.initial_torque_sigma_nm)
-        valid = (float(frame.stamp_s) - float(self.started_at)) >= p.fit_window_s
-        if status_override or self._restarted:
+        valid = stamp - self.started_at >= p.fit_window_s
+        if self._restarted:
             status, self._restarted = 'restarted', False
         elif coasting:
             status = 'coasting'
         else:
             status = 'ok' if valid else 'converging'
+        self.status = status
         diagnostics = {**self.counts, 'markers_used': info['markers_used'],
-                       'nis': info.get('nis', float('nan')),
+                       'nis': info.get('nis', math.nan),
                        'rejected_this_frame': info['rejected'],
                        'toe_offset_x_m': float(x[IOX]), 'toe_offset_y_m': float(x[IOY]),
-                       'frequency_hz': float(x[IW] / (2 * math.pi)),
-                       'frequency_rate_hz_per_s': float(x[IWD] / (2 * math.pi)),
+                       'frequency_hz': float(x[IW] / TWO_PI),
+                       'frequency_rate_hz_per_s': float(x[IWD] / TWO_PI),
                        'nis_average': float(ekf.nis_avg), 'q_scale': float(ekf.q_scale),
                        'force_observed': bool(force_observed), 'row_source': row_source}
         if win is not None:
@@ -305,52 +317,47 @@ class OnlineEstimator:
                                 'marker_fit_drift_chi2': mfit.drift_chi2,
                                 'marker_fit_frequency_move_z': mfit.frequency_move_z})
         return BoardEstimate(
-            stamp_s=float(frame.stamp_s), frame_number=int(frame.frame_number),
+            stamp_s=stamp, frame_number=int(frame.frame_number),
             state=state, state_cov=state_cov,
-            wheel_angles=np.array([x[IA1], x[IA1 + 2]]),
-            wheel_rates=np.array([x[IR1], x[IR1 + 2]]),
-            wheel_angle_sigma=np.array([sd[IA1], sd[IA1 + 2]]),
+            wheel_angles=np.array([x[IA1], x[IA2]]),
+            wheel_rates=np.array([x[IR1], x[IR2]]),
+            wheel_angle_sigma=np.array([sd[IA1], sd[IA2]]),
             force_n=float(x[IF]), force_sigma_n=force_sigma,
             force_measured=math.isfinite(force),
-            torque_nm=float(x[IF + 2]), torque_sigma_nm=torque_sigma,
+            torque_nm=float(x[IT]), torque_sigma_nm=torque_sigma,
             fit=fit, fit_sigma=fit_sigma, fit_valid=bool(valid), status=status,
             diagnostics=diagnostics)
 
     def _window_step(self, t: float, x: np.ndarray, P: np.ndarray, force: float,
-                     coasting: bool, failed: bool):
-        """Push this frame into the window; fit when due. The latest solution (or None).
+                     coasting: bool):
+        """Push this frame into the window fit; start a fit when due. Its latest solution (or
+        None).
 
         The wheel-angle samples are the EKF's a-posteriori angles with their posterior
         variance as reference (left out while coasting: then they are predictions only); the
         force sample is the measured F_N with ``force_noise_n^2``.
         """
-        if failed:
-            return None
         nan = math.nan
-        a1, a2 = (nan, nan) if coasting else (float(x[IA1]), float(x[IA1 + 2]))
-        due = self.window.push(t, a1, a2, force, float(P[IA1, IA1]),
-                               float(P[IA1 + 2, IA1 + 2]), self.params.force_noise_n ** 2,
-                               float(x[IW]) / (2.0 * math.pi))
+        a1, a2 = (nan, nan) if coasting else (float(x[IA1]), float(x[IA2]))
+        due = self.window.push(t, a1, a2, force, float(P[IA1, IA1]), float(P[IA2, IA2]),
+                               self.params.force_noise_n ** 2, float(x[IW]) / TWO_PI)
         if not self._defer_fits:
             self.window.advance()              # one stage of a running fit per frame
         if due:
             self.window.start(float(x[IW]))
         return self.window.solution
 
-    def _marker_fit_step(self, t: float, x: np.ndarray, force: float, row: np.ndarray,
-                         failed: bool):
-        """Push this frame's raw markers into the output-error fit (core/estimation/marker_fit.py);
-        start a fit when due (guessed from the row reported now), run one stage per frame.
-        The latest solution (or None)."""
-        if failed or self._markers_now is None:
-            return None
+    def _marker_fit_step(self, t: float, x: np.ndarray, force: float, guess_row):
+        """Push this frame's raw markers into the output-error fit (:mod:`.marker_fit`);
+        start a fit when due, from ``guess_row()`` (the row the other sources give now).
+        Its latest solution (or None)."""
         mf = self.marker_fit
-        due = mf.push(t, self._markers_now, force, (x[0], x[1], x[2], x[3]),
+        due = mf.push(t, self._markers_now, force, (x[IX], x[IY], x[ITH], x[IU]),
                       (x[IOX], x[IOY]))
         if not self._defer_fits:
             mf.advance()
         if due:
-            mf.start(row)
+            mf.start(guess_row())
         return mf.solution
 
     def advance_fits(self) -> None:
@@ -372,32 +379,3 @@ class OnlineEstimator:
                 'window_centre_phase_rad': win.centre_phase.tolist(),
                 'window_centre_phase_sigma_rad': win.centre_phase_sigma.tolist()})
         return self._win_diag[1]
-
-    @staticmethod
-    def _window_row(win, ekf_row: np.ndarray, ekf_sigma: np.ndarray):
-        """The Table 1 row from the window fit, T_A (and, without F_N in the window, phi_F
-        and F_A) from the EKF, in the canonical form."""
-        # the EKF row is canonical: undo a sign flip of F_A so that T_A refers to F_N's phase
-        flip = ekf_row[6] < 0
-        ta = -ekf_row[7] if flip else ekf_row[7]
-        row = win.row.tolist() + [float(ta)]
-        sigma = np.array(win.sigma.tolist() + [float(ekf_sigma[7])])
-        if not win.channels[2]:
-            row[3] = ekf_row[3] + (math.pi if flip else 0.0)
-            row[6] = abs(ekf_row[6])
-            sigma[3], sigma[6] = ekf_sigma[3], ekf_sigma[6]
-        return canonical_row(row), sigma
-
-    @property
-    def n_state(self) -> int:
-        return N_STATE
-
-    def replace_params(self, **overrides: Any) -> None:
-        """New parameters (validated), then :meth:`reset`."""
-        self.params = from_mapping(OnlineParams, {**dataclasses.asdict(self.params),
-                                                  **overrides}, 'OnlineEstimator')
-        self.roles = tuple(self.params.marker_roles)
-        self.ekf = BoardEKF(self.board, self.params)
-        self.window = self._new_window()
-        self.marker_fit = self._new_marker_fit()
-        self.reset()
