@@ -1,23 +1,142 @@
-"""Latency from a mocap frame to the rider warning, and the highest input rate sustained.
+"""Latency from a mocap frame to the rider warning, beside the middleware's own floor.
 
 The real chain over real DDS: NatNet simulator (loopback UDP) -> mocap bridge -> estimator ->
-wobble monitor, all in one process as `./skate demo` runs them. The warning's rate limit is
-lifted so every frame yields one, and the simulator's own exposure-to-transmit delay is set to
-zero, so the figure is this package's part of the budget: frame on the wire -> warning on the
-topic (stamps are mapped through NatNet's transmit stamp, see core/estimation/clock.py).
+wobble monitor, in one process as `./skate demo --layout one-process` runs them or, with
+`--processes`, each node in a process of its own (as deployed). The warning's rate limit is
+lifted so every frame yields one, and the simulator's exposure-to-transmit delay is zero, so
+the figure is this package's part of the budget: frame on the wire -> warning on the topic,
+on the monitor's clock (stamps are mapped through NatNet's transmit stamp,
+core/estimation/clock.py).
+
+The floor, measured in the same run with the same executor and QoS: a two-process ping-pong
+(this process publishes a Float64MultiArray[24], an echo process republishes it, this process
+receives it), i.e. two hops, as bridge -> estimator -> monitor is. The ratio graph p50 / floor
+p50 is the figure that survives a loaded machine; the load average is printed with it.
+
+`--load` adds a CPU-bound process pinned to the last core; `--pin CPU` pins every node (and
+the echo) to that core, `--fifo PRIO` asks for SCHED_FIFO (config/executor.yaml).
 
 Prints figures; asserts nothing about time (the machine is shared and noisy).
 """
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
 import sys
+import threading
+import time
+from pathlib import Path
 
 import numpy as np
 
+PING, PONG = '/skate_bench/ping', '/skate_bench/pong'
+QOS_DEPTH = 100            # the graph's publishers and subscriptions: reliable, keep last 100
+PAYLOAD = 24               # doubles per ping (the order of a PointCloud2 of three markers)
 
-def run_rate(rate_hz: float, duration_s: float, processes: bool = False,
-             warmup_s: float = 1.0) -> dict:
+
+def load_average() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def scheduling_params(args) -> dict:
+    """The nodes' executor and scheduling parameters (config/executor.yaml keys)."""
+    out = {'executor': args.executor}
+    if args.pin is not None:
+        out['cpu_affinity'] = [args.pin]
+    if args.fifo:
+        out['fifo_priority'] = args.fifo
+    return out
+
+
+def ros_args(params: dict) -> list[str]:
+    from skate_ros.nodes.launch import ros_value
+    out = ['--ros-args']
+    for key, value in params.items():
+        out += ['-p', f'{key}:={ros_value(value)}']
+    return out
+
+
+# ---- the floor: ping-pong between two processes ----------------------------------------------
+def run_echo(argv: list[str]) -> int:
+    """The echo process: republish every ping as a pong, spun by the configured executor."""
+    from rclpy.node import Node
+    from std_msgs.msg import Float64MultiArray
+
+    from skate_ros.nodes.runner import run_nodes
+
+    class Echo(Node):
+        def __init__(self):
+            super().__init__('skate_bench_echo')
+            pub = self.create_publisher(Float64MultiArray, PONG, QOS_DEPTH)
+            self.create_subscription(Float64MultiArray, PING, pub.publish, QOS_DEPTH)
+
+    run_nodes(argv, [Echo])
+    return 0
+
+
+def measure_floor(args, rate_hz: float, duration_s: float, warmup_s: float) -> dict:
+    """Round trips ping -> echo process -> pong, paced at ``rate_hz``."""
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import Float64MultiArray
+
+    from skate_ros.nodes.runner import SpinningGraph
+
+    params = scheduling_params(args)
+    echo = subprocess.Popen([sys.executable, __file__, '--echo', *ros_args(params)])
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    rtts: list[float] = []
+    try:
+        node = Node('skate_bench_ping', context=context)
+        pub = node.create_publisher(Float64MultiArray, PING, QOS_DEPTH)
+        sent_at: dict[int, float] = {}
+
+        def on_pong(msg) -> None:
+            t = time.perf_counter()
+            seq = int(msg.data[0])
+            if seq in sent_at:
+                rtts.append(t - sent_at.pop(seq))
+
+        node.create_subscription(Float64MultiArray, PONG, on_pong, QOS_DEPTH)
+        with SpinningGraph(context, executor=args.executor) as graph:
+            graph.add(node)
+            deadline = time.monotonic() + 60.0
+            while time.monotonic() < deadline and not (
+                    pub.get_subscription_count() and node.count_publishers(PONG)):
+                time.sleep(0.05)
+            time.sleep(0.5)                       # matched both ways: settle
+            msg = Float64MultiArray(data=[0.0] * PAYLOAD)
+            n = int(round(duration_s * rate_hz))
+            skip = int(round(warmup_s * rate_hz))
+            start = time.perf_counter()
+            for k in range(n):
+                due = start + k / rate_hz
+                while (wait := due - time.perf_counter()) > 0:
+                    time.sleep(wait)
+                msg.data[0] = float(k)
+                if k >= skip:
+                    sent_at[k] = time.perf_counter()
+                pub.publish(msg)
+            time.sleep(0.5)
+            lost = len(sent_at)
+    finally:
+        echo.send_signal(2)
+        try:
+            echo.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            echo.kill()
+        context.try_shutdown()
+    ms = np.array(rtts) * 1e3
+    return {'rate_hz': rate_hz, 'sent': n - skip, 'lost': lost,
+            'p50_ms': float(np.percentile(ms, 50)) if ms.size else float('nan'),
+            'p99_ms': float(np.percentile(ms, 99)) if ms.size else float('nan')}
+
+
+# ---- the graph ---------------------------------------------------------------------------------
+def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> dict:
     import rclpy
 
     from skate_ros.core.board.rider import RiderParams, simulate_session
@@ -33,30 +152,33 @@ def run_rate(rate_hz: float, duration_s: float, processes: bool = False,
                           host='127.0.0.1', command_port=0, data_port=0,
                           latency_s=0.0, transmit_delay_s=0.0)
     topics = graph_topics()
+    sched = scheduling_params(args)
     bridge = {'source': 'natnet', 'natnet.command_port': server.ports[0], 'natnet.up_axis': 'y'}
+    monitor = {'warning.max_rate_hz': 1e6}
     procs = []
-    if processes:  # bridge, estimator and monitor each in a process of its own
+    if args.processes:  # bridge, estimator and monitor each in a process of its own
         from skate_ros.nodes.launch import start_node, stop_nodes
-        procs = [start_node('estimator'),
-                 start_node('wobble_monitor', {'warning.max_rate_hz': 1e6})]
+        procs = [start_node('estimator', sched),
+                 start_node('wobble_monitor', {**monitor, **sched})]
         specs = []
     else:
-        specs = [(Estimator, {}), (WobbleMonitor, {'warning.max_rate_hz': 1e6})]
+        specs = [(Estimator, {}), (WobbleMonitor, monitor)]
     context = rclpy.Context()
     rclpy.init(context=context)
+
     def start_when_discovered(observer) -> None:
-        # Discovery between processes takes up to ~2.7 s (REFERENCE.md): serve frames only
-        # once the chain is matched (markers -> estimator, odometry -> monitor).
-        wait_for_discovery(observer, topics, 15.0, readers=1)
+        # Discovery between processes takes up to ~2.7 s (more on a loaded machine): serve
+        # frames only once the chain is matched (markers -> estimator, odometry -> monitor).
+        wait_for_discovery(observer, topics, 60.0, readers=1)
         server.start()
 
     try:
-        if processes:
-            procs.append(start_node('mocap_bridge', bridge, log_path='/tmp/bridge.log'))
+        if args.processes:
+            procs.append(start_node('mocap_bridge', {**bridge, **sched}))
         else:
             specs.append((MocapBridge, bridge))
         result = run_graph(context, specs, topics, done=lambda nodes: server.done.is_set(),
-                           timeout_s=duration_s + 30.0, started=start_when_discovered,
+                           timeout_s=duration_s + 90.0, started=start_when_discovered,
                            observe=('rider_warning', 'diagnostics'), settle_s=1.2)
     finally:
         server.stop()
@@ -72,23 +194,29 @@ def run_rate(rate_hz: float, duration_s: float, processes: bool = False,
     lat = np.array([float(w['latency_ms']) for w in warn])
     rec = np.array([w['latency_s'] for w in warn]) * 1e3
     # frames expected between the first and the last warning measured: holes in between are
-    # lost; an observer whose subscription matched late (discovery, up to ~1 s more between
-    # processes) must not count as loss in the chain (it did: 84-93 at 120 Hz, with the
-    # estimator's own count at 1200 of 1201)
+    # lost (an observer matched late must not count as loss in the chain)
     expected = int(round((duration_s - warmup_s) * rate_hz)) + 1
     if warn:   # (an overloaded bridge's clock resets stretch the stamps: never above that)
         span = max(w['stamp'] for w in warn) - min(w['stamp'] for w in warn)
         expected = min(expected, int(round(span * rate_hz)) + 1)
     est = obs.diagnostics.get('skate_ros: estimator', {})
-    estimated = int(est.get('estimates', 0))  # the estimator's own count, whole run
-    bridge = obs.diagnostics.get('skate_ros: mocap_bridge', {})
-    return {'rate_hz': rate_hz, 'served': expected, 'bridged': int(bridge.get('published', 0)),
-            'estimated': estimated,
-            'warnings': len(warn),
-            'p50_ms': float(np.percentile(lat, 50)) if lat.size else float('nan'),
-            'p99_ms': float(np.percentile(lat, 99)) if lat.size else float('nan'),
+    bridged = obs.diagnostics.get('skate_ros: mocap_bridge', {})
+
+    def pct(a, q):
+        return float(np.percentile(a, q)) if a.size else float('nan')
+    return {'rate_hz': rate_hz, 'sent': expected, 'lost': max(expected - len(warn), 0),
+            'bridged': int(bridged.get('published', 0)),
+            'estimated': int(est.get('estimates', 0)), 'warnings': len(warn),
+            'p50_ms': pct(lat, 50), 'p99_ms': pct(lat, 99),
             'max_ms': float(lat.max()) if lat.size else float('nan'),
-            'received_p99_ms': float(np.percentile(rec, 99)) if rec.size else float('nan')}
+            'received_p99_ms': pct(rec, 99),
+            'estimator_update_p99_ms': float(est.get('update_cost_ms_p99', 'nan'))}
+
+
+def start_load(cpu: int) -> subprocess.Popen:
+    """A CPU-bound process pinned to ``cpu``."""
+    code = f'import os\nos.sched_setaffinity(0, [{cpu}])\nwhile True:\n    pass\n'
+    return subprocess.Popen([sys.executable, '-c', code])
 
 
 def main(argv=None) -> int:
@@ -96,30 +224,93 @@ def main(argv=None) -> int:
     ap.add_argument('--short', action='store_true', help='a quick run (the test command)')
     ap.add_argument('--processes', action='store_true',
                     help='bridge, estimator and monitor in separate processes')
-    args = ap.parse_args(argv)
-    duration = 3.0 if args.short else 10.0
-    rates = [120.0, 250.0, 500.0] if args.short else [120.0, 200.0, 250.0, 300.0, 400.0,
-                                                        500.0, 750.0, 1000.0]
+    ap.add_argument('--executor', choices=['events', 'single_threaded'], default='events')
+    ap.add_argument('--rates', type=float, nargs='+', help='frame rates, Hz')
+    ap.add_argument('--duration', type=float, help='seconds per rate')
+    ap.add_argument('--load', action='store_true',
+                    help='a CPU-bound process on the last core during the run')
+    ap.add_argument('--pin', type=int, help='pin every node (and the echo) to this CPU')
+    ap.add_argument('--fifo', type=int, default=0, help='SCHED_FIFO priority of the nodes')
+    ap.add_argument('--json', metavar='OUT', help='write the figures as JSON to OUT')
+    ap.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
+    args, ros = ap.parse_known_args(argv)
+    if args.echo:
+        return run_echo(ros)
+    duration = args.duration or (3.0 if args.short else 10.0)
+    rates = args.rates or ([120.0, 500.0] if args.short else
+                           [120.0, 250.0, 500.0, 750.0, 1000.0])
+    load = start_load(os.cpu_count() - 1) if args.load else None
     where = 'separate processes' if args.processes else 'one process'
-    print(f'graph latency: NatNet frame -> rider warning published ({where}, real DDS); '
-          'rcv = as received by a subscriber in another process')
-    print(f"{'rate Hz':>8} {'served':>7} {'bridged':>8} {'estim.':>7} {'warned':>7} {'lost':>5} "
-          f"{'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'rcv p99':>8}")
-    sustained = None
-    for rate in rates:
-        r = run_rate(rate, duration, args.processes)
-        lost = r['served'] - r['warnings']
-        print(f"{rate:8.0f} {r['served']:7d} {r['bridged']:8d} {r['estimated']:7d} "
-              f"{r['warnings']:7d} {lost:5d} "
-              f"{r['p50_ms']:7.2f} {r['p99_ms']:7.2f} {r['max_ms']:7.2f} "
-              f"{r['received_p99_ms']:8.2f}", flush=True)
-        # "sustained": (almost) every frame became a warning (the first frames after the warm-up
-        # boundary may straddle it) and no queue built up: p99 within 20 ms, far below the
-        # 100-frame queues (>= 100 ms at these rates) that form when a node falls behind
-        if lost <= max(2, 0.002 * r['served']) and r['p99_ms'] < 20.0:
-            sustained = rate
-    print(f'highest rate sustained without loss: {sustained} Hz')
+    before = load_average()
+    try:
+        print(f'graph latency: NatNet frame -> rider warning published ({where}, real DDS, '
+              f'{args.executor} executor{", CPU load on the last core" if load else ""}'
+              f'{f", nodes pinned to CPU {args.pin}" if args.pin is not None else ""}'
+              f'{f", SCHED_FIFO {args.fifo}" if args.fifo else ""}); '
+              f'load average {before} ({os.cpu_count()} cores)', flush=True)
+        floor = measure_floor(args, 120.0, min(duration, 10.0), 1.0)
+        print(f"floor: two-process ping-pong at 120 Hz, {floor['sent']} round trips, "
+              f"{floor['lost']} lost: p50 {floor['p50_ms']:.2f} ms  p99 {floor['p99_ms']:.2f} "
+              f'ms', flush=True)
+        print(f"{'rate Hz':>8} {'sent':>6} {'bridged':>8} {'estim.':>7} {'warned':>7} "
+              f"{'lost':>5} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'rcv p99':>8} "
+              f"{'p50/floor':>9} {'p99/floor':>9}")
+        rows = []
+        for rate in rates:
+            r = run_rate(args, rate, duration)
+            rows.append(r)
+            print(f"{rate:8.0f} {r['sent']:6d} {r['bridged']:8d} {r['estimated']:7d} "
+                  f"{r['warnings']:7d} {r['lost']:5d} {r['p50_ms']:7.2f} {r['p99_ms']:7.2f} "
+                  f"{r['max_ms']:7.2f} {r['received_p99_ms']:8.2f} "
+                  f"{r['p50_ms'] / floor['p50_ms']:9.2f} {r['p99_ms'] / floor['p99_ms']:9.2f}",
+                  flush=True)
+    finally:
+        if load is not None:
+            load.kill()
+            load.wait()
+    after = load_average()
+    print(f'load average at the end: {after}')
+    out = {'rates': [{k: r[k] for k in ('rate_hz', 'p50_ms', 'p99_ms', 'lost', 'sent')}
+                     for r in rows],
+           'floor': {'p50_ms': floor['p50_ms'], 'p99_ms': floor['p99_ms']},
+           'executor': args.executor, 'processes': args.processes,
+           'cpu_load_process': bool(load), 'pin': args.pin, 'fifo': args.fifo,
+           'duration_s': duration, 'load_average': {'start': before, 'end': after},
+           'details': rows, 'floor_details': floor}
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+    if not args.short:
+        _record(out)
     return 0
+
+
+def _record(out: dict) -> None:
+    """Write this run's table to docs/benchmarks/graph_latency*.md (one page per setup)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from record import record
+    f = out['floor']
+    setup = (f"{'separate processes' if out['processes'] else 'one process'}, "
+             f"{out['executor']} executor"
+             f"{', CPU-bound process on the last core' if out['cpu_load_process'] else ''}"
+             f"{', nodes pinned to CPU %d' % out['pin'] if out['pin'] is not None else ''}"
+             f"{', SCHED_FIFO %d' % out['fifo'] if out['fifo'] else ''}")
+    lines = [f'Setup: {setup}; {out["duration_s"]:g} s per rate. Load average (1, 5, 15 min) '
+             f'{out["load_average"]["start"]} at the start, {out["load_average"]["end"]} at '
+             f'the end, {os.cpu_count()} cores.', '',
+             f'Floor (two-process ping-pong, 120 Hz, same executor and QoS): p50 '
+             f'{f["p50_ms"]:.2f} ms, p99 {f["p99_ms"]:.2f} ms.', '',
+             '| rate Hz | sent | lost | p50 ms | p99 ms | p50 / floor p50 | p99 / floor p99 |',
+             '|---|---|---|---|---|---|---|']
+    for r in out['rates']:
+        lines.append(f"| {r['rate_hz']:.0f} | {r['sent']} | {r['lost']} | {r['p50_ms']:.2f} | "
+                     f"{r['p99_ms']:.2f} | {r['p50_ms'] / f['p50_ms']:.2f} | "
+                     f"{r['p99_ms'] / f['p99_ms']:.2f} |")
+    tag = '_'.join(['processes' if out['processes'] else 'one_process', out['executor']]
+                   + (['load'] if out['cpu_load_process'] else [])
+                   + ([f'pin{out["pin"]}'] if out['pin'] is not None else []))
+    # the deployed setup is the headline page; the others sit beside it
+    name = 'graph_latency' if tag == 'processes_events' else f'graph_latency_{tag}'
+    record(name, f'Graph latency: {setup}', '\n'.join(lines))
 
 
 if __name__ == '__main__':

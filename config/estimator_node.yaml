@@ -3,4 +3,5 @@ estimator:
   ros__parameters:
     estimator_config: estimator.yaml
     force_absent_after_s: 1.0     # no F_N for this long: stop waiting, F_N is estimated
+    force_buffer_frames: 16       # F_N samples held for their markers (they come first)
     diagnostics_period_s: 1.0

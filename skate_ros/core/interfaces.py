@@ -7,7 +7,7 @@ arrays, never zero.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -94,6 +94,16 @@ class Session:
 
 # Order of the sinusoid-fit parameters (Ito's Table 1) wherever they travel as a vector.
 SINE_FIT_KEYS = ('f_hz', 'phi1_rad', 'phi2_rad', 'phiF_rad', 'A1_rad', 'A2_rad', 'FA_N', 'TA_Nm')
+
+
+class StateEstimate(NamedTuple):
+    """The board state after one mocap frame: the part of a :class:`BoardEstimate` the rider
+    warning needs (``stamp_s``, ``frame_number``, ``state``, ``state_cov`` as there)."""
+
+    stamp_s: float
+    frame_number: int
+    state: np.ndarray
+    state_cov: np.ndarray
 
 
 @dataclass

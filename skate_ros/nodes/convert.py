@@ -145,12 +145,18 @@ class EstimateMessages:
         ``est`` is not finite (nothing is published then)."""
         if not _checked(est):
             return None
-        stamp = to_time(est.stamp_s)
+        joints, wrench, fit = self.fill_rest(est)
+        return joints, self.fill_odometry(est), wrench, fit
+
+    def fill_odometry(self, est) -> Odometry | None:
+        """The Odometry alone from ``est`` (a BoardEstimate or a StateEstimate: stamp, state,
+        state_cov), or None if any of them is not finite."""
+        if not (np.isfinite(est.state).all() and np.isfinite(est.state_cov).all()
+                and math.isfinite(est.stamp_s)):
+            return None
+        o = self.odom
+        o.header.stamp = to_time(est.stamp_s)
         x, y, theta, u, v, omega = est.state.tolist()
-        j, o, w, f = self.joints, self.odom, self.wrench, self.fit
-        j.header.stamp = o.header.stamp = w.header.stamp = stamp
-        j.position = est.wheel_angles.tolist()
-        j.velocity = est.wheel_rates.tolist()
         o.pose.pose.position.x, o.pose.pose.position.y = x, y
         o.pose.pose.orientation.z = math.sin(theta / 2)
         o.pose.pose.orientation.w = math.cos(theta / 2)
@@ -161,10 +167,21 @@ class EstimateMessages:
         o.pose.covariance = cov.ravel()  # numpy: copied without a Python loop
         cov[self._idx] = est.state_cov[3:, 3:]
         o.twist.covariance = cov.ravel()
+        return o
+
+    def fill_rest(self, est: BoardEstimate):
+        """(JointState, WrenchStamped, Float64MultiArray) from ``est``, or None if anything in
+        it is not finite."""
+        if not _checked(est):
+            return None
+        j, w, f = self.joints, self.wrench, self.fit
+        j.header.stamp = w.header.stamp = to_time(est.stamp_s)
+        j.position = est.wheel_angles.tolist()
+        j.velocity = est.wheel_rates.tolist()
         w.wrench.force.y = float(est.force_n)
         w.wrench.torque.z = float(est.torque_nm)
         f.data = np.column_stack((est.fit, est.fit_sigma)).ravel().tolist()
-        return j, o, w, f
+        return j, w, f
 
 
 def speed_from_odometry(msg: Odometry) -> tuple[float, float]:

@@ -1,9 +1,13 @@
-"""Estimator node: the online estimator (core.estimator) between the bridge and the monitor.
+"""Estimator node: the online estimator (core/estimation/estimator.py) between the bridge and
+the monitor.
 
-Subscribes to the markers, their labels and F_N; publishes wheel angles (JointState), the board
-state (Odometry with covariance), the F_N and yaw-moment estimates (WrenchStamped), the current
-sinusoid fit (Float64MultiArray, 8 x [value, sigma]) and diagnostics. Never publishes a NaN: an
-estimate that is not finite is dropped and counted.
+Subscribes to the markers, their labels and F_N (paired by stamp, core/estimation/pairing.py);
+publishes the board state (Odometry with covariance) as soon as the EKF has fused the frame (the
+wobble monitor's input, so nothing else sits on the warning's path), then the wheel angles
+(JointState), the F_N and yaw-moment estimates (WrenchStamped), the current sinusoid fit
+(Float64MultiArray, 8 x [value, sigma]), then runs the frame's stage of the window fits;
+diagnostics on a timer. Never publishes a NaN: an estimate that is not finite is dropped and
+counted. While the estimator has no fix nothing is published and the diagnostics say so.
 """
 from __future__ import annotations
 
@@ -11,8 +15,6 @@ import json
 import os
 import time
 import traceback
-
-import numpy as np
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -25,6 +27,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from skate_ros.core.errors import SkateError
 from skate_ros.core.estimation.estimator import OnlineEstimator
+from skate_ros.core.estimation.pairing import ForcePairing
 from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
@@ -49,15 +52,11 @@ class Estimator(Node):
         self.create_subscription(WrenchStamped, topics['force'], self.on_force, 100)
         self.create_subscription(PointCloud2, topics['markers'], self.on_markers, 100)
         self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
-        self.forces: dict[int, float] = {}      # stamp (ns) -> F_N, a few frames deep
-        # A frame whose F_N has not arrived yet (the bridge sends F_N first, so this is rare):
-        # it goes out when its F_N arrives, or without it when the next frame arrives.
-        self.pending: tuple[object, float] | None = None
-        self.last_force_arrival = -float('inf')
-        self.cost = RunningStats()          # update(): the EKF, on the latency path
+        self.pairing = ForcePairing(float(p['force_absent_after_s']), int(p['force_buffer_frames']))
+        self.cost = RunningStats()          # update_state() + odometry: the warning's path
         self.fit_cost = RunningStats()      # advance_fits(): the fits' stage, after publishing
         self.counts = {'frames': 0, 'estimates': 0, 'bad_messages': 0, 'nonfinite_dropped': 0,
-                       'force_missing': 0}
+                       'internal_errors': 0}
         self.last_status = 'waiting'
         self.last_error = ''
 
@@ -72,20 +71,9 @@ class Estimator(Node):
             self.labels = labels
 
     def on_force(self, msg: WrenchStamped) -> None:
-        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self.forces[key] = float(msg.wrench.force.y)
-        self.last_force_arrival = time.monotonic()
-        while len(self.forces) > 16:
-            self.forces.pop(next(iter(self.forces)))
-        if self.pending is not None and self._stamp_ns(self.pending[0]) == key:
-            frame, _ = self.pending
-            self.pending = None
-            frame.force_n = self.forces.pop(key)
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        for frame in self.pairing.add_force(stamp_ns, msg.wrench.force.y, time.monotonic()):
             self.estimate(frame)
-
-    @staticmethod
-    def _stamp_ns(frame) -> int:
-        return int(round(frame.stamp_s * 1e9))
 
     def on_markers(self, msg: PointCloud2) -> None:
         try:
@@ -94,46 +82,44 @@ class Estimator(Node):
             self.counts['bad_messages'] += 1
             self.last_error = str(exc)
             return
-        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        frame.stamp_s = key * 1e-9
-        if self.pending is not None:  # the previous frame's F_N never came: go without it
-            self._flush()
-        if key in self.forces:
-            frame.force_n = self.forces.pop(key)
-            self.estimate(frame)
-        elif time.monotonic() - self.last_force_arrival > float(self.p['force_absent_after_s']):
-            self.estimate(frame)  # no force channel: don't wait for one
-        else:
-            self.pending = (frame, time.monotonic())
-
-    def _flush(self) -> None:
-        frame, _ = self.pending
-        self.pending = None
-        self.counts['force_missing'] += 1
-        self.estimate(frame)
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        frame.stamp_s = stamp_ns * 1e-9
+        for ready in self.pairing.add_frame(frame, stamp_ns, time.monotonic()):
+            self.estimate(ready)
 
     def estimate(self, frame) -> None:
+        """One frame: the EKF and the odometry first (the warning's path), then the rest of the
+        estimate and its messages, then this frame's stage of the fits."""
         self.counts['frames'] += 1
         start = time.perf_counter()
-        # the fits' stage runs after the publishing: off the latency path to the warning
-        est = self._guarded(lambda: self.estimator.update(frame, defer_fits=True))
+        state = self._guarded(lambda: self.estimator.update_state(frame))
+        odom = self.messages.fill_odometry(state) if state is not None else None
+        if odom is not None:
+            self.pub_odom.publish(odom)
         self.cost.add(time.perf_counter() - start)
-        if est is not None:
-            self._publish(est)
+        if state is None:
+            self.last_status = self.estimator.status   # e.g. no_fix: nothing is published
+        elif odom is None:
+            self.counts['nonfinite_dropped'] += 1
+        else:
+            est = self._guarded(self.estimator.complete)
+            if est is not None:
+                self._publish_rest(est)
         start = time.perf_counter()
         self._guarded(self.estimator.advance_fits)
         self.fit_cost.add(time.perf_counter() - start)
 
     def _guarded(self, step):
-        """``step()``, or None after a bad message or a numerical failure (counted, and the
-        filter started over: a numerical failure must not take the node down)."""
+        """``step()``, or None after a bad message or any failure inside the estimator
+        (counted, reported with file:line, and the filter started over: one frame must not
+        take the node down)."""
         try:
             return step()
         except SkateError as exc:
             self.counts['bad_messages'] += 1
             self.last_error = str(exc)
-        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
-            self.counts['internal_errors'] = self.counts.get('internal_errors', 0) + 1
+        except Exception as exc:   # a defect: reported in /diagnostics, the node goes on
+            self.counts['internal_errors'] += 1
             where = traceback.extract_tb(exc.__traceback__)[-1]   # for a bug report
             self.last_error = (f'estimator reset after {type(exc).__name__}: {exc} '
                                f'({os.path.basename(where.filename)}:{where.lineno})')
@@ -141,13 +127,12 @@ class Estimator(Node):
             self.estimator.reset()
         return None
 
-    def _publish(self, est) -> None:
-        msgs = self.messages.fill(est)
+    def _publish_rest(self, est) -> None:
+        msgs = self.messages.fill_rest(est)
         if msgs is None:
             self.counts['nonfinite_dropped'] += 1
             return
-        joints, odom, wrench, fit = msgs
-        self.pub_odom.publish(odom)  # first: the wobble monitor's latency path
+        joints, wrench, fit = msgs
         self.pub_joints.publish(joints)
         self.pub_wrench.publish(wrench)
         self.pub_fit.publish(fit)
@@ -156,20 +141,26 @@ class Estimator(Node):
         self.last_estimate = est
 
     def publish_diagnostics(self) -> None:
-        values = {**self.counts, 'status': self.last_status,
-                  **self.cost.summary('update_cost_ms', 1e3),
-                  **self.fit_cost.summary('fit_stage_cost_ms', 1e3)}
+        # the latest estimate's diagnostics, the estimator's live counts over them (an
+        # estimate's copy goes stale while no estimates come), then the node's own
+        values = {}
         est = getattr(self, 'last_estimate', None)
         if est is not None:
             values.update({k: v for k, v in est.diagnostics.items()
                            if isinstance(v, (int, float, str, bool))})
             values['force_measured'] = est.force_measured
+        values.update(self.estimator.counts)
+        values.update({**self.counts, 'force_missing': self.pairing.force_missing,
+                       'status': self.last_status,
+                       **self.cost.summary('update_cost_ms', 1e3),
+                       **self.fit_cost.summary('fit_stage_cost_ms', 1e3)})
         if self.last_error:
             values['last_error'] = self.last_error
-        level = 0 if self.last_status == 'ok' else 1
+        level = 2 if self.counts['internal_errors'] else (0 if self.last_status == 'ok' else 1)
+        message = 'no fix' if self.last_status == 'no_fix' else self.last_status
         self.pub_diag.publish(convert.diagnostic_array(
             self.get_clock().now().nanoseconds * 1e-9,
-            [(level, 'skate_ros: estimator', 'estimator', self.last_status, values)]))
+            [(level, 'skate_ros: estimator', 'estimator', message, values)]))
 
 
 def main(args=None):

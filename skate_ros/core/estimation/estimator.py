@@ -31,7 +31,7 @@ from skate_ros.core.estimation.row_arbiter import choose_row
 from skate_ros.core.estimation.sinefit import row_from_oscillators
 from skate_ros.core.estimation.window_fit import WindowFit, WindowFitParams
 from skate_ros.core.errors import ParameterError
-from skate_ros.core.interfaces import BoardEstimate, MarkerFrame
+from skate_ros.core.interfaces import BoardEstimate, MarkerFrame, StateEstimate
 from skate_ros.core.params import from_mapping, load_ros_parameters
 
 ESTIMATOR_CONFIG = 'estimator.yaml'
@@ -118,6 +118,8 @@ class OnlineEstimator:
         self.marker_fit.clear()
         self._win_diag = None                 # (solution, its diagnostics)
         self._markers_now = None              # this frame's (3, 2) markers
+        self._frame_done = None               # what complete() needs of the frame fused
+        self._lost_board = False              # too many rejections: restart at the next frame
         self.status = 'waiting'
 
     # ---- frame screening ---------------------------------------------------------------------
@@ -171,11 +173,22 @@ class OnlineEstimator:
         ``reorder_tolerance_s`` behind the newest restarts the estimator as a new session.
 
         ``defer_fits``: leave this frame's stage of the window and marker fits to
-        :meth:`advance_fits`, so that a live node publishes the EKF's state first (the fits'
-        stage is off the latency path to the warning; the row adopts a new solution one frame
-        later). With False the stage runs here.
+        :meth:`advance_fits` (the row adopts a new solution one frame later). With False the
+        stage runs here.
         """
-        self._defer_fits = defer_fits
+        if self.update_state(frame) is None:
+            return None
+        return self.complete(defer_fits)
+
+    def update_state(self, frame: MarkerFrame) -> StateEstimate | None:
+        """The EKF's part of :meth:`update`: screen and fuse one frame; the board state (what
+        the warning needs), or None as :meth:`update`. A live node publishes it, then calls
+        :meth:`complete` for the rest of the frame's estimate (fits, row, diagnostics) and
+        :meth:`advance_fits`, so that only the EKF is on the latency path to the warning."""
+        self._frame_done = None
+        if self._lost_board:                          # the last frame's rejections
+            self._lost_board = False
+            self._restart(float(self.last_stamp), new_session=False)
         p = self.params
         stamp = float(frame.stamp_s)
         self.counts['frames'] += 1
@@ -233,10 +246,9 @@ class OnlineEstimator:
             self.counts['no_fix'] += 1
             return None
         self.counts['coasted'] += int(coasting)
-        estimate = self._estimate(frame, force, info, coasting)
-        if self.ekf.consecutive_rejections >= p.max_consecutive_rejections:
-            self._restart(stamp, new_session=False)   # the filter lost the board: start over
-        return estimate
+        # the filter lost the board: start over at the next frame (after this one's estimate)
+        self._lost_board = self.ekf.consecutive_rejections >= p.max_consecutive_rejections
+        return self._state_estimate(frame, force, info, coasting)
 
     def _start(self, frame: MarkerFrame, stamp: float, markers: np.ndarray,
                force: float) -> BoardEstimate | None:
@@ -262,15 +274,27 @@ class OnlineEstimator:
         self.started_at = self.last_fix = self.last_stamp = stamp
         self.last_frame = frame.frame_number
         self._pending = None
-        return self._estimate(frame, force, {'markers_used': 3, 'rejected': 0}, False)
+        return self._state_estimate(frame, force, {'markers_used': 3, 'rejected': 0}, False)
+
+    def _state_estimate(self, frame: MarkerFrame, force: float, info: dict,
+                        coasting: bool) -> StateEstimate:
+        state, state_cov = self.ekf.board_state()
+        self._frame_done = (frame, force, info, coasting, state, state_cov)
+        return StateEstimate(float(frame.stamp_s), int(frame.frame_number), state, state_cov)
 
     # ---- output ------------------------------------------------------------------------------
-    def _estimate(self, frame: MarkerFrame, force: float, info: dict,
-                  coasting: bool) -> BoardEstimate:
+    def complete(self, defer_fits: bool = True) -> BoardEstimate:
+        """The whole estimate of the frame :meth:`update_state` just fused (call once, right
+        after it returned a state): the fits fed (their stage left to :meth:`advance_fits`
+        unless ``defer_fits`` is False), the reported row, the diagnostics."""
+        if self._frame_done is None:
+            raise RuntimeError('complete() needs a frame fused by update_state() first')
+        frame, force, info, coasting, state, state_cov = self._frame_done
+        self._frame_done = None
+        self._defer_fits = defer_fits
         ekf, p = self.ekf, self.params
         x, P = ekf.kf.x, ekf.kf.P
         stamp = float(frame.stamp_s)
-        state, state_cov = ekf.board_state()
         t = stamp - float(self.t0)
         ekf_row, ekf_sigma = row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)
         sd = np.sqrt(np.maximum(P.diagonal(), 0.0))
