@@ -66,6 +66,9 @@
       # measurement (a mocap volume is tens of metres; a rider's push is hundreds of N).
       max_coordinate_m: 1000.0
       max_force_n: 10000.0
+      # A stamp this far past the session's t = 0 starts a new session (phases are referred
+      # to t = 0; 2 pi f t must stay exact in float64: 1e-6 rad at 3 Hz over a day).
+      max_session_s: 86400.0
     window_fit:
       # Sliding-window fit of alpha_1, alpha_2, F_N with one shared frequency over the last
       # online.fit_window_s (core/estimation/window_fit.py); it supplies the Table 1 row once valid.

@@ -151,7 +151,7 @@ class OnlineEstimator:
 
     def _restart(self, stamp: float, new_session: bool) -> None:
         if new_session:
-            self.t0 = stamp
+            self.t0 = None                    # set by the first frame of the next start
         self.window.clear()                   # the EKF's series restarts: so does the window
         self.marker_fit.clear()
         self.started_at = None
@@ -212,7 +212,10 @@ class OnlineEstimator:
         if math.isfinite(force):
             self.last_force = stamp
         complete = bool(np.isfinite(markers).all())
-        if self.started_at is not None and stamp - self.last_fix > p.restart_gap_s \
+        if self.t0 is not None and stamp - self.t0 > p.max_session_s:
+            self._restart(stamp, new_session=True)    # a stamp jumped far ahead: t = 0 moves
+            self.t0 = None
+        elif self.started_at is not None and stamp - self.last_fix > p.restart_gap_s \
                 and complete:
             self._restart(stamp, new_session=False)   # a long gap: clean restart, same t = 0
         if self.started_at is None:
@@ -255,11 +258,11 @@ class OnlineEstimator:
         """(Re)start the filter from two complete frames at most ``max_step_s`` apart: the
         second one's pose and the centre's displacement between them (the speed)."""
         p = self.params
-        if self.t0 is None:
-            self.t0 = stamp
         pending, self._pending = self._pending, (stamp, markers)
         if pending is None or not 0 < stamp - pending[0] <= p.max_step_s:
             return None
+        if self.t0 is None:
+            self.t0 = pending[0]                      # t = 0: the session's first frame used
         dt = stamp - pending[0]
         axis = markers[1] - markers[2]
         heading = axis / max(float(np.hypot(*axis)), 1e-9)

@@ -50,6 +50,7 @@ class OnlineParams:
     max_coast_position_sigma_m: float = field(metadata=spec('m', 'positive'))
     max_coordinate_m: float = field(metadata=spec('m', 'positive'))
     max_force_n: float = field(metadata=spec('N', 'positive'))
+    max_session_s: float = field(metadata=spec('s', 'positive'))
 
     def validate(self, where: str) -> None:
         if len(self.marker_roles) != 3 or not all(isinstance(r, str) for r in self.marker_roles):

@@ -296,3 +296,62 @@ def test_deferred_fit_stages_give_the_marker_row():
     assert last.diagnostics['row_source'] == 'markers' and last.diagnostics['marker_fit_valid']
     err = row_error(last.fit, _truth_row(sim.inputs))
     assert np.all(np.abs(err) < 3 * last.fit_sigma), (err / last.fit_sigma)
+
+
+def test_full_occlusion_coasts_for_a_bounded_time_then_reports_no_fix():
+    """Five seconds without a marker: the model alone would carry the speed away (it drifted
+    from 1.87 to 4.98 m/s over 600 estimates); the estimator coasts for at most max_coast_s,
+    then returns nothing and says no_fix until the markers are back."""
+    sim = simulate_session(RiderParams.from_config(
+        duration_s=9.0, occlusions=['board:2.0:5.0', 'front:2.0:5.0', 'rear:2.0:5.0']))
+    est, outs = _run(sim)
+    t = sim.session.t
+    p = est.params
+    gap = (t >= 2.0) & (t < 7.0)
+    coasted = [o for o, g in zip(outs, gap) if g and o is not None]
+    # at most max_coast_s of estimates, one frame of slack for the frame grid
+    assert 0 < len(coasted) <= p.max_coast_s * sim.session.rate_hz + 1
+    assert {o.status for o in coasted} == {'coasting'}
+    assert all(o.stamp_s - sim.session.t[0] <= 2.0 + p.max_coast_s + 1e-9 for o in coasted)
+    assert est.counts['no_fix'] >= (5.0 - p.max_coast_s) * sim.session.rate_hz - 2
+    # what was said while coasting stayed near the truth: within 4 of its own sigma
+    k = np.searchsorted(t, coasted[-1].stamp_s - 1e-9)
+    u_sigma = math.sqrt(coasted[-1].state_cov[3, 3])
+    assert abs(coasted[-1].state[3] - sim.truth.u[k]) < 4 * u_sigma
+    back = [o for o, tt in zip(outs, t) if tt >= 7.0 and o is not None]
+    assert back and back[0].status == 'restarted'
+    assert all(_finite(o) for o in outs)
+
+
+def test_no_fix_while_the_position_sigma_exceeds_its_bound():
+    sim = simulate_session(RiderParams.from_config(
+        duration_s=4.0, occlusions=['board:2.0:1.5', 'front:2.0:1.5', 'rear:2.0:1.5']))
+    # a bound the first coasting frame already exceeds: no coasting estimate at all
+    est, outs = _run(sim, max_coast_position_sigma_m=1e-4)
+    t = sim.session.t
+    gap = (t >= 2.0) & (t < 3.5)
+    assert all(o is None for o, g in zip(outs, gap) if g)
+    assert est.counts['no_fix'] > 0 and est.counts['coasted'] == 0
+
+
+@pytest.mark.parametrize('value', [1e300, -1e300, 1e30, 1e6])
+def test_implausible_coordinates_are_dropped_never_fatal(value):
+    """A corrupt coordinate anywhere (the first frames, after a restart, mid-stream): never an
+    exception, never a non-finite estimate. 1e300 at the start made the EKF overflow and the
+    restart path read a cleared start stamp (TypeError)."""
+    sim = simulate_session(RiderParams.from_config(duration_s=3.0))
+    frames = list(sim.session.frames())
+    est = OnlineEstimator.from_config()
+    bad = {0, 1, 2, 100, 101, 200, 250}
+    outs = []
+    for i, f in enumerate(frames):
+        pos = f.positions.copy()
+        if i in bad:
+            pos[:] = value
+        if i == 150:                   # a stamp far back: a restart, then the corrupt frames
+            est.update(MarkerFrame(10 ** 6, f.stamp_s - 10.0, f.labels, f.positions))
+        outs.append(est.update(MarkerFrame(f.frame_number, f.stamp_s, f.labels, pos,
+                                           value if i in bad else f.force_n)))
+    assert all(_finite(o) for o in outs)
+    assert est.counts['implausible_markers'] >= 3 * len(bad) - 3
+    assert sum(o is not None for o in outs) > len(frames) // 2
