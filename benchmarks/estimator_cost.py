@@ -1,8 +1,11 @@
-"""Per-frame cost of OnlineEstimator.update on a simulated trial-5 session (p50/p99/max, us).
+"""Per-frame cost of the online estimator on a simulated trial-5 session (p50/p99/max, us).
 
-Printed three times: as configured (the marker fit and the sliding-window fit run in stages,
-one per frame, every ``fit_every_frames``), without the marker fit, and the EKF alone; then the
-cost of the marker fit's stages on their own (the frames that run one).
+Measured as the live node runs it: ``update_state`` (the EKF: the warning's path, before the
+odometry is published), ``complete`` (the rest of the estimate: the fits fed, the row, the
+diagnostics), ``advance_fits`` (the frame's stage of the marker and window fits), and the whole
+frame. Each as wall time and as the thread's CPU time (``time.thread_time``): on a shared
+machine the wall-time tail is other processes holding the core, the CPU time is this code's
+own cost. Then the EKF alone (no fits) for reference. The load average is printed with them.
 
 Figures only; nothing is asserted (wall-clock timing depends on the machine and its load).
 Usage: python benchmarks/estimator_cost.py [--short]
@@ -13,11 +16,35 @@ import argparse
 import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from skate_ros.core.estimation.estimator import OnlineEstimator
 from skate_ros.core.board.rider import RiderParams, simulate_session
+from skate_ros.core.estimation.estimator import OnlineEstimator
+
+PARTS = ('update_state', 'complete', 'advance_fits', 'whole frame')
+
+
+def run_session(est: OnlineEstimator, frames) -> dict[str, dict[str, np.ndarray]]:
+    """Per-frame wall and CPU seconds of each part, as the node calls them."""
+    wall = {k: [] for k in PARTS}
+    cpu = {k: [] for k in PARTS}
+    for f in frames:
+        w0, c0 = time.perf_counter(), time.thread_time()
+        state = est.update_state(f)
+        w1, c1 = time.perf_counter(), time.thread_time()
+        if state is not None:
+            est.complete()
+        w2, c2 = time.perf_counter(), time.thread_time()
+        est.advance_fits()
+        w3, c3 = time.perf_counter(), time.thread_time()
+        for k, (a, b, ca, cb) in zip(PARTS, ((w0, w1, c0, c1), (w1, w2, c1, c2),
+                                             (w2, w3, c2, c3), (w0, w3, c0, c3))):
+            wall[k].append(b - a)
+            cpu[k].append(cb - ca)
+    return {'wall': {k: np.array(v) * 1e6 for k, v in wall.items()},
+            'cpu': {k: np.array(v) * 1e6 for k, v in cpu.items()}}
 
 
 def main(argv=None) -> int:
@@ -28,43 +55,36 @@ def main(argv=None) -> int:
     frames = list(simulate_session(RiderParams.from_config(duration_s=10.0)).session.frames())
     never = len(frames) + 1          # fit_every_frames beyond the session: no window fit
     off = {'fit_every_frames': never}
-    stages = []
-    for label, over in (('as configured', {}), ('no marker fit', {'marker_fit': off}),
-                        ('EKF only', {'marker_fit': off, 'window_fit': off})):
-        costs = []
-        for _ in range(repeats):
-            est = OnlineEstimator.from_config(**over)
-            if not over:
-                _time_stages(est.marker_fit, stages)
-            for f in frames:
-                t = time.perf_counter()
-                est.update(f)
-                costs.append(time.perf_counter() - t)
-        us = np.array(costs) * 1e6
-        load = os.getloadavg()[0]
-        print(f'# OnlineEstimator.update ({label}): {len(us)} frames, {os.cpu_count()} cores, '
-              f'load average {load:.2f} at the end (a p99 above ~0.6 ms means another process '
-              f'had the core)')
-        print(f'p50 {np.percentile(us, 50):.0f} us   p99 {np.percentile(us, 99):.0f} us   '
-              f'mean {us.mean():.0f} us   max {us.max():.0f} us   (budget: well under 1000 us '
-              f'at 120 Hz)')
-    us = np.array(stages) * 1e6
-    busy = us[us > 20.0]                 # an advance() with no fit running costs ~1 us
-    print(f'# marker fit stages: {len(busy)} of {len(us)} frames ran one; p50 '
-          f'{np.percentile(busy, 50):.0f} us   p99 {np.percentile(busy, 99):.0f} us   max '
-          f'{busy.max():.0f} us')
+    load_start = [round(x, 2) for x in os.getloadavg()]
+    lines = []
+    for label, over in (('as configured', {}),
+                        ('EKF only (no fits)', {'marker_fit': off, 'window_fit': off})):
+        runs = [run_session(OnlineEstimator.from_config(**over), frames) for _ in range(repeats)]
+        for clock in ('cpu', 'wall'):
+            for part in PARTS:
+                us = np.concatenate([r[clock][part] for r in runs])
+                lines.append((label, clock, part, len(us), np.percentile(us, 50),
+                              np.percentile(us, 99), us.max()))
+    load_end = [round(x, 2) for x in os.getloadavg()]
+    print(f'# online estimator per-frame cost, {len(frames)} frames x {repeats}, '
+          f'{os.cpu_count()} cores, load average {load_start} -> {load_end}')
+    print(f"{'setup':20s} {'clock':5s} {'part':13s} {'p50 us':>7s} {'p99 us':>7s} {'max us':>7s}")
+    for label, clock, part, n, p50, p99, mx in lines:
+        print(f'{label:20s} {clock:5s} {part:13s} {p50:7.0f} {p99:7.0f} {mx:7.0f}')
+    if not args.short:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from record import record
+        body = [f'{len(frames)} frames (simulated trial 5, 120 Hz) x {repeats} runs. Load '
+                f'average (1, 5, 15 min) {load_start} at the start, {load_end} at the end, '
+                f'{os.cpu_count()} cores. `cpu` is the thread\'s CPU time (this code\'s own '
+                'cost), `wall` adds the time other processes held the core. The live node '
+                'publishes the odometry after `update_state` (the warning\'s path); '
+                '`complete` and `advance_fits` follow it.', '',
+                '| setup | clock | part | p50 us | p99 us | max us |', '|---|---|---|---|---|---|']
+        body += [f'| {a} | {b} | {c} | {p50:.0f} | {p99:.0f} | {mx:.0f} |'
+                 for a, b, c, n, p50, p99, mx in lines]
+        record('estimator_cost', 'Online estimator: per-frame cost', '\n'.join(body))
     return 0
-
-
-def _time_stages(marker_fit, out: list) -> None:
-    """Wrap ``marker_fit.advance`` to record each stage's wall time into ``out``."""
-    advance = marker_fit.advance
-
-    def timed():
-        t = time.perf_counter()
-        advance()
-        out.append(time.perf_counter() - t)
-    marker_fit.advance = timed
 
 
 if __name__ == '__main__':

@@ -307,7 +307,9 @@ def _record(out: dict) -> None:
                      f"{r['p99_ms'] / f['p99_ms']:.2f} |")
     tag = '_'.join(['processes' if out['processes'] else 'one_process', out['executor']]
                    + (['load'] if out['cpu_load_process'] else [])
-                   + ([f'pin{out["pin"]}'] if out['pin'] is not None else []))
+                   + ([f'pin{out["pin"]}'] if out['pin'] is not None else [])
+                   + ([f'fifo{out["fifo"]}'] if out['fifo'] else [])
+                   + ([f'{out["duration_s"]:g}s'] if out['duration_s'] != 10.0 else []))
     # the deployed setup is the headline page; the others sit beside it
     name = 'graph_latency' if tag == 'processes_events' else f'graph_latency_{tag}'
     record(name, f'Graph latency: {setup}', '\n'.join(lines))

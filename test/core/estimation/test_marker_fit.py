@@ -9,9 +9,9 @@ from scipy.integrate import cumulative_simpson
 
 from skate_ros.core.board.caster import BoardParams, CasterBoard, SineInputs
 from skate_ros.core.board.chirp import ChirpInputs
-from skate_ros.core.estimation.marker_fit import (MarkerFit, MarkerFitParams, _Window,
-                                       cumulative_simpson_uniform, predict,
-                                       predict_with_jacobian)
+from skate_ros.core.estimation.marker_fit import MarkerFit, MarkerFitParams
+from skate_ros.core.estimation.marker_model import (WindowModel, cumulative_simpson_uniform,
+                                                    predict, predict_with_jacobian)
 from skate_ros.core.board.rider import RiderParams, simulate_session
 from skate_ros.core.estimation.sinefit import fisher_crb, row_error
 
@@ -159,7 +159,7 @@ def test_occlusions_and_a_missing_force_channel_are_left_out():
 def test_the_force_frequency_is_within_the_sinusoids_bound():
     sim = simulate_session(RiderParams.from_config(trial=4, seed=3, duration_s=0.65))
     fit, _, truth = _fit_session(sim)
-    w = _Window(np.array(fit.samples()), 2, BOARD, NOISE_M, NOISE_F)
+    w = WindowModel(np.array(fit.samples()), 2, BOARD, NOISE_M, NOISE_F)
     f = w.frequency_from_force(2.9, 0.6, 0.5, 8.0)
     # Cramer-Rao bound of one sinusoid's frequency (amplitude A, noise s, N samples over T):
     # sd = sqrt(12) s / (2 pi A T sqrt(N)); the grid (1/8 of 1/T) and its parabola add a
@@ -174,7 +174,7 @@ def test_the_wheel_angle_guess_from_the_toe_markers(seed):
     """The cold guess's wheel angles, over the first second from rest (trial 3)."""
     sim = simulate_session(RiderParams.from_config(trial=3, seed=seed, duration_s=1.05))
     fit, _, truth = _fit_session(sim)
-    w = _Window(np.array(fit.samples()), 2, BOARD, NOISE_M, NOISE_F)
+    w = WindowModel(np.array(fit.samples()), 2, BOARD, NOISE_M, NOISE_F)
     p = np.zeros(14)
     p[0] = truth[0]
     out = w.wheel_angles_from_markers(p, (0.0, 0.0))
