@@ -103,6 +103,27 @@ def ekf_row(est: OnlineEstimator, t: float) -> np.ndarray:
     return row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)[0]
 
 
+def bandpass_against_ekf(session, row_at, times) -> np.ndarray:
+    """|error| (Table 1 units) of the band-pass row and of the EKF's row at ``times`` (s since
+    the first frame): (len(times), 2, 8), NaN where the band-pass has not settled. Phases at
+    the newest sample; both rows share the EKF's f and T_A."""
+    est = OnlineEstimator.from_config()
+    out = np.full((len(times), 2, 8), np.nan)
+    t0 = float(session.t[0])
+    k = 0
+    for f in session.frames():
+        o = est.update(f)
+        t = f.stamp_s - t0
+        if o is None or k >= len(times) or t < times[k]:
+            continue
+        truth = row_at(t)
+        out[k, 1] = np.abs(newest_error(ekf_row(est, t), truth, t)) * SCALE
+        if est.bandpass_row is not None:
+            out[k, 0] = np.abs(newest_error(est.bandpass_row[0], truth, t)) * SCALE
+        k += 1
+    return out
+
+
 def converged_after(times, errors, start, stop, cols) -> float:
     """Seconds after ``start`` from which |error| stays below CONVERGED (nan: never)."""
     sel = (times >= start) & (times < stop)
@@ -124,7 +145,7 @@ def main(argv=None) -> int:
     print(f'# accuracy: 5 trials x {seeds} seed(s), {args.duration:.0f} s sessions, '
           f'0.5 mm markers, 1 N force; phases at the newest sample; CRB of the last '
           f'{window:.0f} s and of the session')
-    summary, table = [], []
+    summary, table, bandpass_rows = [], [], []
     for trial in range(1, 6):
         base = SineInputs.from_trial(trial)
         truth = truth_row(base)
@@ -163,6 +184,13 @@ def main(argv=None) -> int:
         outs = run_online(simulate_session(rp, inputs=drift).session)
         lags = np.array([drift.frequency(t) - o.fit[0] for t, o in outs
                          if t > 0.5 * args.duration])
+        # what the tracking band-pass adds: its row against the EKF's, after a cold start and
+        # after the step (seed 1); the marker fit supplies the row from ~1.2-1.5 s on
+        cold_t, step_dt = (1.2, 1.6, 2.0), (0.4, 0.8, 1.2)
+        bp_cold = bandpass_against_ekf(simulate_session(rp).session, lambda t: truth, cold_t)
+        bp_step = bandpass_against_ekf(simulate_session(rp, inputs=stepped).session,
+                                       stepped.row_at, [step_t + d for d in step_dt])
+        bandpass_rows.append((trial, cold_t, bp_cold, step_dt, bp_step))
         print(f'\n## trial {trial}: cold-start convergence {np.nanmax(conv0):.2f} s (worst seed), '
               f'after +0.3 Hz step {conv_step:.2f} s (f alone {conv_f:.2f} s), drift lag mean '
               f'{lags.mean() * 1e3:.1f} mHz, max |lag| {np.abs(lags).max() * 1e3:.1f} mHz')
@@ -184,6 +212,16 @@ def main(argv=None) -> int:
     for trial, on, pa, c0, cs, lm, lx in summary:
         print(f'trial {trial}: T_A {on * 100:5.1f} % {pa * 100:5.1f} %   converge {c0:.2f} '
               f'{cs:.2f}   lag {lm * 1e3:.1f} (max {lx * 1e3:.1f})')
+    print('\n## tracking band-pass row / EKF row, |error| at times after a cold start and '
+          'after the +0.3 Hz step (seed 1; phases at the newest sample; amplitudes and phases '
+          'only: f and T_A are the EKF\'s in both; "-" = not settled)')
+    print(f"{'trial':5s} {'when':>12s} " + ' '.join(f'{n:>13s}' for n in NAMES[1:6]))
+    for trial, cold_t, bp_cold, step_dt, bp_step in bandpass_rows:
+        for label, ts, errs in (('start +', cold_t, bp_cold), ('step +', step_dt, bp_step)):
+            for t, e in zip(ts, errs):
+                cells = ' '.join('            -' if not np.isfinite(e[0, j])
+                                 else f'{e[0, j]:6.2f}/{e[1, j]:6.2f}' for j in range(1, 6))
+                print(f'{trial:5d} {label + f"{t:.1f} s":>12s} {cells}')
     print(f'\n## markdown: RMS online / paper (newest-sample phases), then online / CRB of the '
           f'last {window:.0f} s')
     print('| trial | ' + ' | '.join(NAMES) + ' |')

@@ -157,6 +157,14 @@
       # frequency rate explains this share of its excess chi^2 (a drift: restarting would give
       # short windows, which hide a drift from the score test, measured 0.4-2 at 1.2-1.4 s).
       drift_share: 0.5
+    bandpass:
+      # Band-pass of alpha_1, alpha_2 and F_N centred on the EKF's frequency
+      # (core/estimation/tracking_bandpass.py): the denoised inputs, and a row from them.
+      relative_bandwidth: 0.5              # -3 dB band f (1 +- 0.25): Ito's riders 2.5-3.1 Hz
+      retune_tolerance: 0.01               # re-centre when f (or the frame rate) moves by 1 %
+      # settled after this many cycles since the start: a 2nd-order band-pass of relative
+      # bandwidth 0.5 has Q = 2, an envelope time constant Q / (pi f) = 0.64 cycles; 5 of them
+      settle_cycles: 3.2
     paper:
       fft_pad_factor: 1                    # 1 = the plain periodogram of the session
       bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)

@@ -5,3 +5,6 @@ estimator:
     force_absent_after_s: 1.0     # no F_N for this long: stop waiting, F_N is estimated
     force_buffer_frames: 16       # F_N samples held for their markers (they come first)
     diagnostics_period_s: 1.0
+    denoised_topics:              # the band-passed inputs (docs/TOPICS.md)
+      wheel_angles: /board/denoised/wheel_angles   # sensor_msgs/JointState
+      force: /board/denoised/force                 # geometry_msgs/WrenchStamped, force.y

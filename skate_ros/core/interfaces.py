@@ -125,6 +125,8 @@ class BoardEstimate:
             ``fit_sigma`` (8,) their 1-sigma. ``fit_valid`` False until the window is full.
         status: 'ok' | 'converging' | 'coasting' (no usable markers) | 'restarted'.
         diagnostics: extra key values for /diagnostics (innovation gating counts etc.).
+        denoised: (3,) alpha_1 (rad), alpha_2 (rad), F_N (N) band-passed around the tracked
+            frequency (core/estimation/tracking_bandpass.py); NaN until the filters have data.
     """
 
     stamp_s: float
@@ -144,3 +146,4 @@ class BoardEstimate:
     fit_valid: bool
     status: str
     diagnostics: dict[str, Any] = field(default_factory=dict)
+    denoised: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))

@@ -133,6 +133,11 @@ class EstimateMessages:
         self.wrench = WrenchStamped()
         self.wrench.header.frame_id = board_frame
         self.fit = Float64MultiArray()
+        self.denoised_joints = JointState()
+        self.denoised_joints.header.frame_id = board_frame
+        self.denoised_joints.name = list(WHEEL_JOINTS)
+        self.denoised_wrench = WrenchStamped()
+        self.denoised_wrench.header.frame_id = board_frame
         n = len(SINE_FIT_KEYS)
         self.fit.layout.dim = [MultiArrayDimension(label=','.join(SINE_FIT_KEYS), size=n,
                                                    stride=2 * n),
@@ -182,6 +187,18 @@ class EstimateMessages:
         w.wrench.torque.z = float(est.torque_nm)
         f.data = np.column_stack((est.fit, est.fit_sigma)).ravel().tolist()
         return j, w, f
+
+    def fill_denoised(self, est: BoardEstimate):
+        """(JointState of the band-passed alpha_1, alpha_2; WrenchStamped of the band-passed
+        F_N, or None without a force channel), or None before the filters have data."""
+        a1, a2, fn = (float(v) for v in est.denoised)
+        if not (math.isfinite(a1) and math.isfinite(a2)):
+            return None
+        j, w = self.denoised_joints, self.denoised_wrench
+        j.header.stamp = w.header.stamp = to_time(est.stamp_s)
+        j.position = [a1, a2]
+        w.wrench.force.y = fn
+        return j, (w if math.isfinite(fn) else None)
 
 
 def speed_from_odometry(msg: Odometry) -> tuple[float, float]:

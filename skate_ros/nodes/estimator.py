@@ -47,6 +47,10 @@ class Estimator(Node):
         self.pub_odom = self.create_publisher(Odometry, topics['odometry'], 100)
         self.pub_wrench = self.create_publisher(WrenchStamped, topics['wrench_estimate'], 100)
         self.pub_fit = self.create_publisher(Float64MultiArray, topics['sine_fit'], 100)
+        self.pub_denoised_angles = self.create_publisher(
+            JointState, p['denoised_topics']['wheel_angles'], 100)
+        self.pub_denoised_force = self.create_publisher(
+            WrenchStamped, p['denoised_topics']['force'], 100)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.create_subscription(String, topics['marker_labels'], self.on_labels, latched)
         self.create_subscription(WrenchStamped, topics['force'], self.on_force, 100)
@@ -136,6 +140,11 @@ class Estimator(Node):
         self.pub_joints.publish(joints)
         self.pub_wrench.publish(wrench)
         self.pub_fit.publish(fit)
+        denoised = self.messages.fill_denoised(est)
+        if denoised is not None:
+            self.pub_denoised_angles.publish(denoised[0])
+            if denoised[1] is not None:
+                self.pub_denoised_force.publish(denoised[1])
         self.counts['estimates'] += 1
         self.last_status = est.status
         self.last_estimate = est

@@ -29,6 +29,7 @@ from skate_ros.core.estimation.marker_fit import MarkerFit, MarkerFitParams
 from skate_ros.core.estimation.online_params import OnlineParams
 from skate_ros.core.estimation.row_arbiter import choose_row
 from skate_ros.core.estimation.sinefit import row_from_oscillators
+from skate_ros.core.estimation.tracking_bandpass import BandpassParams, TrackingBandpass
 from skate_ros.core.estimation.window_fit import WindowFit, WindowFitParams
 from skate_ros.core.errors import ParameterError
 from skate_ros.core.interfaces import BoardEstimate, MarkerFrame, StateEstimate
@@ -57,11 +58,13 @@ class OnlineEstimator:
         board: board parameters (config/ito_board.yaml by default).
         window: the ``window_fit`` section (default: the package's config/estimator.yaml).
         marker_fit: the ``marker_fit`` section (default: likewise).
+        bandpass: the ``bandpass`` section (default: likewise).
     """
 
     def __init__(self, params: OnlineParams, board: BoardParams | None = None,
                  window: WindowFitParams | None = None,
-                 marker_fit: MarkerFitParams | None = None):
+                 marker_fit: MarkerFitParams | None = None,
+                 bandpass: BandpassParams | None = None):
         self.params = params
         self.board = board or BoardParams.from_config()
         self.roles = tuple(params.marker_roles)
@@ -74,6 +77,8 @@ class OnlineEstimator:
                                     params.marker_noise_m, params.force_noise_n,
                                     params.frequency_min_hz, params.frequency_max_hz,
                                     fit_offset=params.toe_marker_offset_sigma_m > 0)
+        self.bandpass = TrackingBandpass(bandpass or BandpassParams.from_config())
+        self.bandpass_row = None              # (row, sigma) from the band-pass, or None
         self._defer_fits = False
         self.counts = {'frames': 0, 'dropped_out_of_order': 0, 'dropped_duplicate': 0,
                        'dropped_invalid': 0, 'implausible_markers': 0, 'restarts': 0,
@@ -84,15 +89,17 @@ class OnlineEstimator:
     @classmethod
     def from_config(cls, path: str = ESTIMATOR_CONFIG, board: BoardParams | None = None,
                     **overrides: Any) -> 'OnlineEstimator':
-        """Build from ``path`` (sections ``online``, ``window_fit`` and ``marker_fit``; a
-        file without the last two takes the package's) with keyword overrides of their keys:
-        a key goes to the first section that has it (window_fit, marker_fit, online), and
-        ``window_fit={...}`` / ``marker_fit={...}`` address one section explicitly."""
+        """Build from ``path`` (sections ``online``, ``window_fit``, ``marker_fit`` and
+        ``bandpass``; a file without the last three takes the package's) with keyword
+        overrides of their keys: a key goes to the first section that has it (window_fit,
+        marker_fit, bandpass, online), and ``window_fit={...}`` (etc.) addresses one section
+        explicitly."""
         raw = load_ros_parameters(path)
         if 'online' not in raw:
             raise ParameterError(f'{path}: no section online')
         sections = []
-        for name, kind in (('window_fit', WindowFitParams), ('marker_fit', MarkerFitParams)):
+        for name, kind in (('window_fit', WindowFitParams), ('marker_fit', MarkerFitParams),
+                           ('bandpass', BandpassParams)):
             keys = {f.name for f in dataclasses.fields(kind)}
             mine = {k: v for k, v in overrides.items() if k in keys}
             mine.update(overrides.pop(name, {}))
@@ -116,6 +123,8 @@ class OnlineEstimator:
         self.last_force: float | None = None  # stamp of the last finite F_N sample
         self.window.clear()
         self.marker_fit.clear()
+        self.bandpass.clear()
+        self.bandpass_row = None
         self._win_diag = None                 # (solution, its diagnostics)
         self._markers_now = None              # this frame's (3, 2) markers
         self._frame_done = None               # what complete() needs of the frame fused
@@ -154,6 +163,7 @@ class OnlineEstimator:
             self.t0 = None                    # set by the first frame of the next start
         self.window.clear()                   # the EKF's series restarts: so does the window
         self.marker_fit.clear()
+        self.bandpass.clear()
         self.started_at = None
         self.last_fix = None
         self._pending = None
@@ -302,6 +312,10 @@ class OnlineEstimator:
         ekf_row, ekf_sigma = row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)
         sd = np.sqrt(np.maximum(P.diagonal(), 0.0))
         win = self._window_step(t, x, P, force, coasting)
+        nan = math.nan
+        self.bandpass.step(t, x[IW] / TWO_PI, nan if coasting else x[IA1],
+                           nan if coasting else x[IA2], force)
+        self.bandpass_row = self.bandpass.row(t, x[IW] / TWO_PI, ekf_row, ekf_sigma)
         mfit = self._marker_fit_step(t, x, force, lambda: choose_row(
             ekf_row, ekf_sigma, win, None, x, P, t, self.marker_fit_params).row)
         fit, fit_sigma, row_source = choose_row(ekf_row, ekf_sigma, win, mfit, x, P, t,
@@ -353,7 +367,7 @@ class OnlineEstimator:
             force_measured=math.isfinite(force),
             torque_nm=float(x[IT]), torque_sigma_nm=torque_sigma,
             fit=fit, fit_sigma=fit_sigma, fit_valid=bool(valid), status=status,
-            diagnostics=diagnostics)
+            diagnostics=diagnostics, denoised=self.bandpass.output.copy())
 
     def _window_step(self, t: float, x: np.ndarray, P: np.ndarray, force: float,
                      coasting: bool):
