@@ -209,7 +209,9 @@ class OnlineEstimator:
             if stamp < self.last_stamp - p.reorder_tolerance_s:
                 self._restart(stamp, new_session=True)
                 self.last_stamp = None
-            elif stamp == self.last_stamp or frame.frame_number == self.last_frame:
+            elif stamp == self.last_stamp or (frame.frame_number >= 0
+                                              and frame.frame_number == self.last_frame):
+                # (a frame number < 0 is unknown: a cloud with no visible marker has none)
                 self.counts['dropped_duplicate'] += 1
                 return None
             elif stamp < self.last_stamp:
