@@ -82,14 +82,25 @@ class StreamingBandpass:
 
     def step(self, x: float) -> float:
         """Filter one sample (a NaN sample is held as the previous input, output is kept
-        finite)."""
+        finite).
+
+        One sample is sosfilt's own recurrence (direct form II transposed, the state ``zi``
+        in its layout) written out: calling sosfilt per sample costs ~50x more (measured),
+        and the two agree to round-off (test/core/estimation/test_bandpass.py)."""
         if not math.isfinite(x):
             x = self._last if self.zi is not None else 0.0
         if self.zi is None:
             self.zi = sosfilt_zi(self.sos) * x           # zi = zi_steady * x0
-        y, self.zi = sosfilt(self.sos, [x], zi=self.zi)
+        zi = self.zi
+        y = x
+        for k, (b0, b1, b2, _, a1, a2) in enumerate(self.sos.tolist()):
+            z0, z1 = zi[k, 0], zi[k, 1]
+            out = b0 * y + z0
+            zi[k, 0] = b1 * y - a1 * out + z1
+            zi[k, 1] = b2 * y - a2 * out
+            y = out
         self._last = x
-        return float(y[0])
+        return float(y)
 
     def phase_at(self, f_hz: float) -> float:
         """Phase shift of the current filter at ``f_hz``, rad (0 at the centre)."""
