@@ -304,7 +304,8 @@ def test_full_occlusion_coasts_for_a_bounded_time_then_reports_no_fix():
     then returns nothing and says no_fix until the markers are back."""
     sim = simulate_session(RiderParams.from_config(
         duration_s=9.0, occlusions=['board:2.0:5.0', 'front:2.0:5.0', 'rear:2.0:5.0']))
-    est, outs = _run(sim)
+    # the time bound alone (the position-sigma bound has its own test below)
+    est, outs = _run(sim, max_coast_position_sigma_m=1e3)
     t = sim.session.t
     p = est.params
     gap = (t >= 2.0) & (t < 7.0)
