@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import butter, sosfilt, sosfilt_zi, sosfreqz
+from scipy.signal import sosfilt, sosfilt_zi, sosfreqz
 
 from skate_ros.core.errors import ParameterError
 
@@ -36,7 +36,21 @@ def design_bandpass(f0_hz: float, fs_hz: float, relative_bandwidth: float) -> np
     edges = [2.0 * math.atan(lo) / math.pi, 2.0 * math.atan(hi) / math.pi]
     if not 0 < edges[0] < edges[1] < 1:
         raise ParameterError(f'band-pass: band {edges} (x Nyquist) out of range')
-    return butter(1, edges, btype='bandpass', output='sos')
+    return butter1_bandpass(*edges)
+
+
+def butter1_bandpass(lo: float, hi: float) -> np.ndarray:
+    """``scipy.signal.butter(1, [lo, hi], 'bandpass', output='sos')`` in closed form (edges x
+    Nyquist): the same bilinear transform of ``bw s / (s^2 + bw s + w0^2)`` at scipy's
+    ``fs = 2``, without butter's ~1 ms of generic zpk handling per design (a tracking filter
+    is redesigned as the frequency moves; equal to butter to round-off,
+    test/core/estimation/test_bandpass.py)."""
+    k = 4.0                                            # bilinear: s = 2 fs (1 - 1/z)/(1 + 1/z)
+    w1, w2 = k * math.tan(0.5 * math.pi * lo), k * math.tan(0.5 * math.pi * hi)
+    bw, w0sq = w2 - w1, w1 * w2
+    a0 = k * k + bw * k + w0sq
+    g = bw * k / a0
+    return np.array([[g, 0.0, -g, 1.0, 2.0 * (w0sq - k * k) / a0, (k * k - bw * k + w0sq) / a0]])
 
 
 def response(sos: np.ndarray, f_hz, fs_hz: float):

@@ -93,12 +93,17 @@ class TrackingBandpass:
             self._filters = [StreamingBandpass(f_hz, fs, self.p.relative_bandwidth,
                                                self.p.retune_tolerance) for _ in range(3)]
         else:
-            for bp in self._filters:
-                if abs(fs - bp.fs) > self.p.retune_tolerance * bp.fs:
-                    bp.fs, bp.f0_hz = fs, f_hz    # a new frame rate: redesign, state kept
-                    bp.sos = design_bandpass(f_hz, fs, self.p.relative_bandwidth)
-                else:
-                    bp.retune(f_hz)
+            # one design for the three channels (same f, same rate), each keeping its state
+            first = self._filters[0]
+            if abs(fs - first.fs) > self.p.retune_tolerance * first.fs:
+                first.fs, first.f0_hz = fs, f_hz  # a new frame rate: redesign
+                first.sos = design_bandpass(f_hz, fs, self.p.relative_bandwidth)
+                changed = True
+            else:
+                changed = first.retune(f_hz)
+            if changed:
+                for bp in self._filters[1:]:
+                    bp.fs, bp.f0_hz, bp.sos = first.fs, first.f0_hz, first.sos
         self._force_seen = self._force_seen or math.isfinite(force)
         self._prev = self.output.copy()
         self.output = np.array([bp.step(x) for bp, x in zip(self._filters,

@@ -72,3 +72,12 @@ def test_retune_keeps_output_continuous():
 def test_bad_design_raises(f0, bw):
     with pytest.raises(ParameterError, match='band-pass'):
         design_bandpass(f0, FS, bw)
+
+
+@pytest.mark.parametrize('lo, hi', [(0.03, 0.06), (0.001, 0.002), (0.2, 0.7), (0.45, 0.55)])
+def test_the_closed_form_design_is_scipys_butter(lo, hi):
+    from scipy.signal import butter
+    from skate_ros.core.estimation.bandpass import butter1_bandpass
+    np.testing.assert_allclose(butter1_bandpass(lo, hi),
+                               butter(1, [lo, hi], btype='bandpass', output='sos'),
+                               rtol=1e-10, atol=1e-13)
