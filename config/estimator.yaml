@@ -57,6 +57,18 @@
       reorder_tolerance_s: 0.5             # an older frame within this is dropped; beyond, restart
       max_step_s: 0.05                     # coasting is integrated in steps no longer than this
       fit_window_s: 2.0                    # fit_valid once this long since the (re)start
+      # Coasting without usable markers: the model alone carries the state (speed, heading)
+      # for at most max_coast_s, and only while the centre's position sigma stays below
+      # max_coast_position_sigma_m; then "no fix": no estimates until two complete frames.
+      max_coast_s: 1.0
+      max_coast_position_sigma_m: 0.05     # 100 marker sigmas; see docs/ESTIMATION.md
+      # Input plausibility: a coordinate or an F_N beyond these is a corrupt sample, not a
+      # measurement (a mocap volume is tens of metres; a rider's push is hundreds of N).
+      max_coordinate_m: 1000.0
+      max_force_n: 10000.0
+      # A stamp this far past the session's t = 0 starts a new session (phases are referred
+      # to t = 0; 2 pi f t must stay exact in float64: 1e-6 rad at 3 Hz over a day).
+      max_session_s: 86400.0
     window_fit:
       # Sliding-window fit of alpha_1, alpha_2, F_N with one shared frequency over the last
       # online.fit_window_s (core/estimation/window_fit.py); it supplies the Table 1 row once valid.
@@ -145,6 +157,14 @@
       # frequency rate explains this share of its excess chi^2 (a drift: restarting would give
       # short windows, which hide a drift from the score test, measured 0.4-2 at 1.2-1.4 s).
       drift_share: 0.5
+    bandpass:
+      # Band-pass of alpha_1, alpha_2 and F_N centred on the EKF's frequency
+      # (core/estimation/tracking_bandpass.py): the denoised inputs, and a row from them.
+      relative_bandwidth: 0.5              # -3 dB band f (1 +- 0.25): Ito's riders 2.5-3.1 Hz
+      retune_tolerance: 0.01               # re-centre when f (or the frame rate) moves by 1 %
+      # settled after this many cycles since the start: a 2nd-order band-pass of relative
+      # bandwidth 0.5 has Q = 2, an envelope time constant Q / (pi f) = 0.64 cycles; 5 of them
+      settle_cycles: 3.2
     paper:
       fft_pad_factor: 1                    # 1 = the plain periodogram of the session
       bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)

@@ -7,7 +7,7 @@ arrays, never zero.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -96,6 +96,16 @@ class Session:
 SINE_FIT_KEYS = ('f_hz', 'phi1_rad', 'phi2_rad', 'phiF_rad', 'A1_rad', 'A2_rad', 'FA_N', 'TA_Nm')
 
 
+class StateEstimate(NamedTuple):
+    """The board state after one mocap frame: the part of a :class:`BoardEstimate` the rider
+    warning needs (``stamp_s``, ``frame_number``, ``state``, ``state_cov`` as there)."""
+
+    stamp_s: float
+    frame_number: int
+    state: np.ndarray
+    state_cov: np.ndarray
+
+
 @dataclass
 class BoardEstimate:
     """What the online estimator knows after one mocap frame. Every float is finite.
@@ -115,6 +125,8 @@ class BoardEstimate:
             ``fit_sigma`` (8,) their 1-sigma. ``fit_valid`` False until the window is full.
         status: 'ok' | 'converging' | 'coasting' (no usable markers) | 'restarted'.
         diagnostics: extra key values for /diagnostics (innovation gating counts etc.).
+        denoised: (3,) alpha_1 (rad), alpha_2 (rad), F_N (N) band-passed around the tracked
+            frequency (core/estimation/tracking_bandpass.py); NaN until the filters have data.
     """
 
     stamp_s: float
@@ -134,3 +146,4 @@ class BoardEstimate:
     fit_valid: bool
     status: str
     diagnostics: dict[str, Any] = field(default_factory=dict)
+    denoised: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))

@@ -186,7 +186,7 @@ def test_an_exception_in_a_callback_is_reported_and_the_node_carries_on(ros):
             return [s for m in sink.messages['/diagnostics'] for s in m.status
                     if s.name == 'skate_ros: estimator' and s.level == b'\x02']
         assert wait_for(lambda: len(errors()) >= 2, 10.0)   # reported again and again: alive
-        assert graph._thread.is_alive()
+        assert all(t.is_alive() for t in graph._threads)
     status = errors()[-1]
     assert 'callback failed: RuntimeError: injected (test_bad_input.py:' in status.message
     assert node.counts['internal_errors'] >= 2

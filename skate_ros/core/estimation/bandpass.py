@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import butter, sosfilt, sosfilt_zi, sosfreqz
+from scipy.signal import sosfilt, sosfilt_zi, sosfreqz
 
 from skate_ros.core.errors import ParameterError
 
@@ -36,7 +36,21 @@ def design_bandpass(f0_hz: float, fs_hz: float, relative_bandwidth: float) -> np
     edges = [2.0 * math.atan(lo) / math.pi, 2.0 * math.atan(hi) / math.pi]
     if not 0 < edges[0] < edges[1] < 1:
         raise ParameterError(f'band-pass: band {edges} (x Nyquist) out of range')
-    return butter(1, edges, btype='bandpass', output='sos')
+    return butter1_bandpass(*edges)
+
+
+def butter1_bandpass(lo: float, hi: float) -> np.ndarray:
+    """``scipy.signal.butter(1, [lo, hi], 'bandpass', output='sos')`` in closed form (edges x
+    Nyquist): the same bilinear transform of ``bw s / (s^2 + bw s + w0^2)`` at scipy's
+    ``fs = 2``, without butter's ~1 ms of generic zpk handling per design (a tracking filter
+    is redesigned as the frequency moves; equal to butter to round-off,
+    test/core/estimation/test_bandpass.py)."""
+    k = 4.0                                            # bilinear: s = 2 fs (1 - 1/z)/(1 + 1/z)
+    w1, w2 = k * math.tan(0.5 * math.pi * lo), k * math.tan(0.5 * math.pi * hi)
+    bw, w0sq = w2 - w1, w1 * w2
+    a0 = k * k + bw * k + w0sq
+    g = bw * k / a0
+    return np.array([[g, 0.0, -g, 1.0, 2.0 * (w0sq - k * k) / a0, (k * k - bw * k + w0sq) / a0]])
 
 
 def response(sos: np.ndarray, f_hz, fs_hz: float):
@@ -82,14 +96,25 @@ class StreamingBandpass:
 
     def step(self, x: float) -> float:
         """Filter one sample (a NaN sample is held as the previous input, output is kept
-        finite)."""
+        finite).
+
+        One sample is sosfilt's own recurrence (direct form II transposed, the state ``zi``
+        in its layout) written out: calling sosfilt per sample costs ~50x more (measured),
+        and the two agree to round-off (test/core/estimation/test_bandpass.py)."""
         if not math.isfinite(x):
             x = self._last if self.zi is not None else 0.0
         if self.zi is None:
             self.zi = sosfilt_zi(self.sos) * x           # zi = zi_steady * x0
-        y, self.zi = sosfilt(self.sos, [x], zi=self.zi)
+        zi = self.zi
+        y = x
+        for k, (b0, b1, b2, _, a1, a2) in enumerate(self.sos.tolist()):
+            z0, z1 = zi[k, 0], zi[k, 1]
+            out = b0 * y + z0
+            zi[k, 0] = b1 * y - a1 * out + z1
+            zi[k, 1] = b2 * y - a2 * out
+            y = out
         self._last = x
-        return float(y[0])
+        return float(y)
 
     def phase_at(self, f_hz: float) -> float:
         """Phase shift of the current filter at ``f_hz``, rad (0 at the centre)."""
