@@ -14,13 +14,22 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
-    install_requires=['setuptools'],
+    # Runtime dependencies from PyPI, unpinned (requirements.txt pins them). rclpy and the
+    # message packages come from the ROS 2 distribution (a sourced workspace, rosdep, or the
+    # PyPI wheels in requirements-kilted.txt / requirements-jazzy.txt), so they are not here:
+    # the core, the formats, the NatNet codec and most subcommands run without them.
+    install_requires=[
+        'numpy', 'scipy', 'filterpy', 'sympy', 'mcap', 'rosbags', 'ezc3d', 'PyYAML',
+        'matplotlib', 'mujoco',
+    ],
+    python_requires='>=3.10',
     zip_safe=True,
     maintainer='skate_ros developers',
     maintainer_email='skate_ros@example.org',
     description='Real-time estimation on a caster board, with a speed-wobble warning monitor.',
     license='Apache-2.0',
-    extras_require={'test': ['pytest']},
+    extras_require={'test': ['pytest', 'pytest-timeout', 'natnet', 'mcap-ros2-support',
+                             'colcon-core', 'colcon-ros']},
     entry_points={
         'console_scripts': [
             'skate-ros = skate_ros.cli.main:main',

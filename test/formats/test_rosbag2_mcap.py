@@ -97,7 +97,7 @@ def test_chunks_bounded_by_log_time_span(tmp_path):
 
 
 def test_default_chunks_hold_at_most_a_second_of_a_dozen_topics(tmp_path):
-    # the load the brief sizes chunks for: 12 topics at 120 Hz, ~250 B each, for 2.5 s
+    # the load the chunks are sized for: 12 topics at 120 Hz, ~250 B each, for 2.5 s
     payload = cdr.serialize(STRING, cdr.string_msg('x' * 240))
     with BagWriter(tmp_path / 'b.mcap') as bag:
         for k in range(12):

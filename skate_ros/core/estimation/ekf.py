@@ -29,9 +29,9 @@ white; the rate state does the re-locking); it is a guard against gross mismatch
 The covariance steps are filterpy's (``filterpy.kalman.predict`` for ``P = F P F' + Q`` and
 ``filterpy.kalman.update``, Joseph form, for the batch update, fed the linearised measurement
 ``z - h(x) + H x``). Its ``ExtendedKalmanFilter`` class is not used: its per-call overhead
-(argument handling, ``eye``/``diag`` re-allocations) was about a third of the per-frame cost in
-session 1, while these two functions cost 16 and 63 us against 9 and 45 us written out
-(measured, 16 states, 7 rows). The mean is propagated by RK4 and the Jacobian is analytic; the
+(argument handling, ``eye``/``diag`` re-allocations) is about a third of the per-frame cost,
+while these two functions cost 16 and 63 us against 9 and 45 us written out (measured, 16
+states, 7 rows). The mean is propagated by RK4 and the Jacobian is analytic; the
 gates share one ``P H'``.
 
 Because every input is an oscillator at the one tracked frequency, this filter is also the

@@ -91,7 +91,7 @@ def test_frequency_step_relocks_within_two_seconds(trial):
     after = [(tt, inputs.frequency(tt) - o.fit[0], o.fit_sigma[0])
              for o, tt in zip(outs, sim.session.t) if tt >= step_t]
     t, err, sigma = np.array(after).T
-    # the issue's target: re-locked (within 3 of its own sigma, and staying there) 2 s after
+    # the target: re-locked (within 3 of its own sigma, and staying there) 2 s after
     assert np.all(np.abs(err[t >= step_t + 2.0]) < 3 * sigma[t >= step_t + 2.0])
     # and the step was seen at all: right after it the error is most of the step
     assert abs(err[0]) > 0.5 * step_hz
@@ -234,8 +234,8 @@ def test_table_row_comes_from_the_marker_fit_once_valid():
 
 @pytest.mark.parametrize('trial, seed', [(3, 5), (3, 13), (4, 3), (4, 5)])
 def test_cold_start_from_rest_converges_within_two_seconds(trial, seed):
-    """The issue's target, on the sessions that missed it before (traced: the EKF's row of
-    the first second put the marker fit's cold start in a wrong basin, or its warm fits ran
+    """The target, on the sessions that are hardest to lock (traced: the EKF's row of
+    the first second puts the marker fit's cold start in a wrong basin, or its warm fits run
     out of iterations while the window grew)."""
     sim = simulate_session(RiderParams.from_config(trial=trial, seed=seed, duration_s=5.0))
     _, outs = _run(sim)

@@ -69,7 +69,7 @@ def test_white_noise_fit_reaches_the_cramer_rao_bound():
     # newest-sample phase bound / 2 = centre phase bound (REFERENCE.md: variance ~4x smaller)
     crb_centre = 0.5 * crb['phase_rad']
     # 200 runs: a sample sd has a relative sd of 1/sqrt(398) = 5 %; 20 % is 4 of them, well
-    # inside the 1.5x
+    # inside the 1.5x target
     assert abs(runs[:, 0].std() / crb['f_hz'] - 1) < 0.2
     assert abs(runs[:, 4].std() / crb['amplitude'] - 1) < 0.2
     assert abs(runs[:, 7].std() / crb_centre - 1) < 0.2

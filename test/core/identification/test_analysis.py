@@ -1,7 +1,7 @@
 """The residual loop on sessions with effects it is not told about (test/data/analysis/case_*.c3d).
 
 The truth of each shipped case lives only here (``CASES``); ``make_cases.py`` imports it to
-regenerate the files. Sizes follow the brief (c_v 1-3 N s/m, f_c ~1 N, c_d 0.3-0.6 kg/m, c_yaw
+regenerate the files. Sizes as a lab would meet them (c_v 1-3 N s/m, f_c ~1 N, c_d 0.3-0.6 kg/m, c_yaw
 0.2-1 N m s/rad, offsets 2-4 cm, dt 20-50 ms) on Ito's trial 5, 6 s at 120 Hz, 0.5 mm / 1 N noise.
 """
 from __future__ import annotations
@@ -140,7 +140,7 @@ def test_adding_the_effect_halves_the_travel_error(name):
 @pytest.mark.parametrize('name', ['case_e', 'case_f', 'case_g'])
 def test_effects_travel_cannot_show_are_shown_by_force_and_torque(name):
     """Marker offset, force delay, Coulomb: the model before travels as well as the model after
-    (5-6 mm vs 3.5-7.7 mm: T_A absorbs the effect), so the issue's halving criterion does not
+    (5-6 mm vs 3.5-7.7 mm: T_A absorbs the effect), so the halving criterion does not
     apply (docs/ANALYSIS.md). What the effect changes is the force balance: after, the
     generalized-force residual is at the clean session's level and T_A is right; before, T_A is
     biased by 0.99-3.9 N m to explain the session without the effect."""
