@@ -3,12 +3,15 @@
     python benchmarks/natnet_decode.py [--short]
 
 Prints microseconds per frame for a skateboard frame (3 markers in one marker set, 3 labeled
-markers, one force device), and for a larger 40-marker frame.
+markers, one force device), and for a larger 40-marker frame. A full run (without --short)
+writes the table to docs/benchmarks/natnet_decode.md.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -16,6 +19,9 @@ from skate_ros.core.interfaces import MarkerFrame
 from skate_ros.natnet import codec
 from skate_ros.natnet.client import ClientParams, ClientProtocol
 from skate_ros.natnet.server import NatNetServer
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from record import record  # noqa: E402  (benchmarks/record.py, beside this script)
 
 
 def _case(n_markers: int, version: str, repeats: int) -> dict[str, float]:
@@ -54,12 +60,22 @@ def main() -> None:
     args = parser.parse_args()
     repeats = 300 if args.short else 5000
     print(f'natnet_decode: {repeats} frames per case')
+    rows = ['| markers | NatNet | packet B | encode us | decode us | decode + MarkerFrame us |',
+            '|---|---|---|---|---|---|']
     for n in (3, 40):
         for version in ('3.1', '4.1'):
             r = _case(n, version, repeats)
             print(f'  {n:3d} markers NatNet {version}: {r["bytes"]:5d} B  encode '
                   f'{r["encode_us"]:7.1f} us  decode {r["decode_us"]:7.1f} us  '
                   f'decode+MarkerFrame {r["feed_us"]:7.1f} us')
+            rows.append(f'| {n} | {version} | {r["bytes"]} | {r["encode_us"]:.1f} | '
+                        f'{r["decode_us"]:.1f} | {r["feed_us"]:.1f} |')
+    if not args.short:
+        body = (f'Mean per frame over {repeats} frames: the skateboard frame (3 markers in one '
+                'marker set, 3 labelled markers, one force device) and a 40-marker frame. '
+                '"decode + MarkerFrame" is what the bridge does per packet (the sans-IO client '
+                'protocol fed the bytes).\n\n' + '\n'.join(rows))
+        print(f"wrote {record('natnet_decode', 'NatNet encode and decode cost', body)}")
 
 
 if __name__ == '__main__':

@@ -1,7 +1,8 @@
 """Write a benchmark's figures into docs/benchmarks/<name>.md, stamped with date, machine and command.
 
 Full runs record; `--short` runs (the test command) only print, so the test command never
-rewrites the docs. docs/BENCHMARKS.md links every recorded page.
+rewrites the docs. Each record also rewrites docs/BENCHMARKS.md, the index of every page
+(test/test_benchmark_pages.py checks it lists exactly the pages there are).
 """
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 DOCS = Path(__file__).resolve().parents[1] / 'docs' / 'benchmarks'
+INDEX = DOCS.parent / 'BENCHMARKS.md'
 
 
 def machine() -> str:
@@ -37,4 +39,29 @@ def record(name: str, title: str, body: str, argv: list[str] | None = None) -> P
     path = DOCS / f'{name}.md'
     path.write_text(f'# {title}\n\nMeasured {stamp} on {machine()}.\n\nCommand: `{command}`\n\n'
                     f'{body.rstrip()}\n')
+    INDEX.write_text(index_text())
     return path
+
+
+def pages() -> list[tuple[str, str, str]]:
+    """(file name, title, "Measured ..." line) of every recorded page, sorted by name."""
+    out = []
+    for page in sorted(DOCS.glob('*.md')):
+        lines = page.read_text().splitlines()
+        title = lines[0].lstrip('# ').strip() if lines else page.stem
+        measured = next((ln for ln in lines if ln.startswith('Measured ')), '')
+        out.append((page.name, title, measured))
+    return out
+
+
+def index_text() -> str:
+    """docs/BENCHMARKS.md: one line per page, as the pages themselves say."""
+    lines = ['# Benchmarks', '',
+             'Each page is written by its benchmark script on a full run (`benchmarks/record.py`),',
+             'with the date, the machine and the command; the test command runs them in short',
+             'mode, which prints and records nothing. Re-run a page with its command.', '',
+             '| page | what | measured |', '|---|---|---|']
+    for name, title, measured in pages():
+        lines.append(f'| [{name[:-3]}](benchmarks/{name}) | {title} | '
+                     f'{measured.removeprefix("Measured ").rstrip(".")} |')
+    return '\n'.join(lines) + '\n'

@@ -65,3 +65,20 @@ def test_no_development_history(path):
             for n, line in enumerate(path.read_text(encoding='utf-8').splitlines(), 1)
             if HISTORY.search(line)]
     assert not hits, 'development history in the project text:\n' + '\n'.join(hits)
+
+
+DOC_NAME = re.compile(r'\b([A-Z][A-Z_]+\.md)\b')
+LINK = re.compile(r'\]\(([^)#\s]+)(?:#[^)]*)?\)')
+
+
+@pytest.mark.parametrize('path', _project_files(), ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_cited_pages_and_links_exist(path):
+    """Every ``NAME.md`` the text cites is in the repository (at the root or in docs/), and
+    every relative Markdown link resolves."""
+    text = path.read_text(encoding='utf-8')
+    missing = [name for name in sorted(set(DOC_NAME.findall(text)))
+               if not ((ROOT / name).is_file() or (ROOT / 'docs' / name).is_file())]
+    if path.suffix == '.md':
+        missing += [link for link in LINK.findall(text) if '://' not in link
+                    and not (path.parent / link).exists()]
+    assert not missing, f'{path.relative_to(ROOT)} cites what the repository lacks: {missing}'

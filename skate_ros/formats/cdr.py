@@ -95,11 +95,6 @@ def string_msg(text: str) -> Any:
     return msg_class('std_msgs/msg/String')(data=text)
 
 
-def clock_msg(stamp_ns_: int) -> Any:
-    """rosgraph_msgs/msg/Clock."""
-    return msg_class('rosgraph_msgs/msg/Clock')(clock=time_msg(stamp_ns_))
-
-
 def vector3(xyz: Sequence[float]) -> Any:
     """geometry_msgs/msg/Vector3."""
     x, y, z = (float(v) for v in xyz)
@@ -112,18 +107,6 @@ def wrench_stamped(stamp_ns_: int, frame_id: str, force: Sequence[float],
     wrench = msg_class('geometry_msgs/msg/Wrench')(force=vector3(force), torque=vector3(torque))
     return msg_class('geometry_msgs/msg/WrenchStamped')(header=header(stamp_ns_, frame_id),
                                                         wrench=wrench)
-
-
-def pose_stamped(stamp_ns_: int, frame_id: str, position: Sequence[float],
-                 quaternion_xyzw: Sequence[float] = (0.0, 0.0, 0.0, 1.0)) -> Any:
-    """geometry_msgs/msg/PoseStamped (position m, orientation as a unit quaternion x, y, z, w)."""
-    x, y, z = (float(v) for v in position)
-    qx, qy, qz, qw = (float(v) for v in quaternion_xyzw)
-    point = msg_class('geometry_msgs/msg/Point')(x=x, y=y, z=z)
-    quat = msg_class('geometry_msgs/msg/Quaternion')(x=qx, y=qy, z=qz, w=qw)
-    pose = msg_class('geometry_msgs/msg/Pose')(position=point, orientation=quat)
-    return msg_class('geometry_msgs/msg/PoseStamped')(header=header(stamp_ns_, frame_id),
-                                                      pose=pose)
 
 
 def point_field(name: str, offset: int, datatype: int, count: int) -> Any:

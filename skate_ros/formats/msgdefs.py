@@ -1,15 +1,14 @@
 """ROS 2 message definitions as rosbag2 stores them in MCAP, read from the installed interfaces.
 
-The ROS wheels (and a sourced ROS install) put ``share/<pkg>/msg/<Type>.msg`` and ``<Type>.json``
-(the type description with its ``RIHS01_`` hashes) under ``sys.prefix`` or an
-``AMENT_PREFIX_PATH`` entry. rosbag2_storage_mcap writes the schema of a topic as the root
+The ROS wheels (and a sourced ROS install) put ``share/<pkg>/msg/<Type>.msg`` under
+``sys.prefix`` or an ``AMENT_PREFIX_PATH`` entry: the verbatim text, comments included, which
+the rosbags typestore does not keep (its type hashes are used as they are, in cdr.py). rosbag2_storage_mcap writes the schema of a topic as the root
 ``.msg`` text followed by every dependency (sorted, depth-first, each once) after a delimiter
 ``"\\n" + "=" * 80 + "\\nMSG: pkg/Type\\n"``; this module rebuilds exactly that text.
 """
 from __future__ import annotations
 
 import functools
-import json
 import os
 import re
 import sys
@@ -121,22 +120,3 @@ def schema_text(msg_type: str) -> str:
         return out
 
     return append(full_name(msg_type), 50)
-
-
-@functools.lru_cache(maxsize=None)
-def type_hash(msg_type: str) -> str:
-    """The ``RIHS01_...`` type description hash of ``msg_type`` from its installed ``.json``.
-
-    Raises:
-        FormatError: the ``.json`` is missing, unreadable or does not list the type.
-    """
-    name = full_name(msg_type)
-    path = interface_file(name, '.json')
-    try:
-        doc = json.loads(path.read_text(encoding='utf-8'))
-        for entry in doc['type_hashes']:
-            if entry['type_name'] == name:
-                return str(entry['hash_string'])
-    except (ValueError, KeyError, TypeError) as exc:
-        raise FormatError(f'{path}: not a type description file ({exc})') from None
-    raise FormatError(f'{path}: no type hash for {name}')

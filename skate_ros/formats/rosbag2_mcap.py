@@ -24,7 +24,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from skate_ros.core.errors import FormatError
-from . import msgdefs
+from . import cdr, msgdefs
 from .settings import McapParams, mcap_params
 
 LOG = logging.getLogger(__name__)
@@ -159,7 +159,7 @@ class BagWriter:
                                       f'not {msg_type}')
                 return
             qos = DEFAULT_QOS if qos_profile_yaml is None else qos_profile_yaml
-            rihs = msgdefs.type_hash(msg_type)
+            rihs = cdr.typestore().hash_rihs01(msg_type)
             if msg_type not in self._schemas:
                 text = msgdefs.schema_text(msg_type)
                 self._schemas[msg_type] = self._writer.register_schema(

@@ -48,11 +48,11 @@ def test_no_dependency_repeats():
 
 
 @pytest.mark.parametrize('msg_type', TOPIC_TYPES)
-def test_type_hash_is_the_wheels_and_rosbags_agrees(msg_type):
+def test_recorded_type_hash_is_the_installed_distributions(msg_type):
+    """The bags carry rosbags' RIHS01 hash (computed from its store); the installed wheels'
+    type description (Kilted's or Jazzy's) is an independent statement of it."""
     doc = json.loads(_file(msg_type, '.json'))
-    assert msgdefs.type_hash(msg_type) == doc['type_hashes'][0]['hash_string']
-    # rosbags computes RIHS01 itself from its store: an independent check of the store choice
-    assert cdr.typestore().hash_rihs01(msg_type) == msgdefs.type_hash(msg_type)
+    assert cdr.typestore().hash_rihs01(msg_type) == doc['type_hashes'][0]['hash_string']
 
 
 @pytest.mark.parametrize('msg_type', TOPIC_TYPES)

@@ -1,6 +1,7 @@
 """BagWriter/BagReader: read back by rosbags and by the strict mcap reader; damage handling."""
 from __future__ import annotations
 
+import json
 import logging
 import threading
 
@@ -17,6 +18,13 @@ from skate_ros.core.errors import FormatError
 from skate_ros.formats import cdr, msgdefs
 from skate_ros.formats.rosbag2_mcap import BagReader, BagWriter, qos_profile_yaml
 from skate_ros.formats.settings import McapParams, mcap_params
+
+
+def _installed_hash(msg_type: str) -> str:
+    """The RIHS01 hash in the installed distribution's type description (``<Type>.json``)."""
+    name = msgdefs.full_name(msg_type)
+    doc = json.loads(msgdefs.interface_file(name, '.json').read_text())
+    return next(e['hash_string'] for e in doc['type_hashes'] if e['type_name'] == name)
 
 STRING = 'std_msgs/msg/String'
 WRENCH = 'geometry_msgs/msg/WrenchStamped'
@@ -62,7 +70,7 @@ def test_directory_layout_and_metadata_yaml(bag_dir):
     topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
     assert topics['/chat']['message_count'] == 300
     assert topics['/mocap/force']['topic_metadata']['type_description_hash'] == \
-        msgdefs.type_hash(WRENCH)
+        _installed_hash(WRENCH)
     assert topics['/mocap/force']['topic_metadata']['offered_qos_profiles'][0]['reliability'] \
         == 'best_effort'
 
@@ -77,7 +85,7 @@ def test_strict_mcap_reader_sees_rosbag2_records(bag_dir):
     assert schemas[WRENCH].data.decode() == msgdefs.schema_text(WRENCH)
     channels = {r.topic: r for r in records if isinstance(r, Channel)}
     assert channels['/chat'].message_encoding == 'cdr'
-    assert channels['/chat'].metadata['topic_type_hash'] == msgdefs.type_hash(STRING)
+    assert channels['/chat'].metadata['topic_type_hash'] == _installed_hash(STRING)
     assert yaml.safe_load(channels['/chat'].metadata['offered_qos_profiles'])[0]['depth'] == 10
     meta = [r for r in records if isinstance(r, Metadata) and r.name == 'rosbag2']
     assert yaml.safe_load(meta[0].metadata['serialized_metadata'])['message_count'] == 600
@@ -126,7 +134,7 @@ def test_rosbags_reads_directory_and_bare_file(bag_dir, tmp_path):
                 reader.deserialize(raw, c.msgtype)
             if target.is_dir():  # rosbags takes the hash from metadata.yaml, not the channel
                 digests = {c.topic: c.digest for c in reader.connections}
-                assert digests['/chat'] == msgdefs.type_hash(STRING)
+                assert digests['/chat'] == _installed_hash(STRING)
     with Rosbag2Reader(path) as reader:
         assert reader.message_count == 600
         got = sorted((c.topic, bytes(raw), t) for c, t, raw in reader.messages())

@@ -1,6 +1,6 @@
 """Ito's two-wheeled caster board as a reduced-order, one-degree-of-freedom model.
 
-Conventions are fixed in docs/MODEL.md (copied from the project's shared MODEL.md): board centre =
+Conventions are fixed in docs/MODEL.md: board centre =
 centre of mass, planar pose ``(x, y, theta)``, caster joints at board ``x = +d`` (front, wheel 1) and
 ``x = -d`` (rear, wheel 2), rolling directions ``alpha_1, alpha_2`` relative to the board axis.
 No lateral slip at either wheel gives ``v = a u`` and ``omega = b u`` with

@@ -387,17 +387,3 @@ class OnlineEstimator:
             row[6] = abs(ekf_row[6])
             sigma[3], sigma[6] = ekf_sigma[3], ekf_sigma[6]
         return canonical_row(row), sigma
-
-    @property
-    def n_state(self) -> int:
-        return N_STATE
-
-    def replace_params(self, **overrides: Any) -> None:
-        """New parameters (validated), then :meth:`reset`."""
-        self.params = from_mapping(OnlineParams, {**dataclasses.asdict(self.params),
-                                                  **overrides}, 'OnlineEstimator')
-        self.roles = tuple(self.params.marker_roles)
-        self.ekf = BoardEKF(self.board, self.params)
-        self.window = self._new_window()
-        self.marker_fit = self._new_marker_fit()
-        self.reset()
