@@ -1,10 +1,13 @@
-"""Regenerate the committed bags (small: under 5 MB together). Run: ./skate exec python bags/make_bags.py
+"""Write the committed bags (small: under 5 MB together). Run: ./skate exec python bags/make_bags.py
 
-- session_trial5/: a simulated session (trial 5, 6 s) as the bridge publishes it (markers, labels,
-  F_N), with its ground truth in session_trial5.truth.json; the replay tests feed it through the
-  estimator and monitor over real DDS and compare with the truth.
+- session_trial5/: a simulated session (trial 5, 6 s, seed 5) as the bridge publishes it
+  (markers, labels, F_N), with its ground truth in session_trial5.truth.json; the replay tests
+  feed it through the estimator and monitor over real DDS and compare with the truth. It is
+  deterministic: test/test_bags_current.py regenerates it and compares the bytes.
 - graph_trial5/: what `./skate demo --duration 5` records: every topic of the live graph, with
-  graph_trial5.truth.json and graph_trial5.summary.json.
+  graph_trial5.truth.json (deterministic, compared the same way) and graph_trial5.summary.json
+  (a live run: its timings differ run to run; the test checks that bag, summary and the current
+  graph's topics, types and schemas agree).
 """
 from __future__ import annotations
 
@@ -14,17 +17,36 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+SESSION = 'session_trial5'
+GRAPH = 'graph_trial5'
+GRAPH_DURATION_S = 5.0
+SKATE = [sys.executable, '-m', 'skate_ros.cli.main']
+
+
+def make_session(dest: Path) -> Path:
+    """The simulated session bag ``dest/session_trial5`` and its truth JSON."""
+    out = dest / SESSION
+    subprocess.check_call(SKATE + ['simulate', '--trial', '5', '--duration', '6', '--seed', '5',
+                                   '--out', str(out)], stdout=subprocess.DEVNULL)
+    return out
+
+
+def make_graph() -> Path:
+    """Record the live demo graph into bags/graph_trial5 (a path relative to the repository, so
+    the summary names no machine's directory)."""
+    subprocess.check_call(SKATE + ['demo', '--duration', f'{GRAPH_DURATION_S:g}', '--out',
+                                   f'bags/{GRAPH}'], cwd=ROOT)
+    return HERE / GRAPH
 
 
 def main() -> int:
-    for name in ('session_trial5', 'graph_trial5'):
+    for name in (SESSION, GRAPH):
         shutil.rmtree(HERE / name, ignore_errors=True)
         for suffix in ('.truth.json', '.summary.json'):
             (HERE / f'{name}{suffix}').unlink(missing_ok=True)
-    skate = [sys.executable, '-m', 'skate_ros.cli.main']
-    subprocess.check_call(skate + ['simulate', '--trial', '5', '--duration', '6', '--seed', '5',
-                                   '--out', str(HERE / 'session_trial5')])
-    subprocess.check_call(skate + ['demo', '--duration', '5', '--out', str(HERE / 'graph_trial5')])
+    make_session(HERE)
+    make_graph()
     return 0
 
 

@@ -26,8 +26,12 @@ def machine() -> str:
                 break
     except OSError:
         pass
+    try:
+        load = f', load average {os.getloadavg()[0]:.1f} at the end (other processes count)'
+    except OSError:
+        load = ''
     return (f'{os.cpu_count()} cores{", " + model if model else ""}, {platform.system()} '
-            f'{platform.release()}, CPython {platform.python_version()}')
+            f'{platform.release()}, CPython {platform.python_version()}{load}')
 
 
 def record(name: str, title: str, body: str, argv: list[str] | None = None) -> Path:

@@ -40,3 +40,13 @@
   replace: "report.outcome = 'skipped'"
   why: in CI a missing dependency would skip, and a broken install pass
   test: test/test_skip_policy.py::test_in_ci_a_missing_dependency_fails
+- file: skate_ros/core/estimation/marker_fit.py
+  find: "cov = cov * max(1.0, chi2 / max(w.n_obs - N_PARAMS, 1))"
+  replace: "cov = 0.1 * cov * max(1.0, chi2 / max(w.n_obs - N_PARAMS, 1))"
+  why: the reported sigmas claim three times the precision the fit has
+  test: test/core/estimation/test_crb_ratio.py::test_rms_error_over_the_bound_is_inside_the_chi_square_spread
+- file: skate_ros/core/estimation/marker_fit.py
+  find: "sigma = np.sqrt(np.maximum(np.diag(G @ cov @ G.T), 0.0))"
+  replace: "sigma = 2.0 * np.sqrt(np.maximum(np.diag(G @ cov @ G.T), 0.0))"
+  why: the marker fit's sigmas are no longer the Cramer-Rao bound
+  test: test/core/estimation/test_crb_ratio.py::test_force_amplitude_bound_is_the_closed_form
