@@ -1,0 +1,77 @@
+"""The pinned requirements: every pin is used, the runtime set is setup.py's install_requires
+and package.xml declares the runtime dependencies."""
+from __future__ import annotations
+
+import ast
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# distribution -> how the tree uses it: a module it imports, or a tool it runs
+USE = {'numpy': 'numpy', 'scipy': 'scipy', 'filterpy': 'filterpy', 'sympy': 'sympy',
+       'mcap': 'mcap', 'rosbags': 'rosbags', 'ezc3d': 'ezc3d', 'pyyaml': 'yaml',
+       'matplotlib': 'matplotlib', 'mujoco': 'mujoco', 'pytest': 'pytest',
+       'pytest-timeout': 'timeout =', 'natnet': 'natnet', 'mcap-ros2-support': 'mcap_ros2',
+       'colcon-core': 'colcon', 'colcon-ros': 'colcon'}
+# package.xml keys of the runtime distributions (rosdep system keys, or pip keys)
+ROSDEP = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'sympy': 'python3-sympy',
+          'pyyaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
+          'filterpy': 'python3-filterpy-pip', 'mcap': 'python3-mcap-pip',
+          'rosbags': 'python3-rosbags-pip', 'ezc3d': 'python3-ezc3d-pip',
+          'mujoco': 'python3-mujoco-pip'}
+
+
+def pins(name: str) -> dict[str, str]:
+    out = {}
+    for line in (ROOT / name).read_text().splitlines():
+        line = line.split('#')[0].strip()
+        if line:
+            dist, version = line.split('==')
+            out[dist.lower()] = version
+    return out
+
+
+def _tree_text() -> str:
+    parts = []
+    for pattern in ('skate_ros/**/*.py', 'test/**/*.py', 'benchmarks/*.py', 'pytest.ini'):
+        parts += [p.read_text() for p in ROOT.glob(pattern) if p.name != 'test_requirements.py']
+    return '\n'.join(parts)
+
+
+def test_every_pin_is_used():
+    text = _tree_text()
+    for dist in {**pins('requirements.txt'), **pins('requirements-test.txt')}:
+        use = USE[dist]
+        found = (use in text if not use.isidentifier()
+                 else re.search(rf'^\s*(import|from) {use}\b|importorskip\(.{use}', text, re.M)
+                 or (use == 'colcon' and "'colcon'" in text))
+        assert found, f'{dist} is pinned but never used'
+
+
+def test_runtime_pins_are_install_requires():
+    tree = ast.parse((ROOT / 'setup.py').read_text())
+    call = next(n for n in ast.walk(tree) if isinstance(n, ast.Call)
+                and getattr(n.func, 'id', '') == 'setup')
+    kw = {k.arg: ast.literal_eval(k.value) for k in call.keywords
+          if k.arg in ('install_requires',)}
+    assert {d.lower() for d in kw['install_requires']} == set(pins('requirements.txt'))
+
+
+def test_package_xml_declares_the_runtime():
+    root = ET.parse(ROOT / 'package.xml').getroot()
+    deps = {e.text for e in root.iter('exec_depend')}
+    assert {ROSDEP[d] for d in pins('requirements.txt')} <= deps
+    # the ROS packages the nodes import
+    ros = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
+           'sensor_msgs', 'nav_msgs', 'diagnostic_msgs', 'rosgraph_msgs'}
+    assert ros <= deps
+    imported = set(re.findall(r'^from (\w+)\.msg import', _tree_text(), re.M))
+    assert imported <= ros, imported - ros
+
+
+def test_both_distributions_pin_the_same_ros_packages():
+    kilted = {d.removeprefix('ros-') for d in pins('requirements-kilted.txt')}
+    jazzy = {d.removeprefix('ros-jazzy-') for d in pins('requirements-jazzy.txt')}
+    assert kilted == jazzy
+    assert pins('requirements-jazzy.txt')['ros-jazzy-rclpy'] == '7.1.6'
