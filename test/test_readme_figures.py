@@ -1,9 +1,9 @@
 """The README's figures that take under a minute to compute, recomputed and compared with the
-text as printed (at its printed precision). The others are benchmark pages
-(docs/BENCHMARKS.md), written by the benchmarks themselves."""
+text as printed (at its printed precision). The worked example's (analyze on case_b) is checked
+in test/core/identification/test_analysis.py, beside that case's cached analysis; the others
+are benchmark pages (docs/BENCHMARKS.md), written by the benchmarks themselves."""
 from __future__ import annotations
 
-import math
 import re
 from pathlib import Path
 
@@ -67,18 +67,3 @@ def test_demo_rider_wobble_speed(prm):
     assert m and float(m.group(1)) == w_s
     assert _same_as_printed(model2_critical_wobble_speed(prm.with_overrides(W_s=w_s)), m.group(2))
 
-
-def test_analyze_case_b():
-    """The worked example: the effect found on case_b.c3d and its c_v +/- 1-sigma (~25 s)."""
-    from skate_ros.core.identification.analysis import analyze_session
-    from skate_ros.formats import read_session
-    cell = _row('`analyze` on `case_b.c3d`')
-    kind = re.search(r'`(\w+)`', cell).group(1)
-    value, sigma = re.search(r'([\d.]+) \+/- ([\d.]+) N s/m', cell).groups()
-    root = Path(__file__).resolve().parents[1]
-    result = analyze_session(read_session(root / 'test' / 'data' / 'analysis' / 'case_b.c3d'))
-    effects = result.to_json()['effects']
-    assert [e['kind'] for e in effects] == [kind]
-    assert _same_as_printed(effects[0]['parameters']['c_v'], value)
-    assert _same_as_printed(effects[0]['uncertainty']['c_v'], sigma)
-    assert math.isfinite(effects[0]['parameters']['c_v'])

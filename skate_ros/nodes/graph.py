@@ -143,7 +143,8 @@ def run_graph(context, node_specs: list[tuple[type, dict[str, Any]]], topics: di
     """Spin the given nodes (class, parameter overrides) until ``done(nodes)`` or the timeout.
 
     The recorder, if present, must come first so that it is subscribed before frames flow.
-    ``started(observer)`` runs once the nodes exist (e.g. to start a server after discovery).
+    ``started(observer)`` runs once the nodes exist (e.g. to start a server after discovery);
+    ``timeout_s`` counts from its return, so a slow discovery does not eat the run's time.
     """
     start = time.monotonic()
     with SpinningGraph(context) as graph:
@@ -152,8 +153,9 @@ def run_graph(context, node_specs: list[tuple[type, dict[str, Any]]], topics: di
                  for cls, params in node_specs]
         if started is not None:
             started(observer)
+        running = time.monotonic()
         next_report = start + 1.0
-        while time.monotonic() - start < timeout_s and not done(nodes):
+        while time.monotonic() - running < timeout_s and not done(nodes):
             time.sleep(0.05)
             if progress and time.monotonic() >= next_report:
                 progress(time.monotonic() - start)

@@ -327,3 +327,18 @@ def test_mujoco_short_session_cannot_tell_the_lag_from_speed_laws():
     check_lag(fit.values['tau_s'], fit.sigma['tau_s'], 'trial5')
     assert out['error_after']['travel_rms_m'] <= 0.5 * out['error_before']['travel_rms_m']
     assert out['unexplained'] is False
+
+
+def test_readme_worked_example_is_case_b_as_printed():
+    """The README's headline row for `analyze` on case_b.c3d: the effect and c_v +/- 1-sigma
+    as printed (at their printed precision)."""
+    import re
+    readme = (Path(__file__).resolve().parents[3] / 'README.md').read_text(encoding='utf-8')
+    row = next(ln for ln in readme.splitlines() if ln.startswith('| `analyze` on `case_b.c3d`'))
+    kind = re.search(r'`(\w+)`, ([\d.]+) \+/- ([\d.]+) N s/m', row)
+    assert kind, row
+    effects = result('case_b').to_json()['effects']
+    assert [e['kind'] for e in effects] == [kind.group(1)]
+    for key, printed in (('parameters', kind.group(2)), ('uncertainty', kind.group(3))):
+        decimals = len(printed.split('.')[1])
+        assert f"{effects[0][key]['c_v']:.{decimals}f}" == printed
