@@ -20,7 +20,7 @@ setup(
     # the core, the formats, the NatNet codec and most subcommands run without them.
     install_requires=[
         'numpy', 'scipy', 'filterpy', 'sympy', 'mcap', 'rosbags', 'ezc3d', 'PyYAML',
-        'matplotlib', 'mujoco',
+        'matplotlib',
     ],
     python_requires='>=3.10',
     zip_safe=True,
@@ -28,8 +28,12 @@ setup(
     maintainer_email='skate_ros@example.org',
     description='Real-time estimation on a caster board, with a speed-wobble warning monitor.',
     license='Apache-2.0',
-    extras_require={'test': ['pytest', 'pytest-timeout', 'natnet', 'mcap-ros2-support',
-                             'colcon-core', 'colcon-ros']},
+    extras_require={
+        # the independent MuJoCo board (`skate-ros mujoco-session`, its tests)
+        'mujoco': ['mujoco'],
+        'test': ['pytest', 'pytest-timeout', 'natnet', 'mcap-ros2-support',
+                 'colcon-core', 'colcon-ros'],
+    },
     entry_points={
         'console_scripts': [
             'skate-ros = skate_ros.cli.main:main',

@@ -54,8 +54,10 @@ def test_runtime_pins_are_install_requires():
     call = next(n for n in ast.walk(tree) if isinstance(n, ast.Call)
                 and getattr(n.func, 'id', '') == 'setup')
     kw = {k.arg: ast.literal_eval(k.value) for k in call.keywords
-          if k.arg in ('install_requires',)}
-    assert {d.lower() for d in kw['install_requires']} == set(pins('requirements.txt'))
+          if k.arg in ('install_requires', 'extras_require')}
+    runtime = kw['install_requires'] + kw['extras_require']['mujoco']
+    assert {d.lower() for d in runtime} == set(pins('requirements.txt'))
+    assert set(kw['extras_require']['test']) == set(pins('requirements-test.txt'))
 
 
 def test_package_xml_declares_the_runtime():

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from skate_ros.core.errors import SkateError
+
 HELP = ('simulate the caster board in MuJoCo, write the session (C3D, CSV or MCAP by extension) '
         'and its truth JSON, compare with the reduced model')
 
@@ -23,6 +25,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    try:
+        import mujoco  # noqa: F401  (an optional dependency: the `mujoco` extra)
+    except ModuleNotFoundError:
+        raise SkateError("mujoco-session needs MuJoCo: pip install '.[mujoco]' "
+                         '(or pip install -r requirements.txt)') from None
     from skate_ros.core.board.caster import BoardParams, SineInputs
     from ..mujoco_board.compare import ablations, compare
     from ..mujoco_board.model import MujocoBoardParams
