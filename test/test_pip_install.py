@@ -17,13 +17,14 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-# a venv and about ten wheels from pip's cache: ~1 min idle, several under load
+# a venv and about ten wheels from pip's cache (not byte-compiled: sympy alone is large);
+# with MuJoCo and byte-compiling it took 71 s of CPU (8 min of wall time, machine loaded)
 @pytest.mark.timeout(1200)
 def test_pip_install_then_skate_ros_wobble(tmp_path):
     venv = tmp_path / 'venv'
     subprocess.run([sys.executable, '-m', 'venv', str(venv)], check=True, timeout=120)
     pip = [str(venv / 'bin' / 'python'), '-m', 'pip', 'install', '--disable-pip-version-check',
-           '-q', '-c', str(ROOT / 'requirements.txt')]
+           '-q', '--no-compile', '-c', str(ROOT / 'requirements.txt')]
     # a copy, so the build's egg-info and build/ never land in the working tree
     src = tmp_path / 'src'
     files = subprocess.run(['git', 'ls-files', '-co', '--exclude-standard'], cwd=ROOT,
