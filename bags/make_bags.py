@@ -5,9 +5,10 @@
   feed it through the estimator and monitor over real DDS and compare with the truth. It is
   deterministic: test/test_bags_current.py regenerates it and compares the bytes.
 - graph_trial5/: what `./skate demo --duration 5` records: every topic of the live graph, with
-  graph_trial5.truth.json (deterministic, compared the same way) and graph_trial5.summary.json
-  (a live run: its timings differ run to run; the test checks that bag, summary and the current
-  graph's topics, types and schemas agree).
+  graph_trial5.truth.json (deterministic, compared the same way). A live run: the test checks
+  its topics, types and schemas against the current graph, and that no frame was lost (record
+  it on an idle machine). The demo's summary JSON is that run's measurement, not a fixture, and
+  is removed.
 """
 from __future__ import annotations
 
@@ -33,10 +34,10 @@ def make_session(dest: Path) -> Path:
 
 
 def make_graph() -> Path:
-    """Record the live demo graph into bags/graph_trial5 (a path relative to the repository, so
-    the summary names no machine's directory)."""
+    """Record the live demo graph into bags/graph_trial5."""
     subprocess.check_call(SKATE + ['demo', '--duration', f'{GRAPH_DURATION_S:g}', '--out',
                                    f'bags/{GRAPH}'], cwd=ROOT)
+    (HERE / f'{GRAPH}.summary.json').unlink()
     return HERE / GRAPH
 
 

@@ -3,8 +3,7 @@
 The simulated session and both truth files are deterministic: they are regenerated and compared
 byte for byte. The recorded graph is a live run (its timings differ run to run), so it is
 checked for what makes it current: its topics carry exactly the types the graph publishes
-today with today's schema text and type hashes, its summary names it by a repository-relative
-path and counts the frames the bag holds.
+today with today's schema text and type hashes, and it is a healthy run (no frames lost).
 """
 from __future__ import annotations
 
@@ -72,11 +71,18 @@ def test_graph_bag_has_the_current_topics_types_and_schemas(graph_bag):
             cdr.typestore().hash_rihs01(schema.name), (topic, REGENERATE)
 
 
-def test_graph_summary_describes_this_bag(graph_bag):
-    summary = json.loads((BAGS / f'{make_bags.GRAPH}.summary.json').read_text())
-    assert summary['bag'] == f'bags/{make_bags.GRAPH}', REGENERATE   # no machine's directory
+def test_graph_bag_is_a_healthy_run(graph_bag):
+    """A bag recorded on an overloaded machine (frames lost, estimates behind) is no fixture."""
     topics = graph_topics()
-    frames = summary['frames']
-    assert frames['published_by_bridge'] == graph_bag[topics['markers']][2], REGENERATE
-    assert frames['estimated'] == graph_bag[topics['odometry']][2], REGENERATE
-    assert frames['simulated'] == round(make_bags.GRAPH_DURATION_S * 120) + 1
+    frames = round(make_bags.GRAPH_DURATION_S * 120) + 1
+    published = graph_bag[topics['markers']][2]
+    assert published >= 0.99 * frames, (published, frames)
+    assert graph_bag[topics['odometry']][2] >= 0.99 * published
+
+
+def test_no_run_summary_is_committed():
+    """The demo's summary is that run's measurement (this machine's timings), not a fixture:
+    make_bags.py removes it, and no absolute path of the machine that recorded it remains."""
+    assert not (BAGS / f'{make_bags.GRAPH}.summary.json').exists()
+    text = (BAGS / make_bags.GRAPH / 'metadata.yaml').read_text()
+    assert str(ROOT) not in text and '/work/' not in text and '/home/' not in text
