@@ -1,4 +1,4 @@
-"""Write the committed bags (small: under 5 MB together). Run: ./skate exec python bags/make_bags.py
+"""Write the committed bags (under 5 MB together): ./skate exec python bags/make_bags.py
 
 - session_trial5/: a simulated session (trial 5, 6 s, seed 5) as the bridge publishes it
   (markers, labels, F_N), with its ground truth in session_trial5.truth.json; the replay tests

@@ -1,4 +1,4 @@
-"""Write a benchmark's figures into docs/benchmarks/<name>.md, stamped with date, machine and command.
+"""Write a benchmark's figures to docs/benchmarks/<name>.md, stamped with date, machine, command.
 
 Full runs record; `--short` runs (the test command) only print, so the test command never
 rewrites the docs. Each record also rewrites docs/BENCHMARKS.md, the index of every page
@@ -61,9 +61,10 @@ def pages() -> list[tuple[str, str, str]]:
 def index_text() -> str:
     """docs/BENCHMARKS.md: one line per page, as the pages themselves say."""
     lines = ['# Benchmarks', '',
-             'Each page is written by its benchmark script on a full run (`benchmarks/record.py`),',
-             'with the date, the machine and the command; the test command runs them in short',
-             'mode, which prints and records nothing. Re-run a page with its command.', '',
+             'Each page is written by its benchmark script on a full run',
+             '(`benchmarks/record.py`), with the date, the machine and the command; the test',
+             'command runs them in short mode, which prints and records nothing. Re-run a page',
+             'with its command.', '',
              '| page | what | measured |', '|---|---|---|']
     for name, title, measured in pages():
         lines.append(f'| [{name[:-3]}](benchmarks/{name}) | {title} | '

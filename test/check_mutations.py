@@ -108,8 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         _copy_tree(work)
-        probe = subprocess.run([sys.executable, '-c', 'import skate_ros; print(skate_ros.__file__)'],
-                               cwd=work, env={**os.environ, 'PYTHONPATH': str(work)},
+        probe = subprocess.run([sys.executable, '-c',
+                                'import skate_ros; print(skate_ros.__file__)'], cwd=work, env={**os.environ, 'PYTHONPATH': str(work)},
                                capture_output=True, text=True)
         if not probe.stdout.startswith(str(work)):
             print(f'the copy is not the package imported: {probe.stdout}{probe.stderr}')

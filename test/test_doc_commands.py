@@ -24,7 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / 'README.md', *sorted((ROOT / 'docs').glob('*.md'))]
 SH_BLOCK = re.compile(r'^```sh\n(.*?)^```', re.M | re.S)
 # what streams until stopped: run for STREAM_S, then SIGINT
-STREAMING = re.compile(r'\b(natnet-server|mocap_bridge|estimator|wobble_monitor|recorder|player)\b')
+STREAMING = re.compile(
+    r'\b(natnet-server|mocap_bridge|estimator|wobble_monitor|recorder|player)\b')
 STREAM_S = 12.0
 STOP_S = 20.0          # a node's clean shutdown on Ctrl-C, on a loaded 2-core machine
 FINITE_TIMEOUT_S = 300.0

@@ -16,7 +16,8 @@ def test_there_is_a_list():
     assert len(MUTATIONS) >= 8
 
 
-@pytest.mark.parametrize('m', MUTATIONS, ids=lambda m: f"{m['source']}:{m['file']}:{m['find'][:30]}")
+@pytest.mark.parametrize('m', MUTATIONS,
+                         ids=lambda m: f"{m['source']}:{m['file']}:{m['find'][:30]}")
 def test_find_text_occurs_once_and_the_test_exists(m):
     path = cm.ROOT / m['file']
     assert path.is_file(), m['file']

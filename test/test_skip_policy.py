@@ -22,7 +22,8 @@ def test_missing_tool():
 def test_environment_skip():
     pytest.skip('multicast not available on loopback here')
 '''
-MODULE_LEVEL = "import pytest\npytest.importorskip('skate_ros_no_such_module')\n\ndef test_x():\n    pass\n"
+MODULE_LEVEL = ("import pytest\npytest.importorskip('skate_ros_no_such_module')\n\n"
+                "def test_x():\n    pass\n")
 
 
 def _run(tmp_path: Path, ci: str | None) -> str:
@@ -33,7 +34,8 @@ def _run(tmp_path: Path, ci: str | None) -> str:
         env['CI'] = ci
     env['PYTHONPATH'] = str(HERE)
     out = subprocess.run([sys.executable, '-m', 'pytest', '-p', 'skip_policy', '-p',
-                          'no:cacheprovider', '-rA', '-q', '--continue-on-collection-errors', '-c', os.devnull, str(tmp_path)],
+                          'no:cacheprovider', '-rA', '-q', '--continue-on-collection-errors',
+                          '-c', os.devnull, str(tmp_path)],
                          capture_output=True, text=True, timeout=120, env=env, cwd=tmp_path)
     return out.stdout
 
