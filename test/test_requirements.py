@@ -42,6 +42,7 @@ def _tree_text() -> str:
 def test_every_pin_is_used():
     text = _tree_text()
     for dist in {**pins('requirements.txt'), **pins('requirements-test.txt')}:
+        assert dist in USE, f'{dist}: say in USE how the tree uses it'
         use = USE[dist]
         found = (use in text if not use.isidentifier()
                  else re.search(rf'^\s*(import|from) {use}\b|importorskip\(.{use}', text, re.M)
@@ -55,7 +56,9 @@ def test_runtime_pins_are_install_requires():
                 and getattr(n.func, 'id', '') == 'setup')
     kw = {k.arg: ast.literal_eval(k.value) for k in call.keywords
           if k.arg in ('install_requires', 'extras_require')}
-    runtime = kw['install_requires'] + kw['extras_require']['mujoco']
+    # optional features (extras such as 'mujoco') are runtime too; 'test' is the test pins
+    runtime = kw['install_requires'] + [d for name, deps in kw['extras_require'].items()
+                                        if name != 'test' for d in deps]
     assert {d.lower() for d in runtime} == set(pins('requirements.txt'))
     assert set(kw['extras_require']['test']) == set(pins('requirements-test.txt'))
 
@@ -63,7 +66,8 @@ def test_runtime_pins_are_install_requires():
 def test_package_xml_declares_the_runtime():
     root = ET.parse(ROOT / 'package.xml').getroot()
     deps = {e.text for e in root.iter('exec_depend')}
-    assert {ROSDEP[d] for d in pins('requirements.txt')} <= deps
+    undeclared = {d for d in pins('requirements.txt') if ROSDEP.get(d) not in deps}
+    assert not undeclared, f'package.xml lacks (add the key to ROSDEP here too): {undeclared}'
     # the ROS packages the nodes import
     ros = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
            'sensor_msgs', 'nav_msgs', 'diagnostic_msgs', 'rosgraph_msgs'}
