@@ -10,7 +10,9 @@ docs/benchmarks/natnet_decode.md.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -18,6 +20,9 @@ from skate_ros.core.interfaces import MarkerFrame
 from skate_ros.natnet import codec
 from skate_ros.natnet.client import ClientParams, ClientProtocol
 from skate_ros.natnet.server import NatNetServer
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from record import record  # noqa: E402  (benchmarks/record.py, beside this script)
 
 
 def _case(n_markers: int, version: str, repeats: int) -> dict[str, float]:

@@ -25,7 +25,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from skate_ros.core.errors import FormatError
-from . import msgdefs
+from . import cdr, msgdefs
 from .settings import McapParams, mcap_params
 
 LOG = logging.getLogger(__name__)
@@ -172,7 +172,7 @@ class BagWriter:
                                       f'not {msg_type}')
                 return
             qos = DEFAULT_QOS if qos_profile_yaml is None else qos_profile_yaml
-            rihs = msgdefs.type_hash(msg_type) if type_hash is None else type_hash
+            rihs = cdr.typestore().hash_rihs01(msg_type) if type_hash is None else type_hash
             if msg_type not in self._schemas:
                 if schema is None:
                     schema = Schema(id=0, name=msg_type, encoding=SCHEMA_ENCODING,
