@@ -35,5 +35,6 @@
     analysis:
       u_max: 20.0               # m/s, top of the speed scan (paper's figures: 72 km/h)
       u_step: 0.05              # m/s, scan spacing for bracketing the wobble onset
-      wobble_f_min_hz: 1.0      # Hz, slower oscillatory poles are not counted as wobble
+      wobble_f_min_hz: 1.0      # Hz, band of the wobble mode (Rosatello: 4-9 Hz at onset):
+      wobble_f_max_hz: 12.0     #   a pole outside it, or a real pole, is never the wobble
       u_report: 5.0             # m/s, speed `skate-ros wobble` reports without --speed

@@ -7,6 +7,7 @@ wobble_monitor:
     table_max_speed_mps: 15.0         # margins are tabulated up to this speed (exact beyond)
     table_step_mps: 0.01              # ... every this many m/s, interpolated in between
     diagnostics_period_s: 1.0
+    stale_check_period_s: 0.05        # how often the monitor checks that frames still come
     warning:
       warn_speed_margin_mps: 0.5      # WARN within this of the critical wobble speed
       lookahead_s: 1.0                # WARN when the current acceleration reaches it this soon
@@ -16,4 +17,7 @@ wobble_monitor:
       hold_s: 0.5                     # and only after staying clear this long
       max_rate_hz: 20.0               # at most this many messages per second (changes: at once)
       accel_time_constant_s: 0.3      # smoothing of the speed trend behind the lookahead
-      warn_below_model1_critical: false  # Model 1 (rigid rider) is marginal by construction
+      stale_after_s: 0.2              # no frame for this long: level 3 (STALE), and why;
+                                      #   24 frames at 120 Hz, under the wearable's 0.5 s
+      warn_below_self_stable_speed: false  # Model 2's slow real divergence at walking pace is
+                                      #   balanced by every rider: reported, not buzzed

@@ -41,6 +41,9 @@ def report(state: WobbleState, config: str) -> dict:
             'wobble_pole': (None if state.wobble_pole is None
                             else [state.wobble_pole.real, state.wobble_pole.imag]),
             'wobble_frequency_hz': state.wobble_frequency_hz,
+            'self_stable_speed_mps': state.model2_self_stable_speed_mps,
+            'below_self_stable_speed': state.below_self_stable_speed,
+            'divergence_rate_per_s': state.divergence_rate_per_s,
         },
     }
 
@@ -76,4 +79,11 @@ def run(args: argparse.Namespace) -> int:
     if freq is not None and math.isfinite(freq):
         real = doc['model2']['wobble_pole'][0]
         print(f'model2 wobble mode: {freq:.2f} Hz, real part {real:+.4g} 1/s')
+    else:
+        print('model2 wobble mode: none at this speed (no tracked oscillatory pole in the '
+              f'{params.wobble_f_min_hz:g}-{params.wobble_f_max_hz:g} Hz band)')
+    if state.below_self_stable_speed:
+        print(f'model2 below its self-stable speed '
+              f'({state.model2_self_stable_speed_mps:.3f} m/s): real pole '
+              f'{state.divergence_rate_per_s:+.4g} 1/s, balanced by the rider, not a wobble')
     return 0

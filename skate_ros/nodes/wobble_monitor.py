@@ -2,10 +2,13 @@
 
 Subscribes to the estimator's odometry; publishes /wobble/margins every frame and the rider
 warning (diagnostic_msgs/DiagnosticArray, contract in docs/WEARABLE.md) with hysteresis and a
-rate limit. The warning's header stamp is the stamp of the mocap frame behind it.
+rate limit. The warning's header stamp is the stamp of the mocap frame behind it. When frames
+stop for ``warning.stale_after_s``, a timer publishes level 3 (STALE) saying so, and the node's
+own /diagnostics says the input is stale, not that it is monitoring.
 """
 from __future__ import annotations
 
+import time
 
 from rclpy.node import Node
 
@@ -46,9 +49,16 @@ class WobbleMonitor(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.create_subscription(Odometry, topics['odometry'], self.on_odometry, 100)
         self.latency = RunningStats()
-        self.counts = {'OK': 0, 'WARN': 0, 'ERROR': 0}
+        self.counts = {'OK': 0, 'WARN': 0, 'ERROR': 0, 'STALE': 0}
         self.frames = 0
+        self.last_received: float | None = None   # monotonic, for the stale check
         self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
+        self.create_timer(float(p['stale_check_period_s']), self.check_stale)
+
+    @staticmethod
+    def _monotonic() -> float:
+        # the stale check runs on arrival times, not stamps: a replayed bag's stamps are old
+        return time.monotonic()
 
     def _apply_warning_params(self, params) -> None:
         changed = {x.name[len('warning.'):]: x.value for x in params
@@ -62,10 +72,9 @@ class WobbleMonitor(Node):
         if not convert.finite(stamp, speed):
             return
         self.frames += 1
+        self.last_received = self._monotonic()
         m = self.table.at_speed(speed)
-        a = self.policy.assess(stamp, speed, m.model2_critical_speed_mps,
-                               m.model1_critical_speed_mps, m.wobble_real_part_per_s,
-                               m.wobble_freq_hz)
+        a = self.policy.assess(stamp, m, received_s=self.last_received)
         if a.publish:
             self.publish_warning(a, stamp)
         none = float('nan')  # no such speed: margins_msg sends -1 (docs/TOPICS.md)
@@ -78,34 +87,44 @@ class WobbleMonitor(Node):
             'model1_speed_margin_mps': m.model1_speed_margin_mps,
             'model2_speed_margin_mps': none if m.model2_speed_margin_mps is None
             else m.model2_speed_margin_mps,
-            'wobble_freq_hz': m.wobble_freq_hz}))
+            'wobble_freq_hz': none if m.wobble_freq_hz is None else m.wobble_freq_hz}))
+
+    def check_stale(self) -> None:
+        a = self.policy.check_stale(self._monotonic())
+        if a is not None:
+            self.publish_warning(a, a.stamp_s)
 
     def publish_warning(self, a, stamp: float) -> None:
+        """``stamp``: the frame behind the warning (for STALE, the last frame received)."""
         self.counts[a.level_name] += 1
         now = self.get_clock().now().nanoseconds * 1e-9
-        values = {'level': a.level_name, 'speed_mps': a.speed_mps,
-                  'accel_mps2': a.accel_mps2, 'wobble_speed_mps': a.wobble_speed_mps,
-                  'speed_margin_mps': a.speed_margin_mps, 'time_to_wobble_s': a.time_to_wobble_s,
-                  'wobble_real_part_per_s': a.wobble_real_part_per_s,
-                  'wobble_freq_hz': a.wobble_freq_hz,
-                  'model1_speed_margin_mps': a.model1_margin_mps,
-                  'latency_ms': (now - stamp) * 1e3}
+        # latency_ms: mocap mid-exposure to this message; for STALE it is the last frame's age
+        values = {**a.values(), 'latency_ms': (now - stamp) * 1e3}
         warning = convert.diagnostic_array(stamp, [(a.level, WARNING_NAME, 'wearable',
                                                     a.message, values)])
         self.pub_warning.publish(warning)
-        self.latency.add(self.get_clock().now().nanoseconds * 1e-9 - stamp)
+        if a.level_name != 'STALE':
+            self.latency.add(self.get_clock().now().nanoseconds * 1e-9 - stamp)
 
     def publish_diagnostics(self) -> None:
         values = {'frames': self.frames, **{f'warnings_{k}': v for k, v in self.counts.items()},
                   **self.latency.summary('frame_to_warning_ms', 1e3),
                   'model1_critical_speed_mps': self.analyzer.model1_critical_speed_mps,
                   'model2_critical_wobble_speed_mps':
-                      self.analyzer.model2_critical_wobble_speed_mps}
-        level = 0 if self.frames else 1
+                      self.analyzer.model2_critical_wobble_speed_mps,
+                  'model2_self_stable_speed_mps': self.analyzer.model2_self_stable_speed_mps}
+        if not self.frames:
+            level, message = 1, 'no odometry yet'
+        else:
+            silent = self._monotonic() - self.last_received
+            values['last_odometry_age_s'] = silent
+            if silent > self.policy.p.stale_after_s:   # the truth: not monitoring anything
+                level, message = 3, f'stale: no odometry for {silent:.1f} s'
+            else:
+                level, message = 0, 'monitoring'
         self.pub_diag.publish(convert.diagnostic_array(
             self.get_clock().now().nanoseconds * 1e-9,
-            [(level, 'skate_ros: wobble_monitor', 'wobble_monitor',
-              'monitoring' if self.frames else 'no odometry yet', values)]))
+            [(level, 'skate_ros: wobble_monitor', 'wobble_monitor', message, values)]))
 
 
 def main(args=None):

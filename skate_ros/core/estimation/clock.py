@@ -19,6 +19,8 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from skate_ros.core.errors import ParameterError
 from skate_ros.core.params import from_mapping, spec
 
@@ -71,3 +73,49 @@ class ClockMapper:
         self._last_source = source_s
         return source_s + self._applied
 
+
+
+class SessionOrigin:
+    """Where a session's t = 0 lies on the stamps' clock, from the frame numbers.
+
+    The first frame's stamp went through :class:`ClockMapper` before its offset estimate had
+    seen any other frame: it carries that frame's own latency, while later frames carry the
+    least latency seen (0.4-0.6 ms more for frame 0 on a loaded host, measured in
+    ``skate-ros demo``). Phases referred to that stamp are all off by ``2 pi f`` times the
+    difference. Every frame ``k`` gives a candidate for the origin, ``stamp_k - (n_k - n_0) T``
+    with ``T`` the median stamp interval per frame number; the lowest candidate is the origin
+    on the settled mapping (the lower envelope again). Candidates are taken for ``settle_s``
+    after the first frame, then the origin stays fixed. Frames without a number (negative)
+    give none: the origin is then the first frame's stamp.
+    """
+
+    def __init__(self, settle_s: float):
+        if not settle_s > 0.0:
+            raise ParameterError(f'SessionOrigin: settle_s must be positive, got {settle_s}')
+        self.settle_s = float(settle_s)
+        self.start(-1, float('nan'))
+
+    def start(self, frame_number: int, stamp_s: float) -> None:
+        """A new session whose first frame is ``frame_number`` at ``stamp_s``."""
+        self._first = (int(frame_number), float(stamp_s))
+        self._numbers: list[int] = [int(frame_number)]
+        self._stamps: list[float] = [float(stamp_s)]
+        self.origin_s = float(stamp_s)
+
+    @property
+    def correction_s(self) -> float:
+        """The origin minus the first frame's stamp (s, <= 0)."""
+        return self.origin_s - self._first[1]
+
+    def update(self, frame_number: int, stamp_s: float) -> float:
+        """Take frame ``frame_number`` stamped ``stamp_s``; returns :attr:`correction_s`."""
+        n0, s0 = self._first
+        number = int(frame_number)
+        if n0 < 0 or number <= self._numbers[-1] or stamp_s - s0 > self.settle_s:
+            return self.correction_s
+        self._numbers.append(number)
+        self._stamps.append(float(stamp_s))
+        n, s = np.asarray(self._numbers, dtype=float), np.asarray(self._stamps)
+        period = float(np.median(np.diff(s) / np.diff(n)))
+        self.origin_s = float(np.min(s - (n - n0) * period))   # frame 0's own is s0
+        return self.correction_s

@@ -5,8 +5,9 @@ duplicate and backwards frames, gaps, occlusions, a missing force channel) and r
 Table 1 row from a sliding-window shared-frequency fit (:mod:`skate_ros.core.estimation.window_fit`) once
 that is valid, else from the EKF's oscillators (:mod:`skate_ros.core.estimation.sinefit`; T_A always
 from the EKF). Phases are referred to the
-session's first frame; a stamp that goes back by more than ``reorder_tolerance_s`` starts a new
-session (status 'restarted').
+session's first frame, at its instant on the settled clock mapping (core.estimation.clock's
+SessionOrigin, not its own stamp); a stamp that goes back by more than ``reorder_tolerance_s``
+starts a new session (status 'restarted').
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from skate_ros.core.board.caster import BoardParams
+from skate_ros.core.estimation.clock import SessionOrigin
 from skate_ros.core.estimation.ekf import (IA1, IDT, IF, IOX, IOY, IR1, IW, IWD, N_STATE, BoardEKF, OnlineParams)
 from skate_ros.core.errors import ParameterError
 from skate_ros.core.interfaces import BoardEstimate, MarkerFrame
@@ -97,6 +99,7 @@ class OnlineEstimator:
     def reset(self) -> None:
         """Forget everything: the next usable frame starts a new session."""
         self.t0: float | None = None          # session's first frame stamp
+        self.origin = SessionOrigin(self.params.fit_window_s)   # t = 0 of the reported phases
         self.last_stamp: float | None = None
         self.last_frame: int | None = None
         self.started_at: float | None = None  # stamp of the last (re)start of the filter
@@ -163,6 +166,7 @@ class OnlineEstimator:
         if self.last_stamp is not None:
             if stamp < self.last_stamp - p.reorder_tolerance_s:
                 self._restart(stamp, new_session=True)
+                self.origin.start(frame.frame_number, stamp)
                 self.last_stamp = None
             elif stamp == self.last_stamp or frame.frame_number == self.last_frame:
                 self.counts['dropped_duplicate'] += 1
@@ -185,6 +189,7 @@ class OnlineEstimator:
                 return None                            # cannot place the board yet
             if self.t0 is None:
                 self.t0 = stamp
+                self.origin.start(frame.frame_number, stamp)
             pending, self._pending = self._pending, (stamp, markers)
             if pending is None or not 0 < stamp - pending[0] <= p.max_step_s:
                 return None                            # two complete frames give the speed
@@ -268,6 +273,10 @@ class OnlineEstimator:
                 and not drifting:
             fit, fit_sigma = canonical_row(mfit.row), mfit.sigma.copy()
             row_source = 'markers'
+        # phases referred to t = 0 on the settled clock mapping, not to frame 0's own stamp
+        shift = TWO_PI * fit[0] * self.origin.update(frame.frame_number, float(frame.stamp_s))
+        if shift:
+            fit = canonical_row(np.concatenate([fit[:1], fit[1:4] + shift, fit[4:]]))
         force_sigma, torque_sigma = float(sd[IF]), float(sd[IF + 2])
         # Without F_N for a whole fit window, F_A (and with it T_A) is not observed: the same-
         # phase model leaves a F_N + b T with little to separate them (its CRB from the markers

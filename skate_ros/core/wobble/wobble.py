@@ -33,7 +33,8 @@ from skate_ros.core.params import spec
 __all__ = ['RosatelloParams', 'model1_coefficients', 'model1_matrices', 'model1_poles',
            'model1_stability', 'model1_critical_stiffness', 'model1_critical_speed',
            'model2_matrices', 'model2_state_matrix', 'model2_charpoly', 'model2_poles',
-           'wobble_pole', 'model2_wobble_margin', 'model2_critical_wobble_speed',
+           'in_band', 'wobble_track', 'model2_wobble_pole', 'model2_wobble_margin',
+           'model2_critical_wobble_speed', 'model2_divergence_rate', 'model2_self_stable_speed',
            'WobbleState', 'WobbleAnalyzer', 'DEFAULT_CONFIG']
 
 DEFAULT_CONFIG = 'rosatello.yaml'
@@ -76,6 +77,8 @@ class RosatelloParams:
     u_step: float = dataclasses.field(metadata=spec('m/s', 'positive', 'speed scan spacing'))
     wobble_f_min_hz: float = dataclasses.field(
         metadata=spec('Hz', 'positive', 'slowest oscillation counted as wobble'))
+    wobble_f_max_hz: float = dataclasses.field(
+        metadata=spec('Hz', 'positive', 'fastest oscillation counted as wobble'))
     u_report: float = dataclasses.field(
         metadata=spec('m/s', 'nonnegative', 'speed reported when none is asked for'))
 
@@ -93,6 +96,9 @@ class RosatelloParams:
             raise ParameterError(f'{where}: m_f ({self.m_f} kg) must be below m_R ({self.m_R} kg)')
         if self.I_fx >= self.I_Rx:
             raise ParameterError(f'{where}: I_fx ({self.I_fx}) must be below I_Rx ({self.I_Rx})')
+        if self.wobble_f_max_hz <= self.wobble_f_min_hz:
+            raise ParameterError(f'{where}: wobble_f_max_hz ({self.wobble_f_max_hz}) must exceed '
+                                 f'wobble_f_min_hz ({self.wobble_f_min_hz})')
         if self.u_step >= self.u_max:
             raise ParameterError(f'{where}: u_step ({self.u_step}) must be below u_max '
                                  f'({self.u_max})')
@@ -323,17 +329,104 @@ def model2_poles(prm: RosatelloParams, u: float) -> PoleMargin:
     return state_space_poles(model2_state_matrix(prm, u))
 
 
-def wobble_pole(prm: RosatelloParams, poles: PoleMargin) -> complex | None:
-    """The wobble mode: the oscillatory pole (``Im > 0``, at least ``wobble_f_min_hz``) of
-    largest real part; None if there is none."""
-    s = poles.poles
-    keep = s[s.imag >= 2 * math.pi * prm.wobble_f_min_hz]
-    return None if keep.size == 0 else complex(keep[np.argmax(keep.real)])
+# ------------------------------------------------------------------- the wobble mode, tracked
+
+_MAX_SPLITS = 8   # halvings of a tracking step before the nearest pole is taken as it is
+
+
+def _upper(poles: np.ndarray) -> np.ndarray:
+    """One pole of each conjugate pair (Im > 0) and the real poles (Im = 0)."""
+    return poles[poles.imag >= 0.0]
+
+
+def _follow(prm: RosatelloParams, u0: float, s0: complex, u1: float, depth: int = 0) -> complex:
+    """The pole at ``u1`` continuous with pole ``s0`` at ``u0``.
+
+    The nearest pole is taken when it is unambiguous (at most half as far as the next
+    nearest); otherwise the step is halved, so that two modes passing close to each other
+    (the W_s = 0 veering near 4 m/s) are told apart by their paths, not by a guess.
+    """
+    cand = _upper(model2_poles(prm, u1).poles)
+    d = np.abs(cand - s0)
+    order = np.argsort(d)
+    if cand.size < 2 or d[order[0]] <= 0.5 * d[order[1]] or depth >= _MAX_SPLITS:
+        return complex(cand[order[0]])
+    mid = 0.5 * (u0 + u1)
+    return _follow(prm, mid, _follow(prm, u0, s0, mid, depth + 1), u1, depth + 1)
+
+
+def in_band(prm: RosatelloParams, pole: complex | None) -> bool:
+    """An oscillatory pole whose frequency lies in ``[wobble_f_min_hz, wobble_f_max_hz]``."""
+    if pole is None or not pole.imag > 0.0:
+        return False
+    f = pole.imag / (2.0 * math.pi)
+    return prm.wobble_f_min_hz <= f <= prm.wobble_f_max_hz
+
+
+@functools.lru_cache(maxsize=64)
+def wobble_track(prm: RosatelloParams, u_max: float | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Model 2's wobble mode followed over ``[0, u_max]`` every ``u_step`` (docs/WOBBLE.md).
+
+    The wobble is identified where it is unambiguous, at the top of the scan: the oscillatory
+    pole (Im > 0) of largest real part there. It is then followed down in speed by
+    continuity (:func:`_follow`) until its frequency falls below ``wobble_f_min_hz``; below
+    that speed there is no wobble mode. A real pole is never the wobble.
+
+    Returns:
+        ``(speeds, poles)``: the grid (m/s) and the tracked pole there (complex, 1/s; NaN
+        where the mode does not exist). In-band or not is :func:`in_band`'s question.
+    """
+    top = prm.u_max if u_max is None else float(u_max)
+    n = max(2, int(math.ceil(top / prm.u_step - 1e-9)) + 1)
+    speeds = np.linspace(0.0, top, n)
+    poles = np.full(n, complex(math.nan, math.nan))
+    at_top = model2_poles(prm, float(speeds[-1])).poles
+    oscillatory = at_top[at_top.imag > 0.0]
+    if oscillatory.size == 0:
+        return speeds, poles
+    s = complex(oscillatory[np.argmax(oscillatory.real)])
+    poles[-1] = s
+    w_min = 2.0 * math.pi * prm.wobble_f_min_hz
+    for k in range(n - 2, -1, -1):
+        s = _follow(prm, float(speeds[k + 1]), s, float(speeds[k]))
+        if s.imag < w_min:
+            break                      # the mode has left the band: none at lower speeds
+        poles[k] = s
+    speeds.flags.writeable = poles.flags.writeable = False
+    return speeds, poles
+
+
+def model2_wobble_pole(prm: RosatelloParams, u: float,
+                       poles: np.ndarray | None = None) -> complex | None:
+    """Model 2's wobble pole at ``u`` (1/s): the tracked mode, if it exists there and its
+    frequency is in the band; None otherwise. ``poles``: Model 2's poles at ``u`` if known."""
+    u = _speed(u)
+    speeds, track = wobble_track(prm)
+    if u > speeds[-1]:                 # beyond the scan: follow on from its top
+        s = track[-1]
+        if not math.isfinite(s.real):
+            return None
+        n = int(math.ceil((u - speeds[-1]) / prm.u_step)) + 1
+        steps = np.linspace(float(speeds[-1]), u, n)
+        for a, b in zip(steps, steps[1:]):
+            s = _follow(prm, float(a), s, float(b))
+        return s if in_band(prm, s) else None
+    k = min(int(np.searchsorted(speeds, u, side='right')) - 1, len(speeds) - 2)
+    lo, hi = track[k], track[k + 1]
+    known = [z for z in (lo, hi) if math.isfinite(z.real)]
+    if not known:
+        return None
+    w = (u - speeds[k]) / (speeds[k + 1] - speeds[k])
+    guess = lo + w * (hi - lo) if len(known) == 2 else known[0]
+    cand = _upper(model2_poles(prm, u).poles if poles is None else poles)
+    s = complex(cand[np.argmin(np.abs(cand - guess))])
+    return s if in_band(prm, s) else None
 
 
 def model2_wobble_margin(prm: RosatelloParams, u: float) -> float:
     """Real part of Model 2's wobble pole at ``u`` (1/s); ``-inf`` where no wobble mode exists."""
-    pole = wobble_pole(prm, model2_poles(prm, u))
+    pole = model2_wobble_pole(prm, u)
     return -math.inf if pole is None else pole.real
 
 
@@ -348,11 +441,52 @@ def model2_critical_wobble_speed(prm: RosatelloParams, u_max: float | None = Non
     top = prm.u_max if u_max is None else float(u_max)
     if not math.isfinite(top) or top <= prm.u_step:
         raise ParameterError(f'u_max must exceed u_step = {prm.u_step} m/s, got {u_max}')
-    if model2_wobble_margin(prm, prm.u_step) > 0.0:
+    scan = prm.with_overrides(u_max=top) if top != prm.u_max else prm
+    if model2_wobble_margin(scan, prm.u_step) > 0.0:
         return prm.u_step
-    found = critical_speeds(lambda v: model2_wobble_margin(prm, v), prm.u_step, top,
+    found = critical_speeds(lambda v: model2_wobble_margin(scan, v), prm.u_step, top,
                             prm.u_step, direction=+1, xtol=1e-9)
     return found[0] if found else None
+
+
+def model2_divergence_rate(prm: RosatelloParams, u: float) -> float | None:
+    """Largest real part of Model 2's real poles at ``u`` (1/s) when positive: the board and
+    rider falling over without oscillating; None if no real pole is unstable."""
+    s = model2_poles(prm, u).poles
+    real = s[s.imag == 0.0].real
+    top = float(real.max()) if real.size else -math.inf
+    return top if top > 0.0 else None
+
+
+@functools.lru_cache(maxsize=256)
+def model2_self_stable_speed(prm: RosatelloParams) -> float:
+    """Speed above which Model 2 has no unstable real pole (m/s); 0.0 if it has none at rest.
+
+    Below it the rider balances a slow divergence (+1.8 1/s at 0.35 m/s for W_s = 0.5), as
+    every rider does when starting off: that is no wobble. Scanned at ``u_step`` from rest
+    to the first speed without one, refined by Brent's method where the pole crosses zero.
+    """
+    def rate(v: float) -> float:
+        r = model2_divergence_rate(prm, v)
+        if r is not None:
+            return r
+        s = model2_poles(prm, v).poles
+        real = s[s.imag == 0.0].real
+        return float(real.max()) if real.size else -math.inf
+
+    if rate(0.0) <= 0.0:
+        return 0.0
+    grid = np.arange(prm.u_step, prm.u_max + 0.5 * prm.u_step, prm.u_step)
+    prev = 0.0
+    for u in grid:
+        r = rate(float(u))
+        if not r > 0.0:
+            if math.isfinite(r):
+                from scipy.optimize import brentq
+                return float(brentq(rate, prev, float(u), xtol=1e-9))
+            return float(u)            # the pole left the real axis: grid precision
+        prev = float(u)
+    return float(prm.u_max)
 
 
 # --------------------------------------------------------------------------------- analyzer
@@ -369,8 +503,10 @@ class WobbleState:
         model1_speed_margin_mps: ``u - u_cr`` (m/s); below zero the board capsizes statically.
         model2_critical_wobble_speed_mps: wobble onset (m/s) or None (none up to ``u_max``).
         model2_speed_margin_mps: ``u_crw - u`` (m/s) or None; below zero the wobble grows.
-        wobble_pole: Model 2's wobble pole (1/s) or None.
+        wobble_pole: Model 2's wobble pole (1/s), the tracked mode in its band, or None.
         wobble_frequency_hz: its oscillation frequency ``Im/(2 pi)`` (Hz) or None.
+        model2_self_stable_speed_mps: below it Model 2 has an unstable real pole (m/s).
+        divergence_rate_per_s: that pole's real part (1/s), None where there is none.
     """
 
     speed_mps: float
@@ -383,6 +519,12 @@ class WobbleState:
     model2_speed_margin_mps: float | None
     wobble_pole: complex | None
     wobble_frequency_hz: float | None
+    model2_self_stable_speed_mps: float
+    divergence_rate_per_s: float | None
+
+    @property
+    def below_self_stable_speed(self) -> bool:
+        return self.speed_mps < self.model2_self_stable_speed_mps
 
 
 class WobbleAnalyzer:
@@ -396,6 +538,7 @@ class WobbleAnalyzer:
         self.params = RosatelloParams.from_config() if params is None else params
         self.model1_critical_speed_mps = model1_critical_speed(self.params)
         self.model2_critical_wobble_speed_mps = model2_critical_wobble_speed(self.params)
+        self.model2_self_stable_speed_mps = model2_self_stable_speed(self.params)
 
     def at_speed(self, u: float) -> WobbleState:
         """Poles, margins and wobble frequency at speed ``u`` (m/s).
@@ -406,7 +549,9 @@ class WobbleAnalyzer:
         u = _speed(u)
         prm = self.params
         m2 = model2_poles(prm, u)
-        pole = wobble_pole(prm, m2)
+        pole = model2_wobble_pole(prm, u, m2.poles)
+        real = m2.poles[m2.poles.imag == 0.0].real
+        divergence = float(real.max()) if real.size and real.max() > 0.0 else None
         u_crw = self.model2_critical_wobble_speed_mps
         return WobbleState(
             speed_mps=u, model1=model1_poles(prm, u), model2=m2,
@@ -416,4 +561,6 @@ class WobbleAnalyzer:
             model2_critical_wobble_speed_mps=u_crw,
             model2_speed_margin_mps=None if u_crw is None else u_crw - u,
             wobble_pole=pole,
-            wobble_frequency_hz=None if pole is None else pole.imag / (2 * math.pi))
+            wobble_frequency_hz=None if pole is None else pole.imag / (2 * math.pi),
+            model2_self_stable_speed_mps=self.model2_self_stable_speed_mps,
+            divergence_rate_per_s=divergence)

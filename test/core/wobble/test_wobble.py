@@ -16,7 +16,7 @@ from skate_ros.core.wobble.linear import critical_speeds, polynomial_poles, seco
 from skate_ros.core.wobble.wobble import RosatelloParams, WobbleAnalyzer, _pade, model1_coefficients, \
     model1_critical_speed, model1_critical_stiffness, model1_matrices, model1_poles, \
     model1_stability, model2_charpoly, model2_critical_wobble_speed, model2_matrices, \
-    model2_poles, model2_state_matrix, wobble_pole
+    model2_poles, model2_state_matrix, model2_wobble_pole
 
 DEG = math.pi / 180
 KMH = 1 / 3.6                   # m/s per km/h
@@ -207,8 +207,8 @@ def test_critical_wobble_speed_falls_with_somatosensory_weight(prm):
     u15 = speeds[1]
     q = prm.with_overrides(W_s=0.15)
     assert 0 < u15 < 20.0
-    assert wobble_pole(q, model2_poles(q, u15 - 0.1)).real < 0
-    assert wobble_pole(q, model2_poles(q, u15 + 0.1)).real > 0
+    assert model2_wobble_pole(q, u15 - 0.1).real < 0
+    assert model2_wobble_pole(q, u15 + 0.1).real > 0
 
 
 @pytest.mark.parametrize('name, low, high, rises', [
@@ -231,7 +231,7 @@ def test_wobble_frequency_4_to_9_hz(prm):
     for w_s in (0.05, 0.1, 0.15, 0.2):
         q = prm.with_overrides(W_s=w_s)
         u = model2_critical_wobble_speed(q)
-        f = wobble_pole(q, model2_poles(q, u)).imag / (2 * math.pi)
+        f = model2_wobble_pole(q, u).imag / (2 * math.pi)
         assert 4.0 <= f <= 9.0, (w_s, f)
         onset.append((u, f))
     # "higher the critical wobble speed, higher the oscillation frequency"
