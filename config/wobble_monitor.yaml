@@ -21,3 +21,6 @@ wobble_monitor:
                                       #   24 frames at 120 Hz, under the wearable's 0.5 s
       warn_below_self_stable_speed: false  # Model 2's slow real divergence at walking pace is
                                       #   balanced by every rider: reported, not buzzed
+    scoring:                          # offline scoring only (warn-eval, benchmarks/warnings.py)
+      approach_horizon_s: 5.0         # an alarm is false if the true speed stays more than
+                                      #   warn_speed_margin_mps below the wobble speed this long

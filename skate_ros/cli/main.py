@@ -22,6 +22,7 @@ COMMANDS = {
     'replay': 'replay',
     'natnet-server': 'natnet_server',
     'bag-info': 'bag_info',
+    'warn-eval': 'warn_eval',
     'mujoco-session': 'mujoco_session',
 }
 

@@ -446,7 +446,13 @@ def model2_critical_wobble_speed(prm: RosatelloParams, u_max: float | None = Non
         return prm.u_step
     found = critical_speeds(lambda v: model2_wobble_margin(scan, v), prm.u_step, top,
                             prm.u_step, direction=+1, xtol=1e-9)
-    return found[0] if found else None
+    # a mode that enters its band already growing (a delayed balance loop) has no zero
+    # crossing: its onset is where it enters, to the scan's step
+    speeds, track = wobble_track(scan)
+    growing = [float(u) for u, z in zip(speeds, track) if u >= prm.u_step and z.real > 0.0
+               and in_band(scan, complex(z))]
+    onsets = found + growing[:1]
+    return min(onsets) if onsets else None
 
 
 def model2_divergence_rate(prm: RosatelloParams, u: float) -> float | None:

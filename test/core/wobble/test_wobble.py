@@ -283,7 +283,11 @@ def test_peterka_delay_destabilizes_the_paper_gains(prm):
     # K_p = 1000, K_d = 100 were tuned without delay; 0.1 s of it leaves no stable speed
     q = prm.with_overrides(delay_s=0.1)
     assert all(model2_poles(q, u).margin > 0 for u in (0.5, 2.0, 5.0, 10.0, 20.0))
-    assert model2_critical_wobble_speed(q) == q.u_step
+    # and the tracked wobble mode of a rider who has none without it (W_s = 0.5) grows from
+    # a few m/s (3.1 m/s, where it enters its band already growing)
+    assert model2_critical_wobble_speed(prm) is None
+    u_crw = model2_critical_wobble_speed(q)
+    assert u_crw is not None and 2.0 < u_crw < 8.0
     with pytest.raises(ParameterError, match='delay'):
         model2_charpoly(q, 5.0)
 

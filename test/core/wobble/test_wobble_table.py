@@ -19,3 +19,17 @@ def test_interpolated_margins_match_exact_poles_off_grid():
         assert abs(got.model2_speed_margin_mps - exact.model2_speed_margin_mps) < 1e-12
     beyond = table.at_speed(9.5)  # outside the table: computed exactly
     assert beyond.wobble_real_part_per_s == analyzer.at_speed(9.5).wobble_pole.real
+
+
+def test_no_wobble_mode_below_its_band_and_the_edge_to_a_grid_step():
+    # W_s = 0.05: the tracked mode leaves the 1 Hz lower band edge near 1.9 m/s
+    analyzer = WobbleAnalyzer(RosatelloParams.from_config().with_overrides(W_s=0.05))
+    table = WobbleTable(analyzer, max_speed_mps=3.0, step_mps=0.01)
+    speeds = np.arange(0.0, 3.0, 0.005)
+    exact = [analyzer.at_speed(u).wobble_pole is not None for u in speeds]
+    got = [table.at_speed(u).wobble_real_part_per_s is not None for u in speeds]
+    edge = speeds[exact.index(True)]
+    assert 1.5 < edge < 2.5 and not any(exact[:exact.index(True)])
+    # the table has no mode wherever the exact track has none, and agrees one grid step on
+    assert not any(g and not e for g, e in zip(got, exact))
+    assert all(g for g, u in zip(got, speeds) if u >= edge + 0.01)
