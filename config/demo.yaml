@@ -14,5 +14,6 @@ demo:
     somatosensory_weight: 0.05
     output_dir: bags
     layout: processes         # processes (one per node, as deployed) | one-process
-    discovery_timeout_s: 20.0 # wait at most this long for the nodes to find each other
+    discovery_timeout_s: 60.0 # wait at most this long for the nodes to find each other (14-16 s
+                              #   seen on a loaded machine); the session starts after it
     timeout_margin_s: 10.0    # give up this long after the session should have ended

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -70,17 +71,30 @@ def run(args: argparse.Namespace) -> int:
     else:
         specs = [(cls, params) for _, cls, params in nodes]
 
-    def start_when_discovered(observer) -> None:
-        # Frames flow only once the nodes see each other (discovery between processes takes
-        # up to ~2.7 s); the bridge also holds its first frame until its three readers match.
-        wait_for_discovery(observer, topics, float(p['discovery_timeout_s']))
-        server.start()
+    discovery_timeout = float(p['discovery_timeout_s'])
+    session = {'served_from': None, 'discovered': None}
 
+    def start_when_discovered(observer) -> None:
+        # The session's clock starts only once every node is up and matched (discovery between
+        # processes took 14-16 s on a loaded machine); the bridge also holds its first frame
+        # until its three readers match. Nodes that never appear: no session at all.
+        session['discovered'] = wait_for_discovery(observer, topics, discovery_timeout)
+        if session['discovered']:
+            session['served_from'] = time.monotonic()
+            server.start()
+
+    def done(nodes) -> bool:
+        if session['discovered'] is False or server.done.is_set():
+            return True
+        start = session['served_from']
+        return start is not None and time.monotonic() - start > duration + margin
+
+    margin = float(p['timeout_margin_s'])
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        result = run_graph(context, specs, topics, done=lambda nodes: server.done.is_set(),
-                           timeout_s=duration + float(p['timeout_margin_s']),
+        result = run_graph(context, specs, topics, done=done,
+                           timeout_s=discovery_timeout + duration + 2 * margin,
                            progress=lambda t: log(f'  {t:4.0f} s: {server.stats.sent} frames '
                                                   'served'),
                            started=start_when_discovered)
@@ -88,18 +102,54 @@ def run(args: argparse.Namespace) -> int:
         server.stop()
         codes = stop_nodes(procs)
         context.try_shutdown()
-    if any(codes):
-        log(f'WARNING: node processes exited with {codes}')
     result.bag_path = result.bag_path or str(out)
     truth = sim.truth_dict()
     Path(str(out) + '.truth.json').write_text(json.dumps(truth))
     summary = summarize(result, truth, server, sim)
+    summary['problems'] = problems(summary, session['discovered'], discovery_timeout, codes,
+                                   expected_levels(sim, float(p['somatosensory_weight'])))
     Path(str(out) + '.summary.json').write_text(json.dumps(summary, indent=1))
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
         print_summary(summary)
-    return 0 if summary['frames']['estimated'] > 0 else 1
+    for problem in summary['problems']:
+        print(f'INCOMPLETE RUN: {problem}', file=sys.stderr)
+    return 1 if summary['problems'] else 0
+
+
+def expected_levels(sim, somatosensory_weight: float) -> list[str]:
+    """The levels the monitor's policy reaches on the simulated rider's true speed."""
+    from skate_ros.core.wobble.evaluate import OfflineMonitor, levels_reached
+    monitor = OfflineMonitor.from_config(somatosensory_weight)
+    return sorted(levels_reached(monitor.run(sim.truth.t, sim.truth.u)))
+
+
+def problems(summary: dict, discovered: bool | None, discovery_timeout_s: float,
+             codes: list[int], expected: list[str]) -> list[str]:
+    """Why this run is not a whole run (empty if it is)."""
+    f = summary['frames']
+    out = []
+    if not discovered:
+        out.append(f'the nodes did not discover each other within {discovery_timeout_s:g} s: '
+                   'nothing was served')
+    if f['served'] < f['simulated']:
+        out.append(f"{f['served']} of {f['simulated']} simulated frames served")
+    if f['published_by_bridge'] < f['served']:
+        out.append(f"the bridge published {f['published_by_bridge']} of {f['served']} frames "
+                   'served (as seen here)')
+    if f['estimated'] < f['published_by_bridge'] - 1:   # it speaks from its second frame
+        out.append(f"{f['estimated']} estimates from {f['published_by_bridge']} frames")
+    dropped = float(f['dropped'] or 0)   # diagnostics values arrive as strings
+    if dropped:
+        out.append(f"the bridge counted {dropped:g} dropped frames")
+    reached = set(summary['warnings']['levels_reached'])
+    missing = [level for level in expected if level not in reached]
+    if missing:
+        out.append(f'warning levels {missing} not reached (the true speed reaches {expected})')
+    if any(codes):
+        out.append(f'node processes exited with {codes}')
+    return out
 
 
 def summarize(result, truth, server, sim) -> dict:
@@ -108,8 +158,9 @@ def summarize(result, truth, server, sim) -> dict:
     bridge = obs.diagnostics.get('skate_ros: mocap_bridge', {})
     estimator = obs.diagnostics.get('skate_ros: estimator', {})
     monitor = obs.diagnostics.get('skate_ros: wobble_monitor', {})
-    levels = {0: 'OK', 1: 'WARN', 2: 'ERROR'}
+    levels = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
     first = {}
+    fresh = [w for w in obs.warnings if w['level'] != 3]   # STALE: the last frame's age
     for w in obs.warnings:
         name = levels[w['level']]
         first.setdefault(name, {'t_s': w['stamp'] - obs.first_frame[1] if obs.first_frame
@@ -123,9 +174,9 @@ def summarize(result, truth, server, sim) -> dict:
                    'occluded_markers': {k: v for k, v in bridge.items()
                                         if k.startswith('occluded_')}},
         'latency': {'mocap_frame_to_warning': percentiles_ms(
-                        float(w['latency_ms']) * 1e-3 for w in obs.warnings),
+                        float(w['latency_ms']) * 1e-3 for w in fresh),
                     'mocap_frame_to_warning_received': percentiles_ms(w['latency_s']
-                                                                      for w in obs.warnings),
+                                                                      for w in fresh),
                     'bridge_mid_exposure_to_publish_p99_ms': bridge.get('latency_ms_p99'),
                     'estimator_update_cost_p99_ms': estimator.get('update_cost_ms_p99'),
                     'estimator_fit_stage_cost_p99_ms': estimator.get('fit_stage_cost_ms_p99')},
@@ -133,6 +184,7 @@ def summarize(result, truth, server, sim) -> dict:
         'warnings': {'count': {levels[k]: sum(1 for w in obs.warnings if w['level'] == k)
                                for k in levels},
                      'first': first,
+                     'levels_reached': sorted({levels[w['level']] for w in fresh}),
                      'model2_critical_wobble_speed_mps':
                          monitor.get('model2_critical_wobble_speed_mps'),
                      'model1_critical_speed_mps': monitor.get('model1_critical_speed_mps')},

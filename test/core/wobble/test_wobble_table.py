@@ -15,7 +15,10 @@ def test_interpolated_margins_match_exact_poles_off_grid():
         got = table.at_speed(u)
         # linear interpolation over 0.01 m/s: error ~ (h^2/8) |d2 Re/du2|, well below 1e-3 /s
         assert abs(got.model2_margin_per_s - exact.model2.margin) < 1e-3
-        assert abs(got.wobble_real_part_per_s - exact.wobble_pole.real) < 1e-3
+        if exact.wobble_pole is None:   # below the mode's band (under ~1.9 m/s here)
+            assert got.wobble_real_part_per_s is None
+        else:
+            assert abs(got.wobble_real_part_per_s - exact.wobble_pole.real) < 1e-3
         assert abs(got.model2_speed_margin_mps - exact.model2_speed_margin_mps) < 1e-12
     beyond = table.at_speed(9.5)  # outside the table: computed exactly
     assert beyond.wobble_real_part_per_s == analyzer.at_speed(9.5).wobble_pole.real
