@@ -16,4 +16,5 @@ demo:
     layout: processes         # processes (one per node, as deployed) | one-process
     discovery_timeout_s: 60.0 # wait at most this long for the nodes to find each other (14-16 s
                               #   seen on a loaded machine); the session starts after it
-    timeout_margin_s: 10.0    # give up this long after the session should have ended
+    timeout_margin_s: 30.0    # give up this long after the session should have ended
+    drain_timeout_s: 5.0      # after the last frame, wait while estimates still come out

@@ -72,22 +72,39 @@ def run(args: argparse.Namespace) -> int:
         specs = [(cls, params) for _, cls, params in nodes]
 
     discovery_timeout = float(p['discovery_timeout_s'])
-    session = {'served_from': None, 'discovered': None}
+    session = {'served_from': None, 'discovered': None, 'observer': None,
+               'progress': (-1, time.monotonic())}
 
     def start_when_discovered(observer) -> None:
         # The session's clock starts only once every node is up and matched (discovery between
         # processes took 14-16 s on a loaded machine); the bridge also holds its first frame
         # until its three readers match. Nodes that never appear: no session at all.
+        session['observer'] = observer
         session['discovered'] = wait_for_discovery(observer, topics, discovery_timeout)
         if session['discovered']:
             session['served_from'] = time.monotonic()
             server.start()
 
+    def drained() -> bool:
+        """Every frame served has come out of the estimator, or it has stopped making any
+        for ``drain_timeout_s`` (a loaded machine queues them: stopping at the last frame
+        served cut a run to 74 estimates of 241)."""
+        obs = session['observer']
+        with obs.lock:
+            estimated = len(obs.odometry)
+        if estimated >= server.stats.sent - 1:
+            return True
+        if estimated != session['progress'][0]:
+            session['progress'] = (estimated, time.monotonic())
+        return time.monotonic() - session['progress'][1] > float(p['drain_timeout_s'])
+
     def done(nodes) -> bool:
-        if session['discovered'] is False or server.done.is_set():
+        if session['discovered'] is False:
             return True
         start = session['served_from']
-        return start is not None and time.monotonic() - start > duration + margin
+        if start is not None and time.monotonic() - start > duration + margin:
+            return True
+        return server.done.is_set() and drained()
 
     margin = float(p['timeout_margin_s'])
     context = rclpy.Context()
@@ -152,6 +169,11 @@ def problems(summary: dict, discovered: bool | None, discovery_timeout_s: float,
     return out
 
 
+def _number(text: str) -> float | None:
+    """A diagnostic value (a string; 'none' where undefined) as a number."""
+    return None if text == 'none' else float(text)
+
+
 def summarize(result, truth, server, sim) -> dict:
     from ..nodes.graph import compare_with_truth, percentiles_ms
     obs = result.observer
@@ -164,7 +186,7 @@ def summarize(result, truth, server, sim) -> dict:
     for w in obs.warnings:
         name = levels[w['level']]
         first.setdefault(name, {'t_s': w['stamp'] - obs.first_frame[1] if obs.first_frame
-                                else None, 'speed_mps': float(w['speed_mps']),
+                                else None, 'speed_mps': _number(w['speed_mps']),
                                 'message': w['message']})
     return {
         'bag': result.bag_path, 'wall_s': result.wall_s,
@@ -216,5 +238,6 @@ def print_summary(s: dict) -> None:
           f" m/s, Model 1 critical speed {w['model1_critical_speed_mps']} m/s")
     for level, info in w['first'].items():
         t = info['t_s']
-        print(f"  first {level:5s} at t = {t:.2f} s, speed {info['speed_mps']:.2f} m/s: "
-              f"{info['message']}" if t is not None else f'  first {level}: {info}')
+        speed = 'none' if info['speed_mps'] is None else f"{info['speed_mps']:.2f} m/s"
+        print(f"  first {level:5s} at t = {t:.2f} s, speed {speed}: {info['message']}"
+              if t is not None else f'  first {level}: {info}')

@@ -1,8 +1,9 @@
 """Example wearable client: subscribes to the rider warning and drives a (printed) buzzer.
 
-The contract it relies on is docs/WEARABLE.md. A firmware port keeps the same three rules:
-read ``status[0].level``, act at once on a rise, and treat silence longer than the heartbeat
-timeout as "no protection" (a distinct pattern), never as OK.
+The contract it relies on is docs/WEARABLE.md. A firmware port keeps the same four rules:
+read ``status[0].level``, act at once on a rise, treat level 3 (STALE: the monitor is alive but
+its input stopped; ``status[0].message`` says why) as "no protection", and treat silence longer
+than the heartbeat timeout as "no protection" too (the monitor or the link is gone), never as OK.
 """
 from __future__ import annotations
 
@@ -14,7 +15,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from diagnostic_msgs.msg import DiagnosticArray
 
 # Buzz patterns by level: (pulses, pulse length s). Firmware would drive its LRA with these.
-PATTERNS = {0: (0, 0.0), 1: (1, 0.08), 2: (3, 0.05)}
+# STALE (3) and silence share the long "no protection" pulse: neither is OK.
+PATTERNS = {0: (0, 0.0), 1: (1, 0.08), 2: (3, 0.05), 3: (1, 0.5)}
+STALE = 3
 HEARTBEAT_TIMEOUT_S = 0.5   # the monitor publishes at >= 2 Hz whenever frames flow
 
 
@@ -36,8 +39,12 @@ class WearableExample(Node):
         self.last_seen, self.stale = time.monotonic(), False
         if level != self.level:
             pulses, length = PATTERNS.get(level, PATTERNS[2])
-            self.get_logger().info(f'level {level} ({status.message}); speed '
-                                   f"{values.get('speed_mps')} m/s: buzz {pulses} x {length} s")
+            if level == STALE:   # the monitor is alive but knows nothing: say why
+                self.get_logger().warning(f'protection lost: {status.message} (long buzz)')
+            else:
+                self.get_logger().info(f'level {level} ({status.message}); speed '
+                                       f"{values.get('speed_mps')} m/s: buzz {pulses} x "
+                                       f'{length} s')
             self.level = level
 
     def check_heartbeat(self) -> None:

@@ -3,13 +3,14 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from skate_ros.cli.main import main
-from skate_ros.formats import BagReader
+from skate_ros.formats import BagReader, read_session
 from skate_ros.nodes.estimator import Estimator
 from skate_ros.nodes.graph import compare_with_truth, fit_row_degrees, run_graph
 from skate_ros.nodes.node_params import graph_topics
@@ -22,9 +23,24 @@ TOPICS = graph_topics()
 
 def replay(ros, bag: Path, monitor: dict, rate: float = 1.0):
     inputs = ['/mocap/markers', '/mocap/marker_labels', '/mocap/force']
+    frames = BagReader(bag).topics['/mocap/markers'].message_count
+
+    progress = {'frames': -1, 'since': 0.0}
+
+    def drained(nodes) -> bool:
+        # the player's last frame is not the end: a loaded machine still has a queue to
+        # work through (426 of 721 frames seen when the run stopped at the player's end);
+        # it ends once the estimator has every frame or has taken none for 2 s
+        estimator, player = nodes[0], nodes[-1]
+        seen = estimator.counts['frames']
+        if seen != progress['frames']:
+            progress.update(frames=seen, since=time.monotonic())
+        return player.done.is_set() and (seen >= frames or
+                                         time.monotonic() - progress['since'] > 2.0)
+
     return run_graph(ros, [(Estimator, {}), (WobbleMonitor, monitor),
                            (Player, {'bag': str(bag), 'rate': rate, 'only_topics': inputs})],
-                     TOPICS, done=lambda nodes: nodes[-1].done.is_set(), timeout_s=60.0)
+                     TOPICS, done=drained, timeout_s=90.0, settle_s=2.0)
 
 
 def test_committed_session_replays_through_the_nodes_and_matches_the_truth(ros):
@@ -34,8 +50,15 @@ def test_committed_session_replays_through_the_nodes_and_matches_the_truth(ros):
     # W_s = 0: a wobble speed of 4.73 m/s (docs/WOBBLE.md), inside this session's speeds
     result = replay(ros, bag, {'somatosensory_weight': 0.0})
     obs = result.observer
-    assert obs.frames == n == 721
-    assert len(obs.odometry) >= n - 2  # the estimator speaks from its second complete frame
+    assert n == 721 and obs.first_frame is not None
+    # The player starts once each topic has a reader; on a loaded machine this observer may
+    # match a few frames later than the estimator. What matters: no frame lost after the
+    # first one each received.
+    numbers = read_session(bag).frame_numbers
+    assert obs.frames == n - int(np.searchsorted(numbers, obs.first_frame[0]))
+    stamps = np.array(sorted(s for s, *_ in obs.odometry))
+    lost = int(np.sum(np.round(np.diff(stamps) * 120) - 1))
+    assert lost == 0, f'{lost} frames lost between the estimator\'s first and last'
     for series in (obs.odometry, obs.wheels, obs.wrench):
         assert np.all(np.isfinite(np.array(series)))
     cmp = compare_with_truth(obs, truth)
@@ -82,11 +105,16 @@ def test_recorded_graph_bag_reads_everywhere_and_replays(tmp_path, capsys):
 
 def test_the_demo_command_runs_the_graph_and_leaves_a_bag(tmp_path, capsys):
     out = tmp_path / 'demo'
-    assert main(['demo', '--duration', '2', '--out', str(out), '--json']) == 0
+    code = main(['demo', '--duration', '2', '--out', str(out), '--json'])
     summary = json.loads(capsys.readouterr().out)
-    assert summary['frames']['served'] == 241
+    # the session starts once every node is up: it is served whole however long that took
+    assert summary['frames']['served'] == summary['frames']['simulated'] == 241
+    # and the demo's verdict is the truth: exit 0 exactly when nothing was lost on the way
+    # (bridge, estimator) and every level the true speed reaches was reached
+    assert code == 0, summary['problems']
+    assert summary['problems'] == []
     assert summary['frames']['published_by_bridge'] == 241
-    assert summary['frames']['estimated'] >= 239
+    assert summary['frames']['estimated'] >= 240   # the estimator speaks from its 2nd frame
     assert BagReader(out).topics['/rider/warning'].message_count > 0
     assert (tmp_path / 'demo.truth.json').is_file()
     lat = summary['latency']['mocap_frame_to_warning']

@@ -1,5 +1,6 @@
 """The wobble monitor and the example wearable over real DDS: warnings rise at once, fall with
-hysteresis, carry the frame's stamp; bad parameter changes are refused with a reason."""
+hysteresis, carry the frame's stamp; stale input is level 3 with its reason, on the warning and
+on the monitor's own diagnostics; bad parameter changes are refused with a reason."""
 from __future__ import annotations
 
 import math
@@ -10,6 +11,7 @@ from rclpy.parameter import Parameter
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 
+from skate_ros.core.wobble.warning import WarningParams
 from skate_ros.core.wobble.wobble import RosatelloParams, WobbleAnalyzer
 from skate_ros.nodes import convert
 from skate_ros.nodes.runner import SpinningGraph
@@ -65,7 +67,53 @@ def test_speed_ramp_through_the_wobble_speed(ros):
     # rate limit: no more than max_rate_hz (20) messages per second besides level changes
     changes = sum(1 for a, b in zip(levels, levels[1:]) if a != b)
     assert len(warnings) <= 20 * (stamps[-1] - stamps[0]) + changes + 2
-    assert wearable.level in (0, 1, 2)
+    assert wearable.level in (0, 1, 2, 3)   # 3 once the ramp's frames have stopped
+
+
+def _level(status) -> int:
+    return int.from_bytes(status.level, 'little')
+
+
+def test_stale_input_is_level_3_with_the_reason_while_the_monitor_lives(ros):
+    stale_after = WarningParams.from_config().stale_after_s
+    with SpinningGraph(ros) as graph:
+        sink = graph.add(Collector(ros, {'/rider/warning': DiagnosticArray,
+                                         '/diagnostics': DiagnosticArray}))
+        monitor = graph.add(WobbleMonitor(context=ros, parameter_overrides=[
+            Parameter('diagnostics_period_s', value=0.1)]))
+        wearable = graph.add(WearableExample(context=ros))
+        pub = monitor.create_publisher(Odometry, '/board/odometry', 100)
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 5.0)
+        stamps = [200.0 + k / 120 for k in range(60)]
+        for t in stamps:
+            pub.publish(odometry(t, 2.0))
+            time.sleep(1 / 120)
+        stopped = time.monotonic()
+
+        def monitor_status():
+            return [st for m in sink.messages['/diagnostics'] for st in m.status
+                    if st.name == 'skate_ros: wobble_monitor']
+
+        assert wait_for(lambda: any(_level(w.status[0]) == 3
+                                    for w in sink.messages['/rider/warning']), 5.0)
+        assert wait_for(lambda: any(_level(st) == 3 for st in monitor_status()), 5.0)
+        assert wait_for(lambda: wearable.level == 3, 2.0)
+        fresh = pub.get_subscription_count() > 0   # still alive, still listening
+    warnings = sink.messages['/rider/warning']
+    levels = [_level(w.status[0]) for w in warnings]
+    first = levels.index(3)
+    stale = warnings[first]
+    assert 'no odometry' in stale.status[0].message
+    # the stamp of the last frame behind it; every earlier message is a frame's own (OK)
+    assert abs(convert.to_seconds(stale.header.stamp) - stamps[-1]) < 1e-6
+    assert all(lvl == 0 for lvl in levels[:first])
+    # not before stale_after_s of silence (arrival times on this process's monotonic clock)
+    arrived = sink.receive_times['/rider/warning'][first]
+    assert arrived - stopped >= stale_after - 0.02   # the last frame's own 1/120 s of slack
+    values = {kv.key: kv.value for kv in stale.status[0].values}
+    assert values['level'] == 'STALE' and values['state'] == 'stale'
+    status = next(st for st in monitor_status() if _level(st) == 3)
+    assert status.message.startswith('stale') and fresh
 
 
 def test_a_bad_warning_parameter_is_refused_with_the_reason(ros):
