@@ -83,7 +83,7 @@ class SessionOrigin:
     least latency seen (0.4-0.6 ms more for frame 0 on a loaded host, measured in
     ``skate-ros demo``). Phases referred to that stamp are all off by ``2 pi f`` times the
     difference. Every frame ``k`` gives a candidate for the origin, ``stamp_k - (n_k - n_0) T``
-    with ``T`` the median stamp interval per frame number; the lowest candidate is the origin
+    with ``T`` the median stamp interval per frame number (over spans of many frames); the lowest candidate is the origin
     on the settled mapping (the lower envelope again). Candidates are taken for ``settle_s``
     after the first frame, then the origin stays fixed. Frames without a number (negative)
     give none: the origin is then the first frame's stamp.
@@ -116,6 +116,9 @@ class SessionOrigin:
         self._numbers.append(number)
         self._stamps.append(float(stamp_s))
         n, s = np.asarray(self._numbers, dtype=float), np.asarray(self._stamps)
-        period = float(np.median(np.diff(s) / np.diff(n)))
+        # the period over spans of half the frames seen: a stamp near 1.7e9 s resolves only
+        # 0.24 us, which one frame interval would multiply by the frame count
+        m = max(1, (len(n) - 1) // 2)
+        period = float(np.median((s[m:] - s[:-m]) / (n[m:] - n[:-m])))
         self.origin_s = float(np.min(s - (n - n0) * period))   # frame 0's own is s0
         return self.correction_s
