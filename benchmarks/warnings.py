@@ -25,7 +25,7 @@ from record import record  # noqa: E402
 
 from skate_ros.cli.warn_eval import estimated_speeds, score_session  # noqa: E402
 from skate_ros.core.board.rider import RiderParams, simulate_session  # noqa: E402
-from skate_ros.core.wobble.evaluate import OfflineMonitor  # noqa: E402
+from skate_ros.core.wobble.evaluate import MonitorModels  # noqa: E402
 
 W_S = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)
 SPEED_HEADROOM_MPS = 1.0      # ramp this far beyond the highest wobble speed
@@ -46,8 +46,23 @@ def ramp_duration(trial: int, speed_mps: float) -> float:
     raise SystemExit(f'trial {trial} never reaches {speed_mps:.2f} m/s in {PROBE_S:g} s')
 
 
-def run(trials, seeds, weights, top_speed: float | None) -> tuple[dict, list[dict]]:
-    monitors = {w: OfflineMonitor.from_config(w) for w in weights}
+def estimates(trial: int, seed: int, duration: float, cache: Path | None):
+    """(session, stamps, speeds) of one simulated session; the estimate cached if asked."""
+    sim = simulate_session(RiderParams.from_config(trial=trial, duration_s=duration, seed=seed))
+    path = None if cache is None else cache / f'trial{trial}_seed{seed}_{duration:.2f}s.npz'
+    if path is not None and path.is_file():
+        data = np.load(path)
+        return sim, data['stamps'], data['speeds']
+    stamps, speeds = estimated_speeds(sim.session)
+    if path is not None:
+        cache.mkdir(parents=True, exist_ok=True)
+        np.savez(path, stamps=stamps, speeds=speeds)
+    return sim, stamps, speeds
+
+
+def run(trials, seeds, weights, top_speed: float | None,
+        cache: Path | None = None) -> tuple[dict, list[dict]]:
+    monitors = {w: MonitorModels.from_config(w) for w in weights}
     wobble = [m.wobble_speed_mps for m in monitors.values() if m.wobble_speed_mps is not None]
     target = (max(wobble) if wobble else 5.0) + SPEED_HEADROOM_MPS if top_speed is None \
         else top_speed
@@ -56,9 +71,7 @@ def run(trials, seeds, weights, top_speed: float | None) -> tuple[dict, list[dic
         duration = ramp_duration(trial, target)
         for seed in seeds:
             start = time.perf_counter()
-            sim = simulate_session(RiderParams.from_config(trial=trial, duration_s=duration,
-                                                           seed=seed))
-            stamps, speeds = estimated_speeds(sim.session)
+            sim, stamps, speeds = estimates(trial, seed, duration, cache)
             cost = time.perf_counter() - start
             truth = sim.truth_dict()
             for w, monitor in monitors.items():
@@ -134,6 +147,8 @@ def main(argv=None) -> int:
                     help='trials 2 and 5, one seed, W_s 0.05 and 0.5, to just past 6.1 m/s')
     ap.add_argument('--seeds', type=int, default=5)
     ap.add_argument('--trials', default='1,2,3,4,5')
+    ap.add_argument('--cache', type=Path,
+                    help='keep each session\'s estimated speeds here (re-scoring is then fast)')
     args = ap.parse_args(argv)
     if args.short:
         trials, seeds, weights, top = [2, 5], [1], (0.05, 0.5), None
@@ -141,7 +156,7 @@ def main(argv=None) -> int:
         trials = [int(x) for x in args.trials.split(',')]
         seeds, weights, top = list(range(1, args.seeds + 1)), W_S, None
     start = time.perf_counter()
-    meta, rows = run(trials, seeds, weights, top)
+    meta, rows = run(trials, seeds, weights, top, args.cache)
     summary = summarise(rows)
     body = markdown(meta, summary, rows, trials, seeds)
     print(body)

@@ -137,8 +137,8 @@ def run(args: argparse.Namespace) -> int:
 
 def expected_levels(sim, somatosensory_weight: float) -> list[str]:
     """The levels the monitor's policy reaches on the simulated rider's true speed."""
-    from skate_ros.core.wobble.evaluate import OfflineMonitor, levels_reached
-    monitor = OfflineMonitor.from_config(somatosensory_weight)
+    from skate_ros.core.wobble.evaluate import MonitorModels, levels_reached
+    monitor = MonitorModels.from_config(somatosensory_weight)
     return sorted(levels_reached(monitor.run(sim.truth.t, sim.truth.u)))
 
 

@@ -44,7 +44,9 @@ def estimated_speeds(session) -> tuple[np.ndarray, np.ndarray]:
     est = OnlineEstimator.from_config(config)
     stamps, speeds = [], []
     for frame in session.frames():
-        out = est.update(frame)
+        # the window and marker fits' stage (advance_fits) never touches the EKF's state, so
+        # the speed is the same without it (to the bit: trial 2, 4 s), at 1/2.7 of the cost
+        out = est.update(frame, defer_fits=True)
         if out is None:
             continue
         u = float(out.state[3])
@@ -86,13 +88,13 @@ def evaluate(path: str, somatosensory_weight: float | None = None) -> dict:
         FormatError: the session cannot be read.
         DataError: no frame gives an estimate.
     """
-    from skate_ros.core.wobble.evaluate import OfflineMonitor
+    from skate_ros.core.wobble.evaluate import MonitorModels
     from ..formats import read_session
     session = read_session(path)
     stamps, speeds = estimated_speeds(session)
     if stamps.size == 0:
         raise DataError(f'{path}: no frame with the board, front and rear markers all visible')
-    monitor = OfflineMonitor.from_config(somatosensory_weight)
+    monitor = MonitorModels.from_config(somatosensory_weight)
     truth = truth_beside(Path(path))
     t0 = float(session.t[0])
     result = score_session(monitor, stamps, speeds, t0, truth, int(session.frame_numbers[0]))

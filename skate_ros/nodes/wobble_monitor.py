@@ -18,9 +18,8 @@ from std_msgs.msg import Float64MultiArray
 
 from skate_ros.core.params import from_mapping
 from skate_ros.core.stats import RunningStats
+from skate_ros.core.wobble.evaluate import MonitorModels
 from skate_ros.core.wobble.warning import WarningParams, WarningPolicy
-from skate_ros.core.wobble.wobble import RosatelloParams, WobbleAnalyzer
-from skate_ros.core.wobble.wobble_table import WobbleTable
 from . import convert
 from .node_params import declare_from_config
 
@@ -36,12 +35,9 @@ class WobbleMonitor(Node):
         super().__init__('wobble_monitor', **node_kwargs)
         p = self.p = declare_from_config(self, 'wobble_monitor.yaml', _validate,
                                          runtime_keys=('warning.',))
-        rosatello = RosatelloParams.from_config(p['rosatello_config']).with_overrides(
-            W_s=float(p['somatosensory_weight']))
-        self.analyzer = WobbleAnalyzer(rosatello)
-        self.table = WobbleTable(self.analyzer, float(p['table_max_speed_mps']),
-                                 float(p['table_step_mps']))
-        self.policy = WarningPolicy(from_mapping(WarningParams, p['warning'], 'warning'))
+        models = MonitorModels.from_parameters(p, path='wobble_monitor')  # as warn-eval's
+        self.analyzer, self.table = models.analyzer, models.table
+        self.policy = WarningPolicy(models.params)
         self.add_post_set_parameters_callback(self._apply_warning_params)  # after validation
         topics = p['topics']
         self.pub_margins = self.create_publisher(Float64MultiArray, topics['wobble_margins'], 100)

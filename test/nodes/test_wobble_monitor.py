@@ -101,12 +101,16 @@ def test_stale_input_is_level_3_with_the_reason_while_the_monitor_lives(ros):
         fresh = pub.get_subscription_count() > 0   # still alive, still listening
     warnings = sink.messages['/rider/warning']
     levels = [_level(w.status[0]) for w in warnings]
-    first = levels.index(3)
+    stamp_of = [convert.to_seconds(w.header.stamp) for w in warnings]
+    # each STALE carries the stamp of the last frame behind it (a loaded machine can stall
+    # this publisher longer than stale_after_s between frames: a STALE then, rightly)
+    assert all(min(abs(t - x) for x in stamps) < 1e-6
+               for t, lvl in zip(stamp_of, levels) if lvl == 3)
+    assert all(lvl in (0, 3) for lvl in levels)   # 2 m/s, W_s = 0.5: nothing else to say
+    first = next(k for k, (t, lvl) in enumerate(zip(stamp_of, levels))
+                 if lvl == 3 and abs(t - stamps[-1]) < 1e-6)   # once the frames stopped
     stale = warnings[first]
     assert 'no odometry' in stale.status[0].message
-    # the stamp of the last frame behind it; every earlier message is a frame's own (OK)
-    assert abs(convert.to_seconds(stale.header.stamp) - stamps[-1]) < 1e-6
-    assert all(lvl == 0 for lvl in levels[:first])
     # not before stale_after_s of silence (arrival times on this process's monotonic clock)
     arrived = sink.receive_times['/rider/warning'][first]
     assert arrived - stopped >= stale_after - 0.02   # the last frame's own 1/120 s of slack

@@ -37,8 +37,8 @@ MONITOR_CONFIG = 'wobble_monitor.yaml'
 
 
 @dataclass
-class OfflineMonitor:
-    """The monitor's models and policy, built from its config as the node builds them."""
+class MonitorModels:
+    """The monitor's models, table and policy parameters: the node and warn-eval both use it."""
 
     analyzer: WobbleAnalyzer
     table: WobbleTable
@@ -48,8 +48,15 @@ class OfflineMonitor:
 
     @classmethod
     def from_config(cls, somatosensory_weight: float | None = None,
-                    path: str = MONITOR_CONFIG) -> 'OfflineMonitor':
-        p = load_ros_parameters(path)
+                    path: str = MONITOR_CONFIG) -> 'MonitorModels':
+        """From ``config/wobble_monitor.yaml`` (or ``path``), W_s overridden if given."""
+        return cls.from_parameters(load_ros_parameters(path), somatosensory_weight, path)
+
+    @classmethod
+    def from_parameters(cls, p: dict, somatosensory_weight: float | None = None,
+                        path: str = MONITOR_CONFIG) -> 'MonitorModels':
+        """From the monitor's parameters (the node passes its own): the one place where the
+        models, the table and the policy's parameters are built."""
         w_s = p['somatosensory_weight'] if somatosensory_weight is None \
             else somatosensory_weight
         rosatello = RosatelloParams.from_config(p['rosatello_config']).with_overrides(
