@@ -10,8 +10,12 @@ wobble_monitor:
     stale_check_period_s: 0.05        # how often the monitor checks that frames still come
     warning:
       warn_speed_margin_mps: 0.5      # WARN within this of the critical wobble speed
-      lookahead_s: 1.0                # WARN when the current acceleration reaches it this soon
-      warn_real_part_per_s: -0.5      # WARN when the wobble pole's real part rises above this
+      lookahead_s: 1.2                # WARN when the current acceleration reaches it this soon
+                                      #   (1.0 s would leave a lead of only 1.03 s at trial 1's
+                                      #   2.4 m/s^2: docs/benchmarks/warnings.md)
+      warn_real_part_per_s: -0.3      # WARN when the wobble pole's real part rises above this
+                                      #   (-0.5 would fire 1.6 m/s early for W_s = 0.2: 9 s
+                                      #   ahead at trial 3's 0.17 m/s^2, a false alarm)
       hysteresis_mps: 0.2             # a raised level clears only this far beyond its threshold
       hysteresis_real_part_per_s: 0.2
       hold_s: 0.5                     # and only after staying clear this long

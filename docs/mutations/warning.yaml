@@ -65,3 +65,13 @@
   replace: "if False:"
   why: time going back feeds a huge negative slope into the trend instead of restarting it
   test: test/core/wobble/test_warning.py::test_time_going_back_restarts_the_trend
+- file: skate_ros/core/estimation/estimator.py
+  find: "shift = TWO_PI * fit[0] * self.origin.update(frame.frame_number, float(frame.stamp_s))"
+  replace: "shift = 0.0 * self.origin.update(frame.frame_number, float(frame.stamp_s))"
+  why: phases referred to frame 0's own stamp (its latency) instead of t = 0 on the settled clock
+  test: test/core/estimation/test_session_origin.py::test_phases_within_2_5_sigma_although_frame_0_was_late
+- file: skate_ros/core/estimation/clock.py
+  find: "period = float(np.median((s[m:] - s[:-m]) / (n[m:] - n[:-m])))"
+  replace: "period = float(np.median(np.diff(s) / np.diff(n)))"
+  why: the frame period from single intervals, whose stamp round-off the frame count multiplies
+  test: test/core/estimation/test_session_origin.py::test_origin_is_frame_0s_instant_on_the_settled_mapping

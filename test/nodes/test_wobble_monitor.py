@@ -56,7 +56,7 @@ def test_speed_ramp_through_the_wobble_speed(ros):
     first_warn = stamp_of[levels.index(1)]
     first_error = stamp_of[levels.index(2)]
     speed_at = {round(t, 6): u for t, u in zip(stamps, speeds)}
-    # WARN anticipates: before the wobble speed (lookahead 1 s at 1 m/s^2, margin 0.5 m/s)
+    # WARN anticipates: before the wobble speed (lookahead 1.2 s at 1 m/s^2, margin 0.5 m/s)
     assert speed_at[round(first_warn, 6)] < u_crw - 0.4
     # ERROR once past it (the wobble pole crosses at the critical speed itself)
     assert abs(speed_at[round(first_error, 6)] - u_crw) < 0.05
