@@ -106,7 +106,8 @@ def test_recorded_graph_bag_reads_everywhere_and_replays(tmp_path, capsys):
     lost = summary['frames_in_bag'] - summary['frames_replayed']
     assert lost == 0 or f'{lost} of {summary["frames_in_bag"]} frames were not delivered' \
         in captured.err
-    assert BagReader(out).topics['/board/odometry'].message_count >= summary['frames_in_bag'] - 2
+    # the recorder has the estimates of the frames that arrived (from the estimator's 2nd)
+    assert BagReader(out).topics['/board/odometry'].message_count >= summary['frames_replayed'] - 2
 
 
 def test_the_demo_command_runs_the_graph_and_leaves_a_bag(tmp_path, capsys):
