@@ -80,19 +80,20 @@ class SessionOrigin:
 
     The first frame's stamp went through :class:`ClockMapper` before its offset estimate had
     seen any other frame: it carries that frame's own latency, while later frames carry the
-    least latency seen (0.4-0.6 ms more for frame 0 on a loaded host, measured in
-    ``skate-ros demo``). Phases referred to that stamp are all off by ``2 pi f`` times the
-    difference. Every frame ``k`` gives a candidate for the origin, ``stamp_k - (n_k - n_0) T``
-    with ``T`` the median stamp interval per frame number (over spans of many frames); the lowest candidate is the origin
-    on the settled mapping (the lower envelope again). Candidates are taken for ``settle_s``
-    after the first frame, then the origin stays fixed. Frames without a number (negative)
-    give none: the origin is then the first frame's stamp.
+    least latency seen, and that least latency itself wanders as the host's load changes
+    (0.2-0.6 ms over a 10 s ``skate-ros demo`` on a loaded host). Phases referred to frame
+    0's stamp are all off by ``2 pi f`` times the difference. Every frame ``k`` gives a
+    candidate for the origin, ``stamp_k - (n_k - n_0) T`` with ``T`` the median stamp interval
+    per frame number over spans of half the frames kept; the lowest candidate is the origin on
+    the lower envelope of the mapping (the ClockMapper's own principle, over the whole
+    session). Frames are kept at a spacing that doubles whenever ``SAMPLES`` are kept, so the
+    cost stays bounded over an hour-long session. Frames without a number (negative) give
+    none: the origin is then the first frame's stamp.
     """
 
-    def __init__(self, settle_s: float):
-        if not settle_s > 0.0:
-            raise ParameterError(f'SessionOrigin: settle_s must be positive, got {settle_s}')
-        self.settle_s = float(settle_s)
+    SAMPLES = 512   # frames kept for the envelope (decimated by 2 each time it fills)
+
+    def __init__(self):
         self.start(-1, float('nan'))
 
     def start(self, frame_number: int, stamp_s: float) -> None:
@@ -100,6 +101,7 @@ class SessionOrigin:
         self._first = (int(frame_number), float(stamp_s))
         self._numbers: list[int] = [int(frame_number)]
         self._stamps: list[float] = [float(stamp_s)]
+        self._spacing = 1          # keep frames whose number is a multiple of this from n_0
         self.origin_s = float(stamp_s)
 
     @property
@@ -109,14 +111,19 @@ class SessionOrigin:
 
     def update(self, frame_number: int, stamp_s: float) -> float:
         """Take frame ``frame_number`` stamped ``stamp_s``; returns :attr:`correction_s`."""
-        n0, s0 = self._first
+        n0, _ = self._first
         number = int(frame_number)
-        if n0 < 0 or number <= self._numbers[-1] or stamp_s - s0 > self.settle_s:
+        if n0 < 0 or number <= self._numbers[-1] or (number - n0) % self._spacing:
             return self.correction_s
         self._numbers.append(number)
         self._stamps.append(float(stamp_s))
+        if len(self._numbers) > self.SAMPLES:    # keep every other one: bounded cost
+            self._spacing *= 2
+            keep = [k for k, m in enumerate(self._numbers) if (m - n0) % self._spacing == 0]
+            self._numbers = [self._numbers[k] for k in keep]
+            self._stamps = [self._stamps[k] for k in keep]
         n, s = np.asarray(self._numbers, dtype=float), np.asarray(self._stamps)
-        # the period over spans of half the frames seen: a stamp near 1.7e9 s resolves only
+        # the period over spans of half the frames kept: a stamp near 1.7e9 s resolves only
         # 0.24 us, which one frame interval would multiply by the frame count
         m = max(1, (len(n) - 1) // 2)
         period = float(np.median((s[m:] - s[:-m]) / (n[m:] - n[:-m])))

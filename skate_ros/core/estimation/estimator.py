@@ -99,7 +99,7 @@ class OnlineEstimator:
     def reset(self) -> None:
         """Forget everything: the next usable frame starts a new session."""
         self.t0: float | None = None          # session's first frame stamp
-        self.origin = SessionOrigin(self.params.fit_window_s)   # t = 0 of the reported phases
+        self.origin = SessionOrigin()         # t = 0 of the reported phases
         self.last_stamp: float | None = None
         self.last_frame: int | None = None
         self.started_at: float | None = None  # stamp of the last (re)start of the filter

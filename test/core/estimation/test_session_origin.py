@@ -33,7 +33,7 @@ def mapped(session):
 
 
 def test_origin_is_frame_0s_instant_on_the_settled_mapping():
-    origin = SessionOrigin(settle_s=2.0)
+    origin = SessionOrigin()
     frames = list(mapped(simulate_session(RiderParams.from_config(duration_s=1.0)).session))
     origin.start(frames[0].frame_number, frames[0].stamp_s)
     for f in frames[1:]:
@@ -46,7 +46,7 @@ def test_origin_is_frame_0s_instant_on_the_settled_mapping():
 
 
 def test_frames_without_numbers_keep_frame_0s_stamp():
-    origin = SessionOrigin(settle_s=2.0)
+    origin = SessionOrigin()
     origin.start(-1, 10.0)
     assert origin.update(-1, 10.0083) == 0.0 and origin.origin_s == 10.0
 
