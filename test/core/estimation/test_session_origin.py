@@ -65,3 +65,14 @@ def test_phases_within_2_5_sigma_although_frame_0_was_late():
     shift = 2 * math.pi * sim.inputs.f_hz * LATE_S
     assert np.all(shift / out.fit_sigma[1:4] > 3.0)
     assert np.all(np.abs(z) < 2.5), z
+
+
+def test_ten_minutes_of_frames_keep_a_bounded_envelope():
+    origin = SessionOrigin()
+    origin.start(7, 100.0)
+    late = 0.0005                           # frame 0 late, as through the mapper
+    for k in range(1, 72_000):              # ten minutes at 120 Hz: 7 halvings
+        origin.update(7 + k, 100.0 - late + k / RATE)
+    assert len(origin._numbers) <= SessionOrigin.SAMPLES
+    # 1e-6 s: stamps near 100 s resolve 1.4e-14 s; the median period over long spans is exact
+    assert origin.correction_s == pytest.approx(-late, abs=1e-6)
