@@ -24,6 +24,7 @@ COMMANDS = {
     'qtm-server': 'qtm_server',
     'bag-info': 'bag_info',
     'bag-repair': 'bag_repair',
+    'warn-eval': 'warn_eval',
     'mujoco-session': 'mujoco_session',
     'top': 'top',
 }

@@ -6,8 +6,9 @@ implausible coordinates, a missing force channel), runs the board EKF
 stages: the output-error fit to the raw markers (:mod:`.marker_fit`) and the shared-frequency
 fit of the EKF's wheel angles (:mod:`.window_fit`). The reported Table 1 row comes from the
 most accurate source that is valid (:mod:`.row_arbiter`: markers, window, EKF). Phases are
-referred to the session's first frame (t = 0); a stamp that goes back by more than
-``reorder_tolerance_s`` starts a new session.
+referred to the session's first frame (t = 0), at its instant on the settled clock mapping
+(:class:`.clock.SessionOrigin`, from the frame numbers, not its own stamp); a stamp that goes
+back by more than ``reorder_tolerance_s`` starts a new session.
 
 Without usable markers the EKF coasts on its model for at most ``max_coast_s``, and only while
 its position sigma stays below ``max_coast_position_sigma_m``; then there is no fix: no
@@ -23,12 +24,13 @@ from typing import Any
 import numpy as np
 
 from skate_ros.core.board.caster import BoardParams
+from skate_ros.core.estimation.clock import SessionOrigin
 from skate_ros.core.estimation.ekf import (IA1, IA2, IDT, IF, IOX, IOY, IR1, IR2, IT, ITH, IU,
                                            IW, IWD, IX, IY, N_STATE, BoardEKF)
 from skate_ros.core.estimation.marker_fit import MarkerFit, MarkerFitParams
 from skate_ros.core.estimation.online_params import OnlineParams
 from skate_ros.core.estimation.row_arbiter import choose_row
-from skate_ros.core.estimation.sinefit import row_from_oscillators
+from skate_ros.core.estimation.sinefit import canonical_row, row_from_oscillators
 from skate_ros.core.estimation.tracking_bandpass import BandpassParams, TrackingBandpass
 from skate_ros.core.estimation.window_fit import WindowFit, WindowFitParams
 from skate_ros.core.errors import ParameterError
@@ -112,6 +114,7 @@ class OnlineEstimator:
     def reset(self) -> None:
         """Forget everything: the next usable frame starts a new session."""
         self.t0: float | None = None          # session's first frame stamp
+        self.origin = SessionOrigin()         # t = 0 of the reported phases
         self.last_stamp: float | None = None
         self.last_frame: int | None = None
         self.started_at: float | None = None  # stamp of the last (re)start of the filter
@@ -270,11 +273,12 @@ class OnlineEstimator:
         """(Re)start the filter from two complete frames at most ``max_step_s`` apart: the
         second one's pose and the centre's displacement between them (the speed)."""
         p = self.params
-        pending, self._pending = self._pending, (stamp, markers)
+        pending, self._pending = self._pending, (stamp, markers, frame.frame_number)
         if pending is None or not 0 < stamp - pending[0] <= p.max_step_s:
             return None
         if self.t0 is None:
             self.t0 = pending[0]                      # t = 0: the session's first frame used
+            self.origin.start(pending[2], pending[0])
         dt = stamp - pending[0]
         axis = markers[1] - markers[2]
         heading = axis / max(float(np.hypot(*axis)), 1e-9)
@@ -322,6 +326,10 @@ class OnlineEstimator:
             ekf_row, ekf_sigma, win, None, x, P, t, self.marker_fit_params).row)
         fit, fit_sigma, row_source = choose_row(ekf_row, ekf_sigma, win, mfit, x, P, t,
                                                 self.marker_fit_params)
+        # phases referred to t = 0 on the settled clock mapping, not to frame 0's own stamp
+        shift = TWO_PI * fit[0] * self.origin.update(frame.frame_number, stamp)
+        if shift:
+            fit = canonical_row(np.concatenate([fit[:1], fit[1:4] + shift, fit[4:]]))
         force_sigma, torque_sigma = float(sd[IF]), float(sd[IT])
         # Without F_N for a whole fit window, F_A (and with it T_A) is not observed: the same-
         # phase model leaves a F_N + b T with little to separate them (its CRB from the markers
