@@ -23,6 +23,7 @@ COMMANDS = {
     'natnet-server': 'natnet_server',
     'bag-info': 'bag_info',
     'mujoco-session': 'mujoco_session',
+    'archive': 'archive',
 }
 
 
