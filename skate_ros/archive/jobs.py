@@ -15,6 +15,7 @@ import math
 import socket
 import time
 import traceback
+from pathlib import Path
 from datetime import datetime, timezone
 from typing import Any, Callable
 
@@ -112,7 +113,7 @@ def run_session(path: str, jobs: tuple[str, ...], params: ArchiveParams,
                             'worker': _where()}
     rows = []
     try:
-        base['format'] = session_format(path)
+        base['format'] = 'bag' if Path(path).is_dir() else session_format(path)
         base['content_hash'], base['size_bytes'] = content_hash(path)
         session = read_session(path)
         base.update(session_metadata(session, path))

@@ -54,7 +54,7 @@ def session_metadata(session: Session, path: str | Path) -> dict[str, Any]:
         date, source = datetime.fromtimestamp(path.stat().st_mtime, timezone.utc), 'file_mtime'
     n = len(session)
     duration = float(session.t[-1] - session.t[0]) if n else 0.0
-    return {'format': str(session.meta.get('format', '')), 'date': date.isoformat(),
+    return {'date': date.isoformat(),
             'date_source': source, 'rate_hz': float(session.rate_hz), 'duration_s': duration,
             'n_frames': n, 'labels': ','.join(session.labels),
             'force_label': session.force_label, 'has_force': session.has_force}

@@ -196,17 +196,55 @@ def test_a_killed_run_resumes(archive_dir, cluster, tmp_path):
 
 
 def test_two_concurrent_runs_into_one_table(archive_dir, cluster, tmp_path):
+    """Two processes run the same sessions into one table at once: each session's row once,
+    the merged Parquet and CSV whole (test_table.py stresses the same with more writers)."""
     out = tmp_path / 'results'
     lc, _ = cluster
-    cmd = [sys.executable, '-m', 'skate_ros.cli.main', 'archive', str(archive_dir), '--out',
+    folder = archive_dir / 'rider_b'
+    n_files = sum(n.startswith('rider_b/') for n in [*SESSIONS, BAD])
+    cmd = [sys.executable, '-m', 'skate_ros.cli.main', 'archive', str(folder), '--out',
            str(out), '--scheduler', lc.scheduler_address, '--jobs', 'fit', '--quiet']
     procs = [subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True) for _ in range(2)]
     for p in procs:
         assert p.wait(timeout=300) == 0, p.stderr.read()
         p.stderr.close()
     rows = ResultsTable(out).rows()
-    assert len(rows) == N_FILES
-    assert len({(r['content_hash'], r['job'], r['code_version']) for r in rows}) == N_FILES
-    assert pq.read_table(out / 'results.parquet').num_rows == N_FILES
+    assert sorted(Path(r['file']).name for r in rows) == sorted(
+        Path(n).name for n in [*SESSIONS, BAD] if n.startswith('rider_b/'))
+    assert len({(r['content_hash'], r['job'], r['code_version']) for r in rows}) == n_files
+    assert pq.read_table(out / 'results.parquet').num_rows == n_files
     with open(out / 'results.csv', newline='') as fh:
-        assert len(list(csv.DictReader(fh))) == N_FILES
+        assert len(list(csv.DictReader(fh))) == n_files
+
+
+def test_warn_eval_job_rows(archive_dir, cluster, tmp_path):
+    """The warn-eval job against its contract ``skate_ros.cli.warn_eval.evaluate(path) -> dict``.
+
+    In a build without that module every warn-eval row must hold ModuleNotFoundError (and the
+    run completes); the test then reports XFAIL, not a pass: it passes once the module exists,
+    when each row must hold the dict ``evaluate`` returns for its session.
+    """
+    import importlib.util
+    import json
+
+    out = tmp_path / 'results'
+    lc, _ = cluster
+    files = [archive_dir / 'rider_b' / 's5.c3d', archive_dir / 'rider_b' / 's6.csv']
+    assert main(['archive', *map(str, files), '--out', str(out), '--scheduler',
+                 lc.scheduler_address, '--jobs', 'warn-eval']) == 0
+    rows = ResultsTable(out).rows()
+    assert sorted(Path(r['file']).name for r in rows) == ['s5.c3d', 's6.csv']
+    assert {r['job'] for r in rows} == {'warn-eval'}
+    if importlib.util.find_spec('skate_ros.cli.warn_eval') is None:
+        for row in rows:
+            assert row['status'] == 'error' and row['error_class'] == 'ModuleNotFoundError'
+            assert "No module named 'skate_ros.cli.warn_eval'" in row['error_message']
+            assert row['rate_hz'] == RATE_HZ   # the session's metadata is still recorded
+        pytest.xfail('skate_ros.cli.warn_eval is not in this build: the rows say '
+                     'ModuleNotFoundError; this test passes once the module exists')
+    from skate_ros.cli.warn_eval import evaluate
+    for row in rows:
+        assert row['status'] == 'ok', (row['error_class'], row['error_message'])
+        stored = json.loads(row['warn-eval.json'])
+        direct = json.loads(json.dumps(evaluate(row['file']), default=float))
+        assert isinstance(stored, dict) and stored.keys() == direct.keys()
