@@ -5,11 +5,12 @@ Sessions: Ito's trial 5, 120 Hz, 0.5 mm / 1 N noise, seeds 1..N, as C3D; jobs an
 (--short: fit only, fewer and shorter sessions). Measured: (1) every session through
 ``run_session`` in this process, one after another (the direct call); (2) ``run_archive`` on a
 LocalCluster of 1 worker and (3) of 2 workers, each into a fresh table (cluster start-up timed
-apart). Overhead per session = (1-worker wall - fixed cost - direct wall) / N: task scheduling,
-moving the rows back, the part file written per session (the fixed cost of a run, timed as a
-rerun that skips every session, taken out); every worker runs one session first, untimed,
-as the direct call does (the first imports the jobs' modules). Also a no-op task's round trip and one part
-write on their own. Figures only, nothing asserted; the machine is shared (load printed).
+apart). Overhead per session = (1-worker wall - fixed cost - direct wall) / N: task
+scheduling, moving the rows back, the part file written per session (the fixed cost of a run,
+timed as a rerun that skips every session, taken out). Every worker runs one session first,
+untimed, as the direct call does (the first imports the jobs' modules). Also a no-op task's
+round trip and one part write on their own. Figures only, nothing asserted; the machine is
+shared (its load is printed).
 Usage: python benchmarks/archive.py [--short]
 """
 from __future__ import annotations
