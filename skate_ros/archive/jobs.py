@@ -113,8 +113,8 @@ def run_session(path: str, jobs: tuple[str, ...], params: ArchiveParams,
                             'worker': _where()}
     rows = []
     try:
-        base['format'] = 'bag' if Path(path).is_dir() else session_format(path)
         base['content_hash'], base['size_bytes'] = content_hash(path)
+        base['format'] = 'bag' if Path(path).is_dir() else session_format(path)
         session = read_session(path)
         base.update(session_metadata(session, path))
     except Exception as exc:   # unreadable: every job's row carries the reason

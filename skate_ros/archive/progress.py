@@ -33,12 +33,6 @@ class Progress:
         self.start = time.monotonic()
         self._last_print = -float('inf')
 
-    def say(self, message: str) -> None:
-        if self.enabled:
-            end = '\n'
-            print(('\r\033[K' if self.tty else '') + f'archive: {message}', end=end,
-                  file=self.stream, flush=True)
-
     def eta_s(self) -> float | None:
         """Time left at the mean rate so far (None before the first session finishes)."""
         finished = self.done + self.failed

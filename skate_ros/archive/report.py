@@ -97,6 +97,10 @@ def _fmt(value: Any, sigma: Any = None) -> str:
     return text
 
 
+def _count(n: int) -> str:
+    return f'{n} session' + ('' if n == 1 else 's')
+
+
 def _md(text: Any) -> str:
     return str(text).replace('|', '\\|').replace('\n', ' ')
 
@@ -130,7 +134,8 @@ def _forest(ax, estimates: list[Estimate], label: str) -> Consensus | None:
     y = np.arange(len(estimates))[::-1]
     x = np.array([e.value for e in estimates])
     s = np.array([e.sigma if math.isfinite(e.sigma) else 0.0 for e in estimates])
-    ax.errorbar(x, y, xerr=s, fmt='o', ms=4, capsize=2, color='C0')
+    shown = np.isfinite(x)   # an unresolved value (inf) is in the page's table, not the plot
+    ax.errorbar(x[shown], y[shown], xerr=s[shown], fmt='o', ms=4, capsize=2, color='C0')
     cons = consensus(estimates)
     if cons is not None:
         ax.axvline(cons.mean, color='C3', lw=1)
@@ -162,7 +167,7 @@ def write_report(rows: list[dict[str, Any]], directory: str | Path,
         return max(params.min_height_in, 1.0 + params.row_height_in * n)
 
     lines = ['# Archive report', '',
-             f'{len(names)} sessions; parameters with 1-sigma as analyze and fit report them. '
+             f'{_count(len(names))}; parameters with 1-sigma as analyze and fit report them. '
              'Weighted mean: inverse-variance over the sessions with a finite sigma; '
              'chi2 / dof about it (p small: the parameter differs between sessions).', '']
 
@@ -173,7 +178,7 @@ def write_report(rows: list[dict[str, Any]], directory: str | Path,
     for (kind, name), estimates in sorted(effects.items()):
         fig, ax = plt.subplots(figsize=(params.figure_width_in, height(len(estimates))))
         cons = _forest(ax, estimates, f'{kind}: {name}')
-        ax.set_title(f'{kind}: {name} ({len(estimates)} sessions)', fontsize=9)
+        ax.set_title(f'{kind}: {name} ({_count(len(estimates))})', fontsize=9)
         fig.tight_layout()
         path = out / f'effect_{kind}_{name.replace("[", "_").replace("]", "")}.png'
         fig.savefig(path, dpi=params.dpi)
@@ -183,7 +188,7 @@ def write_report(rows: list[dict[str, Any]], directory: str | Path,
                    f'{cons.chi2:.3g}/{cons.dof}, p {_fmt(cons.p_value)}') if cons else \
             'no finite sigma'
         lines += [f'### {kind}: {name}', '',
-                  f'Found in {len(estimates)} sessions; {summary}.', '',
+                  f'Found in {_count(len(estimates))}; {summary}.', '',
                   f'![{kind} {name}]({path.name})', '',
                   '| session | date | value ± 1 sigma |', '| --- | --- | --- |']
         lines += [f'| {_md(e.session)} | {e.date[:19]} | {_fmt(e.value, e.sigma)} |'

@@ -37,7 +37,10 @@ ROWS = [
         finished='2026-01-01T00:00:00'),
     # a result with keys missing (no uncertainty, no whiteness): tolerated
     _analyze_row('/lab/day3/c.csv', '2026-01-03T10:00:00+00:00', {
-        'effects': [_effect('rolling_resistance_viscous', {'c_v': 2.2}, {})]}),
+        'effects': [_effect('rolling_resistance_viscous', {'c_v': 2.2}, {}),
+                    # an unresolved stiffness, as analyze reports it: infinite, infinite sigma
+                    _effect('cornering_compliance', {'C_alpha_N_per_rad': math.inf},
+                            {'C_alpha_N_per_rad': math.inf})]}),
     {'file': '/lab/day3/d.mcap', 'job': 'fit', 'status': 'error', 'date': None,
      'finished_at': '2026-01-02T00:00:00', 'error_class': 'DataError',
      'error_message': 'fit: no frame with the board | front | rear markers all visible'},
@@ -64,7 +67,8 @@ def test_report_figures_and_page(tmp_path):
     written = write_report(ROWS, tmp_path)
     names = {p.name for p in written}
     assert {'effect_rolling_resistance_viscous_c_v.png', 'effect_marker_offset_offset_m_0.png',
-            'effect_marker_offset_offset_m_1.png', 'table1.png', 'report.md'} == names
+            'effect_marker_offset_offset_m_1.png', 'table1.png', 'report.md',
+            'effect_cornering_compliance_C_alpha_N_per_rad.png'} == names
     assert 'effect_yaw_damping_c_yaw.png' not in names   # only in a superseded row
     for p in written:
         if p.suffix == '.png':
@@ -78,6 +82,9 @@ def test_report_figures_and_page(tmp_path):
     assert '| day3/c.csv | 2026-01-03T10:00:00 | 2.2 |' in viscous   # no sigma: value only
     offset_y = page.split('### marker_offset: offset_m[1]')[1].split('###')[0]
     assert '| day2/b.c3d | 2026-01-02T10:00:00 | -0.02 ± 0.002 |' in offset_y
+    stiffness = page.split('### cornering_compliance: C_alpha_N_per_rad')[1].split('###')[0]
+    assert 'Found in 1 session; no finite sigma' in stiffness
+    assert '| day3/c.csv | 2026-01-03T10:00:00 | inf |' in stiffness
     assert '1 of 3 analysed sessions keep a structured residual' in page
     unexplained = page.split('## Unexplained')[1].split('## Failed')[0]
     assert '| day2/b.c3d | rolling_resistance_viscous, marker_offset | False / False |' in \
