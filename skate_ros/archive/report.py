@@ -224,6 +224,11 @@ def write_report(rows: list[dict[str, Any]], directory: str | Path,
             cells = [_fmt(per_key[k][i].value, per_key[k][i].sigma) for k in TABLE1_KEYS]
             lines.append(f'| {_md(names[file])} | {str(row.get("date"))[:19]} | '
                          + ' | '.join(cells) + ' |')
+        means = [consensus(per_key[k]) for k in TABLE1_KEYS]
+        lines.append('| **weighted mean** | | ' + ' | '.join(
+            _fmt(c.mean, c.sigma) if c else '-' for c in means) + ' |')
+        lines.append('| chi2 / dof (p) | | ' + ' | '.join(
+            f'{c.chi2:.3g} / {c.dof} ({_fmt(c.p_value)})' if c else '-' for c in means) + ' |')
         lines.append('')
     else:
         lines += ['No session has a fit result.', '']

@@ -93,6 +93,9 @@ def test_report_figures_and_page(tmp_path):
     assert 'day3/d.mcap | fit | DataError: fit: no frame with the board \\| front' in failed
     table1 = page.split('## Table 1 row')[1].split('## Unexplained')[0]
     assert '| day1/a.c3d | 2026-01-01T10:00:00 | 3.1 ± 0.001 | - |' in table1
+    # one session: its own value is the mean, no degrees of freedom left for a scatter test
+    assert '| **weighted mean** | | 3.1 ± 0.001 | - |' in table1
+    assert '| chi2 / dof (p) | | 0 / 0 (-) | - |' in table1
 
 
 def test_an_empty_table_gives_a_page_that_says_so(tmp_path):
