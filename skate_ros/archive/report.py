@@ -88,6 +88,13 @@ def _names(files: list[str]) -> dict[str, str]:
     return {f: os.path.relpath(f, root) for f in files}
 
 
+def _number(value: Any) -> float:
+    """``value`` as a float; NaN when it is missing or not a number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return math.nan
+    return float(value)
+
+
 def _fmt(value: Any, sigma: Any = None) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return '-'
@@ -121,10 +128,11 @@ def effect_estimates(rows: list[dict[str, Any]], names: dict[str, str]
                 values = value if isinstance(value, list) else [value]
                 sig = sigma if isinstance(sigma, list) else [sigma] * len(values)
                 for i, (v, s) in enumerate(zip(values, sig)):
+                    if math.isnan(_number(v)):
+                        continue   # not a number (a newer key of another kind): not plotted
                     key = (kind, f'{name}[{i}]' if isinstance(value, list) else name)
                     out.setdefault(key, []).append(Estimate(
-                        names[file], str(row.get('date') or ''), float(v),
-                        float(s) if isinstance(s, (int, float)) else math.nan))
+                        names[file], str(row.get('date') or ''), _number(v), _number(s)))
     for estimates in out.values():
         estimates.sort(key=lambda e: (e.date, e.session))
     return out
@@ -206,8 +214,7 @@ def write_report(rows: list[dict[str, Any]], directory: str | Path,
             for k in TABLE1_KEYS:
                 v, s = value.get(k), sigma.get(k)
                 per_key[k].append(Estimate(names[file], str(row.get('date') or ''),
-                                           float(v) if v is not None else math.nan,
-                                           float(s) if s is not None else math.nan))
+                                           _number(v), _number(s)))
         fig, axes = plt.subplots(2, 4, figsize=(2 * params.figure_width_in,
                                                 2 * height(len(ordered))), sharey=True)
         for ax, key in zip(axes.flat, TABLE1_KEYS):

@@ -37,7 +37,7 @@ ROWS = [
         finished='2026-01-01T00:00:00'),
     # a result with keys missing (no uncertainty, no whiteness): tolerated
     _analyze_row('/lab/day3/c.csv', '2026-01-03T10:00:00+00:00', {
-        'effects': [_effect('rolling_resistance_viscous', {'c_v': 2.2}, {}),
+        'effects': [_effect('rolling_resistance_viscous', {'c_v': 2.2, 'note': 'fixed'}, {}),
                     # an unresolved stiffness, as analyze reports it: infinite, infinite sigma
                     _effect('cornering_compliance', {'C_alpha_N_per_rad': math.inf},
                             {'C_alpha_N_per_rad': math.inf})]}),
