@@ -61,7 +61,9 @@ def _on_cluster(workers: int, paths, out: Path, jobs, params) -> dict:
         # the same again: everything skipped, what remains is the run's fixed cost (code
         # version from the workers, reading the table, hashing, the final merge)
         rerun = run_archive(paths, out, client, jobs, params, quiet=True)
-        assert rerun.skipped == len(paths)
+        if rerun.skipped != len(paths):   # the code changed during the benchmark
+            print(f'WARNING: the rerun skipped {rerun.skipped} of {len(paths)} sessions: '
+                  'its time is not the fixed cost alone', file=sys.stderr)
     return {'startup_s': up, 'wall_s': summary.wall_s, 'noop_ms': 1e3 * statistics.median(trips),
             'done': summary.done, 'failed': summary.failed, 'fixed_s': rerun.wall_s}
 
@@ -72,7 +74,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from skate_ros.archive import ArchiveParams, ResultsTable, run_session
 
-    n, duration, jobs = (3, 3.0, ('fit',)) if args.short else (24, 4.0, ('analyze', 'fit'))
+    n, duration, jobs = (3, 3.0, ('fit',)) if args.short else (24, 3.0, ('analyze', 'fit'))
     params = ArchiveParams.from_config()
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix='skate-archive-bench-') as tmp:

@@ -85,7 +85,10 @@ def run_archive(sessions: list[Path], out: str | Path, client, jobs: tuple[str, 
     version = code_version()
     summary = RunSummary(sessions=len(sessions), run_id=uuid.uuid4().hex[:12],
                          code_version=version)
-    summary.worker_versions = dict(client.run(code_version))
+    try:
+        summary.worker_versions = dict(client.run(code_version))
+    except Exception as exc:   # workers without this package: every task will say so too
+        summary.worker_versions = {'?': f'unknown ({type(exc).__name__}: {exc})'}
     tasks, summary.skipped, summary.duplicates = plan(
         [Path(p) for p in sessions], jobs, table.rows(), version, retry_failed)
     progress = progress or Progress(len(tasks), summary.skipped, enabled=not quiet,
