@@ -32,6 +32,7 @@ class Progress:
         self.interval_s, self.enabled = interval_s, enabled
         self.start = time.monotonic()
         self._last_print = -float('inf')
+        self._printed: int | None = None   # sessions finished at the last printed line
 
     def eta_s(self) -> float | None:
         """Time left at the mean rate so far (None before the first session finishes)."""
@@ -65,6 +66,7 @@ class Progress:
         if self.tty:
             print(f'\r\033[Karchive: {self.line()}', end='\n' if final else '',
                   file=self.stream, flush=True)
-        elif final or now - self._last_print >= self.interval_s:
+        elif (final or now - self._last_print >= self.interval_s) and \
+                self._printed != self.done + self.failed:
             print(f'archive: {self.line()}', file=self.stream, flush=True)
-            self._last_print = now
+            self._last_print, self._printed = now, self.done + self.failed
