@@ -23,6 +23,11 @@ from skate_ros.archive import ResultsTable, code_version
 from skate_ros.archive.report import consensus, effect_estimates, _names
 from skate_ros.cli.main import main
 
+# The module's first run (8 analyses and fits on 2 workers) takes about 20 s on an idle 2-core
+# machine and was measured at over 5 min under a load average of 20: pytest.ini's 300 s is
+# not enough there.
+pytestmark = pytest.mark.timeout(1200)
+
 N_FILES = len(SESSIONS) + 1
 # The viscous coefficient found on a 3 s session within this many of its reported sigmas of the
 # truth: two-sided normal tail 6e-5 at 4 sigma, over 4 sessions < 3e-4 by chance.
