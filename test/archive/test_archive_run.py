@@ -23,9 +23,9 @@ from skate_ros.archive import ResultsTable, code_version
 from skate_ros.archive.report import consensus, effect_estimates, _names
 from skate_ros.cli.main import main
 
-# The module's first run (8 analyses and fits on 2 workers) takes about 20 s on an idle 2-core
-# machine and was measured at over 5 min under a load average of 20: pytest.ini's 300 s is
-# not enough there.
+# The module's first run (8 analyses and fits on 2 workers, 9 sessions) was measured at 154 s
+# (fixture set-up) under a load average of 5 on 2 cores, and over 300 s at 20: pytest.ini's
+# 300 s is not enough on a loaded machine.
 pytestmark = pytest.mark.timeout(1200)
 
 N_FILES = len(SESSIONS) + 1
