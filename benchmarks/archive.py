@@ -24,6 +24,11 @@ import tempfile
 import time
 from pathlib import Path
 
+# One BLAS thread in this process too, as Dask gives its workers (distributed's
+# nanny.pre-spawn-environ): the direct call and the workers then do the same work per core.
+for _var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
+    os.environ.setdefault(_var, '1')
+
 
 def _sessions(root: Path, n: int, duration_s: float) -> list[Path]:
     from skate_ros.core.board.rider import RiderParams, simulate_session
