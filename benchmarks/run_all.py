@@ -19,6 +19,7 @@ BENCHMARKS = [
     ['graph_latency.py', '--processes'],
     ['accuracy.py'],
     ['warnings.py'],
+    ['archive.py'],
 ]
 
 

@@ -27,6 +27,7 @@ COMMANDS = {
     'warn-eval': 'warn_eval',
     'mujoco-session': 'mujoco_session',
     'top': 'top',
+    'archive': 'archive',
 }
 
 
