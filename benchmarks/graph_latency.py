@@ -154,7 +154,7 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
     topics = graph_topics()
     sched = scheduling_params(args)
     bridge = {'source': 'natnet', 'natnet.command_port': server.ports[0], 'natnet.up_axis': 'y'}
-    monitor = {'warning.max_rate_hz': 1e6}
+    monitor = {'warning.max_rate_hz': 1e4}   # above every frame rate run: one warning a frame
     procs = []
     if args.processes:  # bridge, estimator and monitor each in a process of its own
         from skate_ros.nodes.launch import start_node, stop_nodes
@@ -279,6 +279,11 @@ def main(argv=None) -> int:
            'details': rows, 'floor_details': floor}
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
+    silent = [r['rate_hz'] for r in rows if not r['warnings']]
+    if silent:   # the graph never answered: a broken graph, not a latency figure
+        print(f'graph_latency: no rider warning at {silent} Hz: the graph did not run',
+              file=sys.stderr)
+        return 1
     if not args.short:
         _record(out)
     return 0

@@ -202,7 +202,8 @@ SPECS: dict[str, dict[str, Spec]] = {
         'warning.hysteresis_mps': _f(0.0, 100.0, 'm/s', live=True),
         'warning.hysteresis_real_part_per_s': _f(0.0, 1000.0, '1/s', live=True),
         'warning.hold_s': _f(0.0, 60.0, 's', live=True),
-        'warning.max_rate_hz': _f(1e-3, 1000.0, 'Hz', live=True),
+        # up to 10 kHz: above any mocap frame rate (a benchmark lifts the limit this way)
+        'warning.max_rate_hz': _f(1e-3, 1e4, 'Hz', live=True),
         'warning.accel_time_constant_s': _f(1e-3, 60.0, 's', live=True),
         'warning.warn_below_model1_critical': Spec('bool', live=True),
     },
