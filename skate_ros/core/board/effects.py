@@ -227,7 +227,7 @@ class CorneringCompliance(Effect):
     are the slipping wheels' ones (what ``observe`` reads as alpha_i), so the kinematics stay
     consistent and the effect shows only in the power balance. It needs ``du``, ``da``, ``db``,
     ``force`` and ``torque`` on the kinematics (the residual analysis and
-    :class:`skate_ros.core.identification.identify.InertialCasterBoard` pass them).
+    :class:`skate_ros.core.board.inertial.InertialCasterBoard` pass them).
     """
 
     kind: ClassVar[str] = 'cornering_compliance'

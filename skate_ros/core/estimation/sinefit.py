@@ -33,6 +33,17 @@ def _wrap1(angle: float) -> float:
     return -((-angle + math.pi) % TWO_PI - math.pi)
 
 
+def explained_power(freqs, t, y) -> np.ndarray:
+    """Periodogram of unevenly sampled ``y(t)``: at each frequency in ``freqs`` (Hz), the sum of
+    squares explained by the least-squares fit of ``p sin(2 pi f t) + q cos(2 pi f t)``."""
+    arg = TWO_PI * np.asarray(freqs, dtype=float)[:, None] * np.asarray(t, dtype=float)[None, :]
+    s, c = np.sin(arg), np.cos(arg)
+    ss, cc, sc = (s * s).sum(1), (c * c).sum(1), (s * c).sum(1)
+    sy, cy = s @ y, c @ y
+    det = ss * cc - sc * sc
+    return (cc * sy * sy - 2.0 * sc * sy * cy + ss * cy * cy) / np.maximum(det, 1e-300)
+
+
 def canonical_row(row: np.ndarray) -> np.ndarray:
     """The Table 1 form of a row (see module docstring); ``row`` in SINE_FIT_KEYS order, SI."""
     f, p1, p2, pf, a1, a2, fa, ta = (float(v) for v in row)
@@ -226,4 +237,4 @@ def fisher_crb(jacobian: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
 
 
 __all__ = ['SINE_FIT_KEYS', 'wrap', 'canonical_row', 'row_error', 'row_from_oscillators',
-           'shared_sine_model', 'fit_shared_sines', 'sinusoid_crb', 'fisher_crb']
+           'shared_sine_model', 'fit_shared_sines', 'explained_power', 'sinusoid_crb', 'fisher_crb']

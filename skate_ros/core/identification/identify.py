@@ -1,18 +1,15 @@
-"""Batch identification of the caster board's inputs and of the reduced-order model (one session).
+"""The local regression of the reduced-order model on one session (the pre-screen of analyze).
 
-Stages (docs/ANALYSIS.md):
+The model ``[T_A] + effects`` is fitted jointly to the whitened work and kinematic residuals of
+:mod:`skate_ros.core.identification.residual` with ``scipy.optimize.least_squares``: the dynamic
+effects' parameters enter linearly, ``dt_s`` and the toe-marker offset nonlinearly (the markers
+are re-read with each offset). 1-sigma uncertainties from the Jacobian, with the residual variance
+estimated from the data. The inputs (d, noise levels, sinusoids) come from
+:mod:`skate_ros.core.identification.input_fit`; :meth:`Identifier.simulate` runs a fitted model
+forward with :class:`~skate_ros.core.board.inertial.InertialCasterBoard`.
 
-1. From the markers: the half wheelbase ``d`` (half the toe-marker distance), the marker and
-   force noise (fourth differences), the wheel angles via :mod:`skate_ros.core.board.observe`.
-2. Ito's sinusoidal inputs (eqs. 1-4): one shared frequency for ``alpha_1, alpha_2, F_N``, found
-   by a grid search and polished by nonlinear least squares; ``T`` takes the force's phase.
-3. The model ``[T_A] + effects`` fitted jointly to the whitened work and kinematic residuals of
-   :mod:`skate_ros.core.identification.residual` with ``scipy.optimize.least_squares``: the dynamic effects'
-   parameters enter linearly, ``dt_s`` and the toe-marker offset nonlinearly (the markers are
-   re-read with each offset). 1-sigma uncertainties from the Jacobian, with the residual
-   variance estimated from the data.
-4. A forward simulation of the fitted model (Ito's RK4) from the first frame, its initial speed
-   polished on the travelled distance.
+These fits order the candidates and seed the whole-session likelihood fits of
+:mod:`skate_ros.core.identification.likelihood`, which decide.
 """
 from __future__ import annotations
 
@@ -23,20 +20,20 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import least_squares, lsq_linear, minimize_scalar
 
-from skate_ros.core.identification import residual as res
-from skate_ros.core.board.caster import (BoardParams, CasterBoard, InputSample, Kinematics, SineInputs, effective_mass,
-                     no_slip_coefficients)
-from skate_ros.core.board.effects import (EFFECT_TYPES, GRAVITY_MPS2, AeroDrag, ContactLag, CorneringCompliance,
-                      CoulombRolling,
-                      Effect, GroundSlope, LateralCreep, ViscousRolling, WheelInertia,
-                      YawDamping, effect_from_dict)
-from skate_ros.core.errors import DataError, ParameterError
-from skate_ros.core.interfaces import Session
+from skate_ros.core.board.caster import BoardParams, CasterBoard, Kinematics, SineInputs, no_slip_coefficients
+from skate_ros.core.board.effects import (EFFECT_TYPES, GRAVITY_MPS2, AeroDrag, ContactLag,
+                                          CorneringCompliance, CoulombRolling, Effect, GroundSlope,
+                                          LateralCreep, ViscousRolling, WheelInertia, YawDamping,
+                                          effect_from_dict)
+from skate_ros.core.board.inertial import InertialCasterBoard
 from skate_ros.core.board.observe import ObserveParams, Observation, derivative, observe, resample_to_grid
+from skate_ros.core.errors import DataError, ParameterError
+from skate_ros.core.identification import residual as res
+from skate_ros.core.identification.input_fit import ROLES, fit_sines, half_wheelbase, noise_levels
+from skate_ros.core.interfaces import Session
 from skate_ros.core.params import from_mapping, load_ros_parameters, spec
 
 ANALYSIS_CONFIG = 'analysis.yaml'
-ROLES = ('board', 'front', 'rear')
 # Linear parameters of each dynamic candidate (ground_slope as the downhill force components).
 LINEAR_PARAMETERS = {'rolling_resistance_viscous': ('c_v',), 'rolling_resistance_coulomb': ('f_c',),
                      'aero_drag': ('c_d',), 'ground_slope': ('g_x_N', 'g_y_N'),
@@ -105,222 +102,6 @@ class ResidualParams:
     def from_config(cls, path: str = ANALYSIS_CONFIG, **overrides) -> 'ResidualParams':
         raw = {**load_ros_parameters(path)['residual'], **overrides}
         return from_mapping(cls, raw, f'{path}: residual')
-
-
-def half_wheelbase(session: Session, roles=ROLES) -> float:
-    """d: half the median distance between the toe markers (a common offset keeps it), m."""
-    gap = session.marker(roles[1])[:, :2] - session.marker(roles[2])[:, :2]
-    dist = np.hypot(gap[:, 0], gap[:, 1])
-    dist = dist[np.isfinite(dist)]
-    if len(dist) == 0:
-        raise DataError('no frame shows both toe markers: cannot measure the wheelbase')
-    return 0.5 * float(np.median(dist))
-
-
-def _fourth_difference_sigma(values: np.ndarray) -> float:
-    """White-noise sigma from fourth differences (sum of squared binomial weights = 70), robust."""
-    diffs = []
-    for col in values.reshape(len(values), -1).T:
-        d4 = np.diff(col, 4)
-        diffs.append(d4[np.isfinite(d4)])
-    d4 = np.concatenate(diffs) if diffs else np.array([])
-    if len(d4) < 8:
-        return float('nan')
-    return float(1.4826 * np.median(np.abs(d4 - np.median(d4))) / math.sqrt(70.0))
-
-
-def noise_levels(session: Session, params: IdentifyParams, roles=ROLES) -> tuple[float, float]:
-    """(marker sigma per axis, m; force sigma, N), floored by the configured noise floors."""
-    grid = resample_to_grid(session)
-    markers = np.stack([grid.marker(r)[:, :2] for r in roles], axis=1)
-    sm = _fourth_difference_sigma(markers)
-    sf = _fourth_difference_sigma(grid.force_n)
-    if not math.isfinite(sm):
-        raise DataError('too few consecutive marker frames to estimate the marker noise')
-    if not math.isfinite(sf):
-        raise DataError('too few consecutive force samples to estimate the force noise')
-    return max(sm, params.noise_floor_m), max(sf, params.noise_floor_n)
-
-
-def release_envelope(t, release_s: float, ramp_s: float):
-    """The inputs' amplitude when the rider lets go: 1 before ``release_s``, a raised cosine
-    down to 0 over ``ramp_s``, 0 after. Returns ``(g, dg/dt)`` (arrays like ``t``; floats for a
-    scalar ``t``)."""
-    ramp = max(ramp_s, 1e-9)
-    if np.ndim(t) == 0:  # the forward simulation's scalar steps: plain floats are 10x faster
-        if not math.isfinite(release_s):
-            return 1.0, 0.0
-        x = min(max((float(t) - release_s) / ramp, 0.0), 1.0)
-        dg = -0.5 * math.pi / ramp * math.sin(math.pi * x) if 0.0 < x < 1.0 else 0.0
-        return 0.5 * (1.0 + math.cos(math.pi * x)), dg
-    t = np.asarray(t, dtype=float)
-    if not math.isfinite(release_s):
-        return np.ones_like(t), np.zeros_like(t)
-    x = np.clip((t - release_s) / ramp, 0.0, 1.0)
-    inside = (x > 0.0) & (x < 1.0)
-    g = 0.5 * (1.0 + np.cos(np.pi * x))
-    dg = np.where(inside, -0.5 * np.pi / ramp * np.sin(np.pi * x), 0.0)
-    return g, dg
-
-
-@dataclass(frozen=True)
-class ReleasedSineInputs(SineInputs):
-    """Ito's sinusoids (eqs. 1-4), all four multiplied by :func:`release_envelope`: a rider who
-    lets go at ``release_s`` (casters return straight, F_N and T fade out over ``ramp_s``) and
-    lets the board coast. ``release_s = inf`` is Ito's inputs unchanged."""
-
-    release_s: float = field(default=math.inf, metadata=spec('s', 'any'))
-    ramp_s: float = field(default=0.0, metadata=spec('s', 'nonnegative'))
-
-    def envelope(self, t):
-        return release_envelope(t, self.release_s, self.ramp_s)
-
-    def __call__(self, t):
-        out = super().__call__(t)
-        if not math.isfinite(self.release_s):
-            return out
-        g, dg = self.envelope(t)
-        return InputSample(alpha1=out.alpha1 * g, alpha2=out.alpha2 * g,
-                           dalpha1=out.dalpha1 * g + out.alpha1 * dg,
-                           dalpha2=out.dalpha2 * g + out.alpha2 * dg,
-                           force=out.force * g, torque=out.torque * g)
-
-
-def _release_guess(t, chans, f_hz: float, threshold: float):
-    """Where the inputs stop, from their running RMS over one stride (None if they never do):
-    the release is detected when every channel's RMS over the last stride is below
-    ``threshold`` times its RMS over the session's first half."""
-    window = max(3, int(round(1.0 / (f_hz * np.median(np.diff(t))))))
-    kernel = np.ones(window) / window
-    active = None
-    for _, tc, yc in chans:
-        y = np.interp(t, tc, yc)
-        level = np.sqrt(np.mean(y[: len(y) // 2] ** 2))
-        run = np.sqrt(np.convolve(y * y, kernel, mode='same')) / max(level, 1e-300)
-        if run[-window // 2 - 1] >= threshold:
-            return None
-        on = run >= 0.5  # half the driven level: the middle of the fade-out
-        active = on if active is None else active | on
-    if active is None or not active.any():
-        return None
-    return float(t[np.flatnonzero(active)[-1]])
-
-
-@dataclass
-class SineFit:
-    """Ito's sinusoidal inputs fitted to one session (``inputs.TA_Nm`` is a placeholder 0).
-
-    Attributes:
-        inputs: the fitted rows in SI units (amplitudes >= 0, phases in (-pi, pi]).
-        sigma: 1-sigma of each field of ``inputs`` (same names), from the fit's Jacobian.
-        rms: RMS misfit of each channel (alpha1, alpha2 in rad; force in N).
-    """
-
-    inputs: SineInputs
-    sigma: dict[str, float]
-    rms: dict[str, float]
-
-
-def fit_sines(t, alpha1, alpha2, force, params: IdentifyParams) -> SineFit:
-    """Fit ``alpha_1 = A1 sin(w t + phi_1)``, ``alpha_2 = -A2 sin(w t + phi_2)``,
-    ``F_N = F_A sin(w t + phi_F)`` with one shared ``w = 2 pi f``.
-
-    Raises:
-        DataError: a channel has fewer than 8 finite samples.
-    """
-    chans = []
-    for name, y in (('alpha1', alpha1), ('alpha2', -np.asarray(alpha2)), ('force', force)):
-        ok = np.isfinite(y)
-        if ok.sum() < 8:
-            raise DataError(f'sinusoid fit: channel {name} has {int(ok.sum())} finite samples')
-        chans.append((name, np.asarray(t)[ok], np.asarray(y)[ok]))
-    freqs = np.arange(params.min_frequency_hz, params.max_frequency_hz, params.frequency_grid_hz)
-    score = np.zeros(len(freqs))
-    for _, tc, yc in chans:
-        ph = 2.0 * np.pi * np.outer(freqs, tc)
-        s, c = np.sin(ph), np.cos(ph)
-        ss, cc, sc = np.sum(s * s, 1), np.sum(c * c, 1), np.sum(s * c, 1)
-        sy, cy = s @ yc, c @ yc
-        det = ss * cc - sc ** 2
-        explained = (cc * sy ** 2 - 2 * sc * sy * cy + ss * cy ** 2) / det
-        score += explained / np.dot(yc, yc)  # each channel weighted by its own power
-    f0 = float(freqs[int(np.argmax(score))])
-
-    def linear(f):
-        out = []
-        for _, tc, yc in chans:
-            basis = np.stack([np.sin(2 * np.pi * f * tc), np.cos(2 * np.pi * f * tc)], 1)
-            coef, *_ = np.linalg.lstsq(basis, yc, rcond=None)
-            out.append(coef)
-        return np.concatenate(out)
-
-    x0 = np.concatenate([[f0], linear(f0)])
-    sig = []
-    for i, (_, tc, yc) in enumerate(chans):
-        p, q = x0[1 + 2 * i:3 + 2 * i]
-        sig.append(max(np.std(yc - p * np.sin(2 * np.pi * f0 * tc) - q * np.cos(2 * np.pi * f0 * tc)),
-                       1e-12))
-
-    def resid(x):
-        out = []
-        for i, (_, tc, yc) in enumerate(chans):
-            p, q = x[1 + 2 * i:3 + 2 * i]
-            wt = 2 * np.pi * x[0] * tc
-            out.append((yc - p * np.sin(wt) - q * np.cos(wt)) / sig[i])
-        return np.concatenate(out)
-
-    t_all = np.asarray(t, dtype=float)
-    release = _release_guess(t_all, chans, f0, params.release_activity_threshold)
-    n_sine = len(x0)
-    if release is not None:
-        # inputs released: the envelope's start and ramp are fitted with the sinusoids; the
-        # raised cosine's middle is at the guess (half the driven level)
-        ramp0 = min(0.5 / f0, params.max_release_ramp_s)
-        x0 = np.concatenate([x0, [release - 0.5 * ramp0, ramp0]])
-
-    def resid_released(x):
-        if release is None:
-            return resid(x)
-        out = []
-        for i, (_, tc, yc) in enumerate(chans):
-            p, q = x[1 + 2 * i:3 + 2 * i]
-            wt = 2 * np.pi * x[0] * tc
-            g, _ = release_envelope(tc, x[n_sine], x[n_sine + 1])
-            out.append((yc - g * (p * np.sin(wt) + q * np.cos(wt))) / sig[i])
-        return np.concatenate(out)
-
-    if release is None:
-        fit = least_squares(resid, x0, x_scale='jac')
-    else:
-        lo = np.full(len(x0), -np.inf)
-        hi = np.full(len(x0), np.inf)
-        lo[n_sine:] = (t_all[0], 1e-3)
-        hi[n_sine:] = (t_all[-1], params.max_release_ramp_s)
-        fit = least_squares(resid_released, np.clip(x0, lo, hi), bounds=(lo, hi),
-                            x_scale='jac')
-    r = fit.fun
-    dof = max(1, len(r) - len(fit.x))
-    cov = np.linalg.pinv(fit.jac.T @ fit.jac) * float(r @ r) / dof
-    values, sigmas, rms = {'f_hz': float(fit.x[0])}, {'f_hz': float(math.sqrt(max(cov[0, 0], 0.0)))}, {}
-    names = (('A1_rad', 'phi1_rad'), ('A2_rad', 'phi2_rad'), ('FA_N', 'phiF_rad'))
-    for i, (amp_name, phase_name) in enumerate(names):
-        p, q = fit.x[1 + 2 * i:3 + 2 * i]
-        amp = math.hypot(p, q)
-        c2 = cov[1 + 2 * i:3 + 2 * i, 1 + 2 * i:3 + 2 * i]
-        j_amp = np.array([p, q]) / max(amp, 1e-300)
-        j_phase = np.array([-q, p]) / max(amp ** 2, 1e-300)
-        values[amp_name], values[phase_name] = amp, math.atan2(q, p)
-        sigmas[amp_name] = float(math.sqrt(max(j_amp @ c2 @ j_amp, 0.0)))
-        sigmas[phase_name] = float(math.sqrt(max(j_phase @ c2 @ j_phase, 0.0)))
-    offset = 0
-    for i, (name, tc, _) in enumerate(chans):
-        rms[name] = float(sig[i] * math.sqrt(np.mean(r[offset:offset + len(tc)] ** 2)))
-        offset += len(tc)
-    if release is not None:
-        for k, name in enumerate(('release_s', 'ramp_s')):
-            values[name] = float(fit.x[n_sine + k])
-            sigmas[name] = float(math.sqrt(max(cov[n_sine + k, n_sine + k], 0.0)))
-    return SineFit(ReleasedSineInputs(TA_Nm=0.0, **values), sigmas, rms)
 
 
 def unit_generalized_forces(name: str, kin: Kinematics) -> np.ndarray:
@@ -446,48 +227,6 @@ def _forward_jacobian(fun, x, f0, lower, upper, rel_step: float = 1e-4) -> np.nd
         step[j] += h
         cols.append((fun(step) - f0) / h)
     return np.stack(cols, 1)
-
-
-class InertialCasterBoard(CasterBoard):
-    """:class:`CasterBoard` that also integrates inertial effects (``wheel_inertia``).
-
-    An inertial effect's generalized force contains ``du/dt`` (an added mass), so it cannot be
-    evaluated before ``du/dt`` is known: ``m_eff du/dt = ... + Q_rest - m_add du/dt + Q_vel`` is
-    solved as ``(m_eff + m_add) du/dt = ... + Q_rest + Q_vel``. Without such effects this is
-    exactly :class:`CasterBoard`.
-    """
-
-    def __init__(self, board: BoardParams, effects=(), creep_min_speed_mps: float = 0.0):
-        effects = tuple(effects)
-        self.inertial = tuple(e for e in effects if isinstance(e, WheelInertia))
-        self.slip = tuple(e for e in effects if isinstance(e, (CorneringCompliance,
-                                                               LateralCreep, ContactLag)))
-        self.creep_min_speed_mps = creep_min_speed_mps
-        super().__init__(board, [e for e in effects if not isinstance(
-            e, (WheelInertia, CorneringCompliance, LateralCreep, ContactLag))])
-
-    def derivative(self, state: np.ndarray, inp) -> np.ndarray:
-        out = super().derivative(state, inp)
-        if not (self.inertial or self.slip):
-            return out
-        kin = self.kinematics(state, inp)
-        m_eff = effective_mass(self.board, kin.a, kin.b)
-        m_add = sum(e.added_mass(kin) for e in self.inertial)
-        q_vel = sum(e.velocity_force(kin, inp.dalpha1, inp.dalpha2) for e in self.inertial)
-        out[3] = (out[3] * m_eff + q_vel) / (m_eff + m_add)
-        if self.slip:
-            # The lateral forces depend on du/dt; evaluated with the du/dt without slip (the
-            # slip's own share of du/dt changes N_i by O(1/C_alpha): second order in the power).
-            _, _, da, db = no_slip_coefficients(inp.alpha1, inp.alpha2, inp.dalpha1,
-                                                inp.dalpha2, self.board.half_wheelbase_m)
-            kin.du, kin.da, kin.db = out[3], da, db
-            kin.dalpha1, kin.dalpha2 = inp.dalpha1, inp.dalpha2
-            kin.force, kin.torque = inp.force, inp.torque
-            q_slip = sum(e.generalized_force(kin, self.creep_min_speed_mps)
-                         if isinstance(e, LateralCreep) else e.generalized_force(kin)
-                         for e in self.slip)
-            out[3] += q_slip / (m_eff + m_add)
-        return out
 
 
 class Identifier:
@@ -643,7 +382,7 @@ class Identifier:
 
     def torque_shape(self, t) -> np.ndarray:
         """``T / T_A`` at times ``t``: the force's sinusoid, times the release envelope if the
-        inputs were released (:class:`ReleasedSineInputs`)."""
+        inputs were released (:class:`~skate_ros.core.board.inputs.ReleasedSineInputs`)."""
         s = self.sines.inputs
         g, _ = s.envelope(t)
         return np.sin(2 * np.pi * s.f_hz * np.asarray(t) + s.phiF_rad) * g

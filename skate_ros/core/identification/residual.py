@@ -16,7 +16,7 @@ its noise model are right (docs/ANALYSIS.md derives each):
   solved for the missing ``Q_extra`` from smoothed ``u, du/dt, a, b, da/dt, db/dt``, N.
 
 Also here: the Ljung-Box whiteness test, a Welch spectrum, the trajectory error of a forward
-simulation against the measurement, and the correlation of a residual with candidate regressors.
+simulation against the measurement.
 """
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 from scipy.linalg import cholesky_banded, solve_banded
-from scipy.signal import savgol_coeffs, welch  # noqa: F401 (re-exported for tests)
+from scipy.signal import savgol_coeffs, welch
 
 from skate_ros.core.errors import DataError
 
@@ -270,31 +270,3 @@ def trajectory_errors(sim_x, sim_y, sim_theta, x, y, theta) -> dict[str, float]:
             'position_rms_m': float(np.sqrt(np.mean(ex ** 2 + ey ** 2))),
             'yaw_rms_rad': float(np.sqrt(np.mean(et ** 2)))}
 
-
-def partial_correlations(residual: np.ndarray, regressors: dict[str, np.ndarray],
-                         base: np.ndarray | None = None) -> dict[str, float]:
-    """Correlation of ``residual`` with each regressor after projecting out ``base`` columns.
-
-    All inputs are already whitened. A regressor with several columns reports its multiple
-    correlation (the square root of the explained fraction).
-    """
-    def project_out(m):
-        if base is None or base.size == 0:
-            return m
-        coef, *_ = np.linalg.lstsq(base, m, rcond=None)
-        return m - base @ coef
-
-    r = project_out(residual)
-    rr = float(np.dot(r, r))
-    out = {}
-    for name, cols in regressors.items():
-        cols = project_out(np.atleast_2d(cols.T).T)
-        if rr <= 0 or not np.any(cols):
-            out[name] = 0.0
-            continue
-        coef, *_ = np.linalg.lstsq(cols, r, rcond=None)
-        fitted = cols @ coef
-        frac = float(np.dot(fitted, fitted)) / rr
-        sign = np.sign(np.dot(fitted, cols[:, 0])) if cols.shape[1] == 1 else 1.0
-        out[name] = float(sign * np.sqrt(min(1.0, frac)))
-    return out

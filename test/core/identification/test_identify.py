@@ -9,7 +9,8 @@ import pytest
 
 from skate_ros.core.board.caster import SineInputs
 from skate_ros.core.errors import DataError, ParameterError
-from skate_ros.core.identification.identify import IdentifyParams, Identifier, fit_sines
+from skate_ros.core.identification.identify import IdentifyParams, Identifier
+from skate_ros.core.identification.input_fit import fit_sines
 from skate_ros.core.board.rider import RiderParams, simulate_session
 
 
@@ -77,7 +78,7 @@ def test_wheel_inertia_conserves_board_plus_spin_energy():
 
     from skate_ros.core.board.caster import BoardParams, effective_mass, no_slip_coefficients
     from skate_ros.core.board.effects import WheelInertia
-    from skate_ros.core.identification.identify import InertialCasterBoard
+    from skate_ros.core.board.inertial import InertialCasterBoard
 
     board = BoardParams.from_config()
     wheel = WheelInertia(0.075)  # the MuJoCo board's J / r^2
@@ -106,7 +107,7 @@ def test_cornering_compliance_dissipates_its_slip_power():
 
     from skate_ros.core.board.caster import BoardParams, effective_mass, no_slip_coefficients
     from skate_ros.core.board.effects import CorneringCompliance, lateral_wheel_forces
-    from skate_ros.core.identification.identify import InertialCasterBoard
+    from skate_ros.core.board.inertial import InertialCasterBoard
 
     board = BoardParams.from_config()
     slip = CorneringCompliance(4000.0)  # the MuJoCo board's energy-equivalent value (4 s)
@@ -140,7 +141,7 @@ def test_contact_lag_dissipates_its_slip_power():
 
     from skate_ros.core.board.caster import BoardParams, effective_mass, no_slip_coefficients
     from skate_ros.core.board.effects import ContactLag, lateral_wheel_forces
-    from skate_ros.core.identification.identify import InertialCasterBoard
+    from skate_ros.core.board.inertial import InertialCasterBoard
 
     board = BoardParams.from_config()
     lag = ContactLag(2.1e-3)  # the MuJoCo board's (docs/MUJOCO.md)
@@ -169,7 +170,7 @@ def test_released_inputs_are_found_and_absent_ones_are_not():
     """A rider who lets go: the sinusoids times a raised cosine from release_s over ramp_s.
     The fit finds both (0.01 rad, 1 N noise); on a session driven to its end it finds no
     release (release_s stays inf: Ito's inputs exactly)."""
-    from skate_ros.core.identification.identify import ReleasedSineInputs
+    from skate_ros.core.board.inputs import ReleasedSineInputs
     truth = ReleasedSineInputs(**{k: getattr(SineInputs.from_trial(5), k)
                                   for k in SineInputs.__dataclass_fields__},
                                release_s=3.0, ramp_s=0.3)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.signal import savgol_coeffs
 
 from skate_ros.core.identification import residual as res
 from skate_ros.core.errors import DataError
@@ -46,7 +47,7 @@ def test_banded_work_covariance_matches_monte_carlo():
     n, span = 120, 3
     window, order = 9, 3
     windows = res.work_windows(np.ones(n, bool), span, 1 / 120)
-    g = res.savgol_coeffs(window, order, deriv=1, use='dot')
+    g = savgol_coeffs(window, order, deriv=1, use='dot')
     e_coef, p_coef = 1.0 + 0.5 * np.sin(np.arange(n) / 7), 3.0 * np.cos(np.arange(n) / 5)
     cov = res.work_covariance(windows, [(e_coef, p_coef)], res.derivative_autocorrelation(
         window, order), np.zeros(n), 0.0).dense()
