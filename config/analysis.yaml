@@ -66,10 +66,22 @@
       # Ljung-Box p-value of every channel exceeds whiteness_level / (number of channels).
       significance_level: 0.001
       whiteness_level: 0.001
-      # Two candidates whose BIC differ by less than this (Kass & Raftery: < 6 is not "strong"
-      # evidence) are reported as not distinguishable on this session.
-      distinguishable_bic: 6.0
+      # Two significant candidates whose penalised likelihood ratios (LR - 2 k) differ by less
+      # than this (a likelihood ratio below e^3 = 20: Kass & Raftery's "strong" evidence) are
+      # reported as ambiguous on this session, with their likelihood ratio.
+      distinguishable_lr: 6.0
       max_rounds: 4                   # a safety stop; the loop normally ends by the tests
+      # Candidates fitted to the whole session each round: this many best by the score test at
+      # the current model, and this many best by the local pre-screen (the union).
+      full_fit_candidates: 3
+      # Levenberg-Marquardt iterations of one whole-session fit (it converges in 4-8 from the
+      # local regression's seed).
+      max_iterations: 15
+      # Sessions of noise alone simulated from the final model for the floor (parametric
+      # bootstrap); 0 skips the floor.
+      floor_replicates: 3
+      # The power at which `detectable` is quoted (0.5: the 50 % detection threshold).
+      detection_power: 0.5
     report:
       dpi: 110
       figure_width_in: 7.0

@@ -81,11 +81,13 @@ def write_report(result: AnalysisResult, directory: str | Path, source: str = ''
              f'- stride frequency {s.f_hz:.3f} Hz; T_A before {result.before.torque_nm:.3f} N m, '
              f'after {result.after.torque_nm:.3f} N m', '']
     lines += [f'- {line}' for line in summary_lines(result)]
-    lines += ['', '| round | candidate | LR | p | dBIC | significant |', '|---|---|---|---|---|---|']
+    lines += ['', '| round | candidate | score | local LR | LR (whole session) | p | significant |',
+              '|---|---|---|---|---|---|---|']
     for i, scores in enumerate(result.rounds, 1):
         for kind, sc in scores.items():
-            lines.append(f'| {i} | {kind} | {sc["lr"]:.1f} | {sc["p_value"]:.2g} | '
-                         f'{sc["delta_bic"]:.1f} | {sc["significant"]} |')
+            lr = f'{sc["lr"]:.1f}' if sc['fitted'] else 'not fitted'
+            lines.append(f'| {i} | {kind} | {sc["score"]:.1f} | {sc["local_lr"]:.1f} | {lr} | '
+                         f'{sc["p_value"]:.2g} | {sc["significant"]} |')
     lines += ['', 'Figures: travel.png, lateral.png, orientation.png, spectra.png', '']
     path = out / 'summary.md'
     path.write_text('\n'.join(lines))

@@ -1,35 +1,41 @@
 """The residual loop: residual -> missing effect -> augmented model, on one session.
 
-1. Fit Ito's model (sinusoidal inputs, ``T_A``) to the session: the *before* model.
-2. Each round, add every candidate effect of the library in turn, re-fit all parameters jointly
-   and score it by a likelihood-ratio test (each residual channel's variance estimated from the
-   data) at ``significance_level / n_candidates`` and by BIC. The best significant candidate
-   joins the model; then every member of the model is tried in exchange for every candidate
-   outside it, and the exchange that lowers the BIC most is made, until none does (stepwise
-   selection: a greedy first choice that a later effect makes redundant is replaced). The loop
-   ends when no candidate is significant.
-3. The residual channels are tested for whiteness (Ljung-Box) before and after. A residual that
-   is still structured when no candidate is significant is reported as ``unexplained``.
-4. Both models are simulated forward (Ito's RK4) and compared with the measured pose.
+The decision is the likelihood of the raw markers and force over the whole session
+(:mod:`skate_ros.core.identification.likelihood`):
 
-Candidates whose BIC are within ``distinguishable_bic`` of the winner's are reported as not
-distinguishable on this session (e.g. viscous, aerodynamic and yaw damping on a session at
-almost constant speed).
+1. Fit Ito's model (sinusoidal inputs, ``T_A``, initial state) to the raw data by output error:
+   the *before* model.
+2. Each round, every candidate effect outside the model is scored twice: by the local regression
+   of :mod:`skate_ros.core.identification.identify` (the pre-screen, which also seeds the
+   parameters) and by Rao's score test of the whole-session likelihood at the current model.
+   The ``full_fit_candidates`` best by either are fitted jointly with the model to the raw data;
+   each gets a likelihood-ratio test at ``significance_level / n_candidates`` (Bonferroni) with
+   both noise variances profiled out. The significant candidate of largest penalised ratio
+   ``LR - 2 k`` joins the model; candidates within ``distinguishable_lr`` of it are reported as
+   ``ambiguous`` with their likelihood ratio. The loop ends when no candidate is significant.
+3. Whiteness: Ljung-Box on each channel's output-error residual (six marker coordinates, the
+   force), before and after. A residual still structured after the loop is ``unexplained``.
+4. For every candidate, the smallest magnitude the session could have detected (50 % power at
+   the test's level) from the Fisher information at the final model (``detectable``), and the
+   errors of the final model on noise alone (``floor``, a parametric bootstrap).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 from scipy import stats
 
-from skate_ros.core.identification import residual as res
 from skate_ros.core.board.caster import BoardParams
-from skate_ros.core.identification.identify import (ANALYSIS_CONFIG, CANDIDATE_KINDS, IdentifyParams, Identifier, ModelFit,
-                       ResidualParams)
-from skate_ros.core.interfaces import Session
 from skate_ros.core.board.observe import ObserveParams
+from skate_ros.core.identification import likelihood as lk
+from skate_ros.core.identification import residual as res
+from skate_ros.core.identification.input_fit import fit_sines
+from skate_ros.core.identification.identify import (ANALYSIS_CONFIG, CANDIDATE_KINDS, IdentifyParams,
+                                                    Identifier, ModelFit, ResidualParams)
+from skate_ros.core.interfaces import Session
 from skate_ros.core.params import from_mapping, load_ros_parameters, spec
 
 Progress = Callable[[str], None]
@@ -39,12 +45,16 @@ Progress = Callable[[str], None]
 class SelectionParams:
     significance_level: float = field(metadata=spec('', 'positive'))
     whiteness_level: float = field(metadata=spec('', 'positive'))
-    distinguishable_bic: float = field(metadata=spec('', 'nonnegative'))
+    distinguishable_lr: float = field(metadata=spec('', 'nonnegative'))
     max_rounds: int = field(metadata=spec('', 'int>0'))
+    full_fit_candidates: int = field(metadata=spec('', 'int>0'))
+    max_iterations: int = field(metadata=spec('', 'int>0'))
+    floor_replicates: int = field(metadata=spec('', 'int>=0'))
+    detection_power: float = field(metadata=spec('', 'positive'))
 
     def validate(self, where: str) -> None:
         from skate_ros.core.errors import ParameterError
-        for name in ('significance_level', 'whiteness_level'):
+        for name in ('significance_level', 'whiteness_level', 'detection_power'):
             if getattr(self, name) >= 1.0:
                 raise ParameterError(f'{where}: {name} must be below 1')
 
@@ -56,9 +66,14 @@ class SelectionParams:
 
 @dataclass
 class ModelReport:
-    """One model's fit, forward simulation, errors and residual tests."""
+    """One model's whole-session fit, errors and residual tests.
+
+    ``fit`` carries the fitted values in the local regression's names and units (T_A_Nm, c_v,
+    g_x_N, ...), with the whole-session fit's covariance; ``output`` is that fit itself.
+    """
 
     fit: ModelFit
+    output: lk.OutputFit
     torque_nm: float
     initial_speed_mps: float
     sim: tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -76,9 +91,14 @@ class AnalysisResult:
     after: ModelReport
     unexplained: bool
     rounds: list[dict[str, dict[str, float]]]
-    not_distinguishable: list[list[str]]
+    ambiguous: list[dict[str, Any]]
     identifier: Identifier
-    swaps: list[dict[str, Any]] = field(default_factory=list)
+    detectable: dict[str, dict[str, float]] = field(default_factory=dict)
+    floor: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def not_distinguishable(self) -> list[list[str]]:
+        return [list(a['kinds']) for a in self.ambiguous]
 
     @property
     def effects(self) -> list[dict[str, Any]]:
@@ -93,111 +113,185 @@ class AnalysisResult:
                 'error_after': dict(self.after.errors),
                 'residual_white_before': bool(self.before.white),
                 'residual_white_after': bool(self.after.white),
-                'unexplained': bool(self.unexplained)}
+                'unexplained': bool(self.unexplained),
+                'detectable': {k: dict(v) for k, v in self.detectable.items()},
+                'floor': dict(self.floor),
+                'ambiguous': [dict(a) for a in self.ambiguous]}
 
 
-def whiteness(fit: ModelFit, lags: int) -> dict[str, res.LjungBox]:
-    """Ljung-Box on each residual series (the kinematic channel's two halves separately)."""
-    half = len(fit.kinematic) // 2
-    return {'work': res.ljung_box(fit.work, lags),
-            'kinematic_v': res.ljung_box(fit.kinematic[:half], lags),
-            'kinematic_omega': res.ljung_box(fit.kinematic[half:], lags)}
+def session_data(idf: Identifier) -> lk.SessionData:
+    """The raw markers and force of ``idf``'s session, for the whole-session likelihood."""
+    g = idf.session
+    markers = np.stack([g.marker(r)[:, :2] for r in idf.roles], axis=1)
+    complete = np.isfinite(markers).all(axis=(1, 2))
+    if not complete.any():
+        from skate_ros.core.errors import DataError
+        raise DataError('no frame shows all three markers: no initial state for the fit')
+    start = int(np.argmax(complete))
+    released = math.isfinite(idf.sines.inputs.release_s)
+    return lk.SessionData(idf.t, markers, idf.force, start, idf.board, idf.sigma_marker,
+                          idf.sigma_force, released, idf.params.lateral_creep_min_speed_mps)
 
 
-def _report(idf: Identifier, fit: ModelFit, sel: SelectionParams) -> ModelReport:
-    torque, u0 = idf.refine_by_travel(fit)
-    sim = idf.simulate(fit, torque, u0)
-    obs = idf.base_obs
-    errors = res.trajectory_errors(*sim, obs.x, obs.y, obs.theta)
+def initial_values(idf: Identifier, data: lk.SessionData, local: ModelFit) -> dict[str, float]:
+    """Starting point of the whole-session fit: the sinusoid fit, the local regression's T_A and
+    effect parameters, the pose at the first complete frame, the speed there."""
+    s = idf.sines.inputs
+    off = (local.values.get('offset_x_m', 0.0), local.values.get('offset_y_m', 0.0))
+    if off != (0.0, 0.0):  # the wheel angles read with the fitted toe offset
+        obs = idf.prepare(off).obs
+        s = fit_sines(idf.t, obs.alpha1, obs.alpha2, idf.force, idf.params).inputs
+    x0 = {n: float(getattr(s, n)) for n in lk.INPUT_NAMES}
+    if data.released:
+        x0.update(release_s=float(s.release_s), ramp_s=float(s.ramp_s))
+    c = data.markers[data.start]
+    gap = c[1] - c[2]
+    x0.update(x0_m=float(c[0, 0]), y0_m=float(c[0, 1]),
+              theta0_rad=float(math.atan2(gap[1], gap[0])),
+              u0_mps=float(idf.initial_speed(data.start)))
+    x0.update({n: float(v) for n, v in local.values.items()})
+    return x0
+
+
+def as_model_fit(out: lk.OutputFit, board: BoardParams) -> ModelFit:
+    """The whole-session fit in the local regression's record (names, effect parameters)."""
+    return ModelFit(out.kinds, out.values, out.sigma, out.cov, out.names, np.zeros(0),
+                    np.zeros(0), board)
+
+
+def whiteness(out: lk.OutputFit, lags: int) -> dict[str, res.LjungBox]:
+    """Ljung-Box on each measured channel's output-error residual."""
+    return {name: res.ljung_box(r, lags) for name, r in out.residual_series().items()}
+
+
+def _report(idf: Identifier, out: lk.OutputFit, sel: SelectionParams) -> ModelReport:
+    fit = as_model_fit(out, idf.board)
+    errors = out.errors()
     force_residual = idf.force_residual(fit)
     finite = force_residual[np.isfinite(force_residual)]
     errors['force_residual_rms_N'] = float(np.sqrt(np.mean(finite ** 2))) if len(finite) else 0.0
-    tests = whiteness(fit, idf.residual_params.ljung_box_lags)
+    tests = whiteness(out, idf.residual_params.ljung_box_lags)
     white = all(t.p_value > sel.whiteness_level / len(tests) for t in tests.values())
-    return ModelReport(fit, torque, u0, sim, errors, tests, force_residual, white)
+    sim = (out.state[:, 0], out.state[:, 1], out.state[:, 2])
+    return ModelReport(fit, out, fit.values['T_A_Nm'], fit.values['u0_mps'], sim, errors, tests,
+                       force_residual, white)
 
 
-class _FitCache:
-    """Fits by the set of their effects: the exchange passes and the next round re-try many of
-    the same models (a fit does not depend on the order of its effects)."""
+class WholeSession:
+    """Whole-session fits of one session, cached by their set of effects, each seeded by the
+    local regression of the same model (its T_A and effect parameters)."""
 
-    def __init__(self, idf: Identifier):
-        self.idf, self.fits = idf, {}
+    def __init__(self, idf: Identifier, sel: SelectionParams, say: Progress):
+        self.idf, self.sel, self.say = idf, sel, say
+        self.data = session_data(idf)
+        self.local: dict[frozenset, ModelFit] = {}
+        self.fits: dict[frozenset, lk.OutputFit] = {}
 
-    def __call__(self, kinds) -> ModelFit:
+    def polish(self, fit: lk.OutputFit) -> lk.OutputFit:
+        """``fit`` iterated on to convergence (a model that becomes the null of the next
+        round: an unconverged null would inflate every candidate's likelihood ratio)."""
+        if fit.converged:
+            return fit
+        out = lk.fit_output_error(self.data, fit.kinds, fit.values, 4 * self.sel.max_iterations)
+        self.fits[frozenset(fit.kinds)] = out
+        return out
+
+    def local_fit(self, kinds) -> ModelFit:
+        key = frozenset(kinds)
+        if key not in self.local:
+            self.local[key] = self.idf.fit(tuple(kinds))
+        return self.local[key]
+
+    def __call__(self, kinds, start: lk.OutputFit | None = None) -> lk.OutputFit:
+        """The fit of ``kinds``. Seeds: ``start`` (a smaller model's optimum) with the added
+        effects' parameters from the local regression, and the sinusoid fit with the local
+        regression's T_A and effects (first when ``start`` is the model without effects, whose
+        inputs absorbed what the effect does); the second seed runs only if the first ends
+        below ``start``, and the better fit is kept."""
         key = frozenset(kinds)
         if key not in self.fits:
-            self.fits[key] = self.idf.fit(tuple(kinds))
+            local = self.local_fit(kinds)
+            fresh = initial_values(self.idf, self.data, local)
+            seeds = [fresh]
+            if start is not None:
+                near = dict(fresh)
+                near.update(start.values)
+                seeds = [fresh, near] if not start.kinds else [near, fresh]
+            fit = None
+            for x0 in seeds:
+                trial = lk.fit_output_error(self.data, tuple(kinds), x0, self.sel.max_iterations)
+                if fit is None or trial.log_likelihood() > fit.log_likelihood():
+                    fit = trial
+                if start is None or fit.log_likelihood() >= start.log_likelihood():
+                    break
+            self.fits[key] = fit
         return self.fits[key]
 
 
-def exchange_effects(idf: Identifier, current: ModelFit, say: Progress, swaps: list,
-                     max_exchanges: int, fit=None) -> ModelFit:
-    """Exchange members of ``current`` for outside candidates while that lowers the BIC
-    (each accepted exchange is appended to ``swaps``). Only models of two or more effects:
-    with one, round 1 already compared it with every alternative."""
-    fit = fit or idf.fit
-    for _ in range(max_exchanges):
-        if len(current.kinds) < 2:
-            return current
-        outside = [k for k in CANDIDATE_KINDS if k not in current.kinds]
-        best, best_bic, best_pair = None, current.bic(), None
-        for i, member in enumerate(current.kinds):
-            for kind in outside:
-                say(f'exchange: trying {kind} for {member}')
-                trial = fit(current.kinds[:i] + current.kinds[i + 1:] + (kind,))
-                if trial.bic() < best_bic:
-                    best, best_bic, best_pair = trial, trial.bic(), (member, kind)
-        if best is None:
-            return current
-        swaps.append({'out': best_pair[0], 'in': best_pair[1],
-                      'delta_bic': float(current.bic() - best_bic)})
-        say(f'exchange: {best_pair[1]} replaces {best_pair[0]} '
-            f'(dBIC {current.bic() - best_bic:.1f})')
-        current = best
-    return current
-
-
-def select_effects(idf: Identifier, sel: SelectionParams, progress: Progress | None = None,
-                   swaps: list | None = None):
-    """The stepwise loop of the module docstring. Returns (final fit, rounds, ambiguous
-    pairs); accepted exchanges are appended to ``swaps`` if given."""
-    say = progress or (lambda _msg: None)
-    swaps = [] if swaps is None else swaps
-    fit = _FitCache(idf)
-    current = fit(())
+def select_effects(ws: WholeSession, sel: SelectionParams):
+    """The loop of the module docstring. Returns (final fit, rounds, ambiguous)."""
+    say = ws.say
+    current = ws.polish(ws(()))
     rounds, ambiguous = [], []
     for round_no in range(1, sel.max_rounds + 1):
         remaining = [k for k in CANDIDATE_KINDS if k not in current.kinds]
         if not remaining:
             break
         level = sel.significance_level / len(remaining)
-        scores, fits = {}, {}
+        null_local = ws.local_fit(current.kinds)
+        local_lr = {}
         for kind in remaining:
-            say(f'round {round_no}: trying {kind}')
-            trial = fit(current.kinds + (kind,))
-            lr = max(0.0, 2.0 * (trial.log_likelihood() - current.log_likelihood()))
-            dk = trial.n_parameters - current.n_parameters
-            p = float(stats.chi2.sf(lr, dk))
-            dbic = current.bic() - trial.bic()
-            scores[kind] = {'lr': lr, 'p_value': p, 'delta_bic': dbic,
-                            'significant': bool(p < level and dbic > 0)}
-            fits[kind] = trial
+            say(f'round {round_no}: pre-screen {kind}')
+            trial = ws.local_fit(current.kinds + (kind,))
+            local_lr[kind] = max(0.0, 2.0 * (trial.log_likelihood() - null_local.log_likelihood()))
+        score = lk.score_tests(current, remaining).statistic
+        k = sel.full_fit_candidates
+        by_score = sorted(remaining, key=lambda c: -score[c])[:k]
+        by_local = sorted(remaining, key=lambda c: -local_lr[c])[:k]
+        chosen = list(dict.fromkeys(by_score + by_local))
+        scores = {}
+        for kind in remaining:
+            entry = {'score': float(score[kind]), 'local_lr': float(local_lr[kind]),
+                     'lr': 0.0, 'p_value': 1.0, 'significant': False, 'fitted': False}
+            if kind in chosen:
+                say(f'round {round_no}: whole-session fit with {kind}')
+                alt = ws(current.kinds + (kind,), current)
+                lr = lk.likelihood_ratio(current, alt)
+                dk = len(lk.kind_names(kind))
+                p = float(stats.chi2.sf(lr, dk))
+                entry.update(lr=float(lr), p_value=p, significant=bool(p < level),
+                             fitted=True, penalised=float(lr - 2 * dk))
+            scores[kind] = entry
         rounds.append(scores)
-        significant = [k for k, s in scores.items() if s['significant']]
+        significant = [c for c, e in scores.items() if e['significant']]
         if not significant:
             say(f'round {round_no}: no candidate is significant (level {level:.2g})')
             break
-        best = max(significant, key=lambda k: scores[k]['delta_bic'])
-        close = [k for k in significant if k != best and
-                 scores[best]['delta_bic'] - scores[k]['delta_bic'] < sel.distinguishable_bic]
-        if close:
-            ambiguous.append([best, *close])
-            say(f'round {round_no}: {best} not distinguishable from {close} on this session')
+        best = max(significant, key=lambda c: scores[c]['penalised'])
+        for other in significant:
+            gap = scores[best]['penalised'] - scores[other]['penalised']
+            if other != best and gap < sel.distinguishable_lr:
+                ambiguous.append({'kinds': [best, other], 'lr': float(gap),
+                                  'likelihood_ratio': float(math.exp(0.5 * gap))})
+                say(f'round {round_no}: {best} not distinguishable from {other} '
+                    f'(penalised LR {gap:.1f} apart)')
         say(f'round {round_no}: adding {best} (LR {scores[best]["lr"]:.1f}, '
-            f'p {scores[best]["p_value"]:.2g}, dBIC {scores[best]["delta_bic"]:.1f})')
-        current = exchange_effects(idf, fits[best], say, swaps, sel.max_rounds, fit)
+            f'p {scores[best]["p_value"]:.2g})')
+        current = ws.polish(ws(current.kinds + (best,), current))
     return current, rounds, ambiguous
+
+
+def detectable_effects(final: lk.OutputFit, sel: SelectionParams) -> dict[str, dict[str, float]]:
+    """Per candidate, the smallest magnitude detected with ``detection_power`` at the first
+    round's level, from the Fisher information at ``final`` (members: their own block)."""
+    level = sel.significance_level / len(CANDIDATE_KINDS)
+    outside = [k for k in CANDIDATE_KINDS if k not in final.kinds]
+    info = dict(lk.score_tests(final, outside).information) if outside else {}
+    for kind in final.kinds:
+        idx = [final.names.index(n) for n in lk.kind_names(kind)]
+        info[kind] = np.linalg.pinv(final.cov[np.ix_(idx, idx)])
+    return {k: lk.detectable(k, info[k], level, final.data.board, sel.detection_power)
+            for k in CANDIDATE_KINDS}
 
 
 def analyze_session(session: Session, board: BoardParams | None = None,
@@ -216,19 +310,24 @@ def analyze_session(session: Session, board: BoardParams | None = None,
     s = idf.sines.inputs
     say(f'inputs: f = {s.f_hz:.3f} Hz, d = {idf.d:.4f} m, marker noise '
         f'{idf.sigma_marker * 1e3:.2f} mm, force noise {idf.sigma_force:.2f} N')
-    base = idf.fit(())
-    say('simulating the model before')
+    ws = WholeSession(idf, sel, say)
+    say('whole-session fit of the model before')
+    base = ws.polish(ws(()))
     before = _report(idf, base, sel)
-    swaps: list[dict[str, Any]] = []
-    final, rounds, ambiguous = select_effects(idf, sel, progress, swaps)
-    say('simulating the model after')
+    final, rounds, ambiguous = select_effects(ws, sel)
     after = _report(idf, final, sel) if final.kinds else before
+    say('detectable magnitudes (Fisher information at the final model)')
+    detect = detectable_effects(final, sel)
+    floor: dict[str, float] = {}
+    if sel.floor_replicates:
+        say(f'floor: {sel.floor_replicates} sessions of noise alone (parametric bootstrap)')
+        floor = lk.bootstrap_floor(final, sel.floor_replicates)
     unexplained = not after.white
     if unexplained:
         worst = min(after.whiteness.items(), key=lambda kv: kv[1].p_value)
         say(f'residual still structured ({worst[0]}: Ljung-Box p {worst[1].p_value:.2g}) and no '
             'candidate explains it: unexplained')
-    return AnalysisResult(before, after, unexplained, rounds, ambiguous, idf, swaps)
+    return AnalysisResult(before, after, unexplained, rounds, ambiguous, idf, detect, floor)
 
 
 def summary_lines(result: AnalysisResult) -> list[str]:
@@ -246,15 +345,20 @@ def summary_lines(result: AnalysisResult) -> list[str]:
         lines.append(f'effect {eff["kind"]}: ' + ', '.join(parts))
     if not result.effects:
         lines.append('no effect found')
-    for pair in result.not_distinguishable:
-        lines.append(f'not distinguishable on this session: {", ".join(pair)}')
-    for swap in result.swaps:
-        lines.append(f'exchanged: {swap["in"]} for {swap["out"]} (dBIC {swap["delta_bic"]:.1f})')
+    for amb in result.ambiguous:
+        lines.append(f'not distinguishable on this session: {", ".join(amb["kinds"])} '
+                     f'(likelihood ratio {amb["likelihood_ratio"]:.3g})')
     for label, rep in (('before', result.before), ('after', result.after)):
         e = rep.errors
         lines.append(f'error {label}: travel {e["travel_rms_m"]:.4f} m, position '
                      f'{e["position_rms_m"]:.4f} m, yaw {e["yaw_rms_rad"]:.4f} rad, force '
                      f'residual {e["force_residual_rms_N"]:.3f} N; white: {rep.white}')
+    if result.floor:
+        f = result.floor
+        lines.append(f'floor (noise alone): travel {f["travel_rms_m"]:.4f} m, position '
+                     f'{f["position_rms_m"]:.4f} m, yaw {f["yaw_rms_rad"]:.4f} rad')
+    for kind, sizes in result.detectable.items():
+        lines.append(f'detectable {kind}: ' + ', '.join(f'{n} {v:.3g}' for n, v in sizes.items()))
     if result.unexplained:
         lines.append('UNEXPLAINED: the residual is structured and no candidate explains it')
     return lines

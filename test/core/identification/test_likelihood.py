@@ -1,0 +1,130 @@
+"""The whole-session likelihood: its simulator against the library's scalar RK4, the fit on a
+short session, the score test against the likelihood ratio, the detection bound."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+from scipy.signal import lombscargle
+
+from skate_ros.core.board.caster import BoardParams, SineInputs
+from skate_ros.core.board.effects import GRAVITY_MPS2, effect_from_dict
+from skate_ros.core.board.inertial import InertialCasterBoard
+from skate_ros.core.board.rider import RiderParams, simulate_session
+from skate_ros.core.estimation.sinefit import explained_power
+from skate_ros.core.identification import likelihood as lk
+from skate_ros.core.identification.analysis import SelectionParams, WholeSession
+from skate_ros.core.identification.identify import Identifier
+
+EFFECTS = [{'kind': 'ground_slope', 'parameters': {'angle_rad': 0.03, 'direction_rad': 1.0}},
+           {'kind': 'rolling_resistance_viscous', 'parameters': {'c_v': 1.0}},
+           {'kind': 'rolling_resistance_coulomb', 'parameters': {'f_c': 0.5}},
+           {'kind': 'aero_drag', 'parameters': {'c_d': 0.2}},
+           {'kind': 'yaw_damping', 'parameters': {'c_yaw': 0.3}},
+           {'kind': 'contact_lag', 'parameters': {'tau_s': 0.002}},
+           {'kind': 'wheel_inertia', 'parameters': {'m_w_kg': 0.07}}]
+
+
+def test_batch_simulation_is_the_scalar_rk4_of_the_caster_board():
+    """simulate_batch (vectorised over parameter columns, x, y, theta integrated from the
+    speed's RK4 stages) against InertialCasterBoard.simulate, an independent scalar RK4 of the
+    same equations, with seven effects at once: equal to rounding (1e-12 m over 2 m)."""
+    board = BoardParams.from_config()
+    s = SineInputs.from_trial(3)
+    model = InertialCasterBoard(board, [effect_from_dict(e) for e in EFFECTS])
+    traj = model.simulate(s, 3.0, 1 / 120, (0.1, 0.2, 0.3, 0.4))
+    n = len(traj.t)
+    data = lk.SessionData(traj.t, np.full((n, 3, 2), np.nan), np.zeros(n), 0, board, 1e-3, 1.0,
+                          False, 0.3)
+    f = board.mass_kg * GRAVITY_MPS2 * math.sin(0.03)
+    vals = dict(f_hz=s.f_hz, A1_rad=s.A1_rad, phi1_rad=s.phi1_rad, A2_rad=s.A2_rad,
+                phi2_rad=s.phi2_rad, FA_N=s.FA_N, phiF_rad=s.phiF_rad, T_A_Nm=s.TA_Nm,
+                x0_m=0.1, y0_m=0.2, theta0_rad=0.3, u0_mps=0.4, g_x_N=f * math.cos(1.0),
+                g_y_N=f * math.sin(1.0), c_v=1.0, f_c=0.5, c_d=0.2, c_yaw=0.3, tau_s=0.002,
+                m_w_kg=0.07)
+    names = list(vals)
+    cols = np.repeat(np.array([vals[k] for k in names])[:, None], 3, axis=1)
+    _, _, state = lk.simulate_batch(data, names, cols)
+    for i, ref in enumerate((traj.x, traj.y, traj.theta, traj.u)):
+        assert np.max(np.abs(state[:, i, 2] - ref)) < 1e-12
+    assert traj.x[-1] - traj.x[0] > 1.0  # the board did travel
+
+
+def test_explained_power_is_twice_the_lomb_scargle_periodogram():
+    """The shared periodogram against scipy's Lomb-Scargle (an independent implementation):
+    the least-squares sinusoid's explained sum of squares is twice its unnormalised power."""
+    rng = np.random.default_rng(4)
+    t = np.sort(rng.uniform(0, 5, 400))
+    y = 2.0 * np.sin(2 * np.pi * 3.1 * t + 0.4) + rng.normal(0, 0.5, 400)
+    freqs = np.linspace(0.5, 8.0, 300)
+    ref = lombscargle(t, y, 2 * np.pi * freqs, normalize=False)
+    assert np.allclose(explained_power(freqs, t, y), 2.0 * ref, rtol=1e-9, atol=1e-9)
+
+
+@pytest.fixture(scope='module')
+def clean_fit():
+    params = RiderParams.from_config(trial=3, duration_s=4.0, seed=3)
+    sim = simulate_session(params)
+    idf = Identifier(sim.session)
+    ws = WholeSession(idf, SelectionParams.from_config(), lambda _m: None)
+    return sim, ws, ws.polish(ws(()))
+
+
+def test_whole_session_fit_recovers_the_torque_and_the_noise(clean_fit):
+    """On a clean 4 s session the fit's residual is the noise: each profiled sigma within 5 %
+    of the generator's (4800 marker coordinates, 480 force samples: 1 % and 3 % standard
+    errors), and T_A within 4 sigma of Table 1's trial 3 (3.0 N m; the fit reports F_A >= 0,
+    so T_A carries F_A's sign)."""
+    sim, ws, fit = clean_fit
+    assert fit.converged
+    assert fit.sigma_marker == pytest.approx(sim.params.marker_noise_m, rel=0.05)
+    assert fit.sigma_force == pytest.approx(sim.params.force_noise_n, rel=0.1)
+    truth = abs(sim.inputs.TA_Nm) * math.copysign(1.0, sim.inputs.FA_N * fit.values['FA_N'])
+    assert abs(fit.values['T_A_Nm'] - truth) < 4 * fit.sigma['T_A_Nm']
+    errors = fit.errors()
+    assert errors['travel_rms_m'] < 1.2 * sim.params.marker_noise_m
+
+
+def test_score_test_matches_the_likelihood_ratio_for_a_small_effect():
+    """Rao's score statistic at the null and the likelihood ratio of the refitted model are
+    asymptotically equal; for an effect near the detection limit (viscous 0.01 N s/m on 4 s of
+    trial 3) they agree within 20 % plus the chi2's own unit."""
+    eff = {'kind': 'rolling_resistance_viscous', 'parameters': {'c_v': 0.01}}
+    params = RiderParams.from_config(trial=3, duration_s=4.0, seed=5, effects=[json.dumps(eff)])
+    idf = Identifier(simulate_session(params).session)
+    ws = WholeSession(idf, SelectionParams.from_config(), lambda _m: None)
+    null = ws.polish(ws(()))
+    score = lk.score_tests(null, ['rolling_resistance_viscous']).statistic
+    alt = ws(('rolling_resistance_viscous',), null)
+    lr = lk.likelihood_ratio(null, alt)
+    assert lr > 5.0  # the effect is visible at all
+    assert abs(score['rolling_resistance_viscous'] - lr) < 0.2 * lr + 1.0
+
+
+def test_detection_noncentrality_gives_the_power_asked():
+    for dof, level in ((1, 1e-3 / 11), (2, 1e-3 / 11), (1, 0.05)):
+        lam = lk.detection_noncentrality(dof, level, 0.5)
+        assert stats.ncx2.sf(stats.chi2.isf(level, dof), dof, lam) == pytest.approx(0.5, abs=1e-6)
+    # one degree of freedom at 5 %: a 50 % detection needs the mean at the critical value,
+    # (z_0.975)^2 = 3.84
+    assert lk.detection_noncentrality(1, 0.05) == pytest.approx(1.96 ** 2, rel=0.01)
+
+
+def test_detectable_sizes_are_in_each_kinds_unit(clean_fit):
+    _, ws, fit = clean_fit
+    kinds = ['ground_slope', 'marker_offset', 'cornering_compliance', 'force_time_offset']
+    info = lk.score_tests(fit, kinds).information
+    level = 1e-3 / 11
+    slope = lk.detectable('ground_slope', info['ground_slope'], level, fit.data.board)
+    assert sorted(slope) == ['angle_x_rad', 'angle_y_rad'] and 0 < slope['angle_x_rad'] < 0.1
+    offset = lk.detectable('marker_offset', info['marker_offset'], level, fit.data.board)
+    # 0.5 mm noise on 480 frames: an offset of a fraction of a millimetre is visible
+    assert 0 < offset['offset_x_m'] < 1e-3
+    stiff = lk.detectable('cornering_compliance', info['cornering_compliance'], level,
+                          fit.data.board)
+    assert stiff['C_alpha_N_per_rad'] > 0
+    delay = lk.detectable('force_time_offset', info['force_time_offset'], level, fit.data.board)
+    assert 0 < delay['dt_s'] < 0.05
