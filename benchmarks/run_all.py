@@ -18,6 +18,7 @@ BENCHMARKS = [
     ['graph_latency.py'],
     ['graph_latency.py', '--processes'],
     ['accuracy.py'],
+    ['identification.py'],
 ]
 
 
