@@ -1,7 +1,8 @@
 """``skate-ros analyze INPUT``: find the residual, trace it to a missing effect, add it, report.
 
 Reads a C3D, CSV or MCAP session (skate_ros.formats), runs :mod:`skate_ros.core.identification.analysis` and
-prints the summary; ``--json OUT`` writes the result in the JSON contract of docs/ANALYSIS.md,
+prints the summary; :func:`analyze_file` returns the JSON dict (for callers that run many
+sessions); ``--json OUT`` writes the result in the JSON contract of docs/ANALYSIS.md,
 ``--report DIR`` the figures (Ito's Figs. 11-13 before/after, residual spectra) and summary.md.
 """
 from __future__ import annotations
@@ -10,6 +11,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any, Callable
 
 from skate_ros.core.errors import DataError
 
@@ -36,16 +38,43 @@ def load_session(path: str):
     return read_session(path)
 
 
+def analyze_path(path: str, config: str = 'analysis.yaml',
+                 progress: Callable[[str], None] | None = None):
+    """The :class:`~skate_ros.core.identification.analysis.AnalysisResult` of the session in
+    ``path``.
+
+    Raises:
+        DataError: the file cannot be read or the session cannot be analysed.
+        ParameterError: a bad value in ``config``.
+    """
+    from skate_ros.core.identification.analysis import analyze_session
+
+    say = progress or (lambda _msg: None)
+    session = load_session(path)
+    say(f'{path}: {len(session)} frames at {session.rate_hz:g} Hz')
+    return analyze_session(session, config=config, progress=say)
+
+
+def analyze_file(path: str, config: str = 'analysis.yaml',
+                 progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """The analysis JSON dict (the ``--json`` contract of docs/ANALYSIS.md) of the session in
+    ``path``; ``progress`` receives one line per stage.
+
+    Raises:
+        DataError: the file cannot be read or the session cannot be analysed.
+        ParameterError: a bad value in ``config``.
+    """
+    return analyze_path(path, config, progress).to_json()
+
+
 def run(args: argparse.Namespace) -> int:
-    from skate_ros.core.identification.analysis import analyze_session, summary_lines
+    from skate_ros.core.identification.analysis import summary_lines
 
     def progress(msg: str) -> None:
         if not args.quiet:
             print(f'analyze: {msg}', file=sys.stderr, flush=True)
 
-    session = load_session(args.input)
-    progress(f'{args.input}: {len(session)} frames at {session.rate_hz:g} Hz')
-    result = analyze_session(session, config=args.config, progress=progress)
+    result = analyze_path(args.input, args.config, progress)
     for line in summary_lines(result):
         print(line)
     if args.json:
