@@ -12,11 +12,6 @@
       # A force channel delayed by more than this is a wiring fault, not a time offset.
       max_time_offset_s: 0.15
       time_offset_grid_s: 0.002       # step of the profile scan that seeds the dt_s fit
-      # The forward simulation's initial speed is polished on the travelled distance (a 0.02 m/s
-      # error of the edge derivative grows into centimetres). T_A stays as the inverse dynamics
-      # found it (Ito's T_A-by-travel would let it absorb Coulomb resistance and slopes).
-      refine_by_travel: true
-      refine_max_evaluations: 20
       # Below this speed the kinetic-energy balance is dominated by noise in u (m/s).
       min_speed_mps: 0.3
       # Numerical floors of the estimated noise (a noise-free simulation would make the noise

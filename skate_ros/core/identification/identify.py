@@ -5,8 +5,7 @@ The model ``[T_A] + effects`` is fitted jointly to the whitened work and kinemat
 effects' parameters enter linearly, ``dt_s`` and the toe-marker offset nonlinearly (the markers
 are re-read with each offset). 1-sigma uncertainties from the Jacobian, with the residual variance
 estimated from the data. The inputs (d, noise levels, sinusoids) come from
-:mod:`skate_ros.core.identification.input_fit`; :meth:`Identifier.simulate` runs a fitted model
-forward with :class:`~skate_ros.core.board.inertial.InertialCasterBoard`.
+:mod:`skate_ros.core.identification.input_fit`.
 
 These fits order the candidates and seed the whole-session likelihood fits of
 :mod:`skate_ros.core.identification.likelihood`, which decide.
@@ -18,14 +17,13 @@ from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
-from scipy.optimize import least_squares, lsq_linear, minimize_scalar
+from scipy.optimize import least_squares, lsq_linear
 
 from skate_ros.core.board.caster import BoardParams, CasterBoard, Kinematics, SineInputs, no_slip_coefficients
 from skate_ros.core.board.effects import (EFFECT_TYPES, GRAVITY_MPS2, AeroDrag, ContactLag,
                                           CorneringCompliance, CoulombRolling, Effect, GroundSlope,
                                           LateralCreep, ViscousRolling, WheelInertia, YawDamping,
                                           effect_from_dict)
-from skate_ros.core.board.inertial import InertialCasterBoard
 from skate_ros.core.board.observe import ObserveParams, Observation, derivative, observe, resample_to_grid
 from skate_ros.core.errors import DataError, ParameterError
 from skate_ros.core.identification import residual as res
@@ -65,8 +63,6 @@ class IdentifyParams:
     max_marker_offset_m: float = field(metadata=spec('m', 'positive'))
     max_time_offset_s: float = field(metadata=spec('s', 'positive'))
     time_offset_grid_s: float = field(metadata=spec('s', 'positive'))
-    refine_by_travel: bool = field(metadata=spec('', 'any'))
-    refine_max_evaluations: int = field(metadata=spec('', 'int>0'))
     min_speed_mps: float = field(metadata=spec('m/s', 'nonnegative'))
     noise_floor_m: float = field(metadata=spec('m', 'positive'))
     noise_floor_n: float = field(metadata=spec('N', 'positive'))
@@ -80,8 +76,6 @@ class IdentifyParams:
     def validate(self, where: str) -> None:
         if self.min_frequency_hz >= self.max_frequency_hz:
             raise ParameterError(f'{where}: min_frequency_hz must be below max_frequency_hz')
-        if not isinstance(self.refine_by_travel, bool):
-            raise ParameterError(f'{where}: refine_by_travel must be true or false')
 
     @classmethod
     def from_config(cls, path: str = ANALYSIS_CONFIG, **overrides) -> 'IdentifyParams':
@@ -529,80 +523,7 @@ class Identifier:
                                              q_model, self.board)
         return np.where(self.valid, out, np.nan)
 
-    # ---- forward simulation ----------------------------------------------------------------
-    def model_inputs(self, fit: ModelFit) -> SineInputs:
-        """Ito's inputs for the fitted model: the sinusoids read with the fitted offset, the force
-        phase corrected by ``dt_s``, the torque amplitude ``T_A``."""
-        off = (fit.values.get('offset_x_m', 0.0), fit.values.get('offset_y_m', 0.0))
-        obs = self.prepare(off).obs
-        sines = self.sines if off == (0.0, 0.0) else fit_sines(
-            self.t, obs.alpha1, obs.alpha2, self.force, self.params)
-        s = sines.inputs
-        dt = fit.values.get('dt_s', 0.0)
-        return replace(s, phiF_rad=s.phiF_rad + 2 * np.pi * s.f_hz * dt,
-                       TA_Nm=fit.values['T_A_Nm'])
-
-    def simulate(self, fit: ModelFit, torque: float | None = None,
-                 initial_speed: float | None = None):
-        """Forward-simulate ``fit`` from the first frame with a known pose.
-
-        Returns:
-            (x, y, theta) arrays on the session's frame grid (NaN before the start frame).
-        """
-        obs = self.base_obs
-        pose_ok = np.isfinite(obs.x) & np.isfinite(obs.y) & np.isfinite(obs.theta)
-        if not pose_ok.any():
-            raise DataError('no frame with a complete board pose to start the simulation from')
-        i0 = int(np.argmax(pose_ok))
-        t0 = obs.t[i0]
-        s = self.model_inputs(fit)
-        if torque is not None:
-            s = replace(s, TA_Nm=float(torque))
-        w = 2 * np.pi * s.f_hz
-        shifted = replace(s, phi1_rad=s.phi1_rad + w * t0, phi2_rad=s.phi2_rad + w * t0,
-                          phiF_rad=s.phiF_rad + w * t0, release_s=s.release_s - t0)
-        u0 = self.initial_speed(i0) if initial_speed is None else initial_speed
-        model = InertialCasterBoard(self.board, fit.effects(),
-                                    self.params.lateral_creep_min_speed_mps)
-        substeps = max(1, math.ceil(self.dt_frame * 120.0 - 1e-9))  # Ito's step: <= 1/120 s
-        step = self.dt_frame / substeps
-        traj = model.simulate(shifted, obs.t[-1] - t0, step,
-                              (obs.x[i0], obs.y[i0], obs.theta[i0], u0))
-        out = [np.full(len(obs.t), np.nan) for _ in range(3)]
-        idx = np.arange(0, len(traj.t), substeps)
-        n = min(len(idx), len(obs.t) - i0)
-        for arr, val in zip(out, (traj.x, traj.y, traj.theta)):
-            arr[i0:i0 + n] = val[idx[:n]]
-        return tuple(out)
-
     def initial_speed(self, i0: int) -> float:
         u = self.base_obs.u
         finite = np.flatnonzero(np.isfinite(u[i0:]))
         return float(u[i0 + finite[0]]) if len(finite) else 0.0
-
-    def refine_by_travel(self, fit: ModelFit) -> tuple[float, float]:
-        """``(T_A, u0)`` for the forward simulation: ``T_A`` from the inverse-dynamics fit, the
-        initial speed polished on the travelled distance (it is a nuisance: a 0.02 m/s error
-        of the edge derivative would grow into centimetres of travel).
-
-        Ito selected ``T_A`` itself by the travel RMS; that would let ``T_A``'s mean propulsion
-        absorb every effect collinear with it (Coulomb resistance, a slope along x), so the
-        model *before* would look better than its inverse dynamics say.
-        """
-        obs = self.base_obs
-        i0 = int(np.argmax(np.isfinite(obs.x) & np.isfinite(obs.theta)))
-        torque, u0 = fit.values['T_A_Nm'], self.initial_speed(i0)
-        if not self.params.refine_by_travel:
-            return torque, u0
-
-        def cost(z):
-            try:
-                x, _, _ = self.simulate(fit, torque, z)
-            except DataError:
-                return np.inf
-            ok = np.isfinite(obs.x) & np.isfinite(x)
-            return float(np.mean((x[ok] - obs.x[ok]) ** 2))
-
-        sol = minimize_scalar(cost, bracket=(u0 - 0.05, u0 + 0.05),
-                              options={'maxiter': self.params.refine_max_evaluations})
-        return torque, float(sol.x) if np.isfinite(sol.fun) else u0
