@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from skate_ros.core.board.caster import BoardParams, CasterBoard, effective_mass, no_slip_coefficients
-from skate_ros.core.board.effects import ContactLag, CorneringCompliance, LateralCreep, WheelInertia
+from skate_ros.core.board.caster import (BoardParams, CasterBoard, effective_mass,
+                                         no_slip_coefficients)
+from skate_ros.core.board.effects import (ContactLag, CorneringCompliance, LateralCreep,
+                                          WheelInertia)
 
 
 class InertialCasterBoard(CasterBoard):

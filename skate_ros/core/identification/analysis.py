@@ -33,8 +33,9 @@ from skate_ros.core.board.observe import ObserveParams
 from skate_ros.core.identification import likelihood as lk
 from skate_ros.core.identification import residual as res
 from skate_ros.core.identification.input_fit import fit_sines
-from skate_ros.core.identification.identify import (ANALYSIS_CONFIG, CANDIDATE_KINDS, IdentifyParams,
-                                                    Identifier, ModelFit, ResidualParams)
+from skate_ros.core.identification.identify import (ANALYSIS_CONFIG, CANDIDATE_KINDS,
+                                                    IdentifyParams, Identifier, ModelFit,
+                                                    ResidualParams)
 from skate_ros.core.interfaces import Session
 from skate_ros.core.params import from_mapping, load_ros_parameters, spec
 

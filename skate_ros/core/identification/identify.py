@@ -19,15 +19,18 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import least_squares, lsq_linear
 
-from skate_ros.core.board.caster import BoardParams, CasterBoard, Kinematics, SineInputs, no_slip_coefficients
+from skate_ros.core.board.caster import (BoardParams, CasterBoard, Kinematics, SineInputs,
+                                         no_slip_coefficients)
 from skate_ros.core.board.effects import (EFFECT_TYPES, GRAVITY_MPS2, AeroDrag, ContactLag,
                                           CorneringCompliance, CoulombRolling, Effect, GroundSlope,
                                           LateralCreep, ViscousRolling, WheelInertia, YawDamping,
                                           effect_from_dict)
-from skate_ros.core.board.observe import ObserveParams, Observation, derivative, observe, resample_to_grid
+from skate_ros.core.board.observe import (ObserveParams, Observation, derivative, observe,
+                                          resample_to_grid)
 from skate_ros.core.errors import DataError, ParameterError
 from skate_ros.core.identification import residual as res
-from skate_ros.core.identification.input_fit import ROLES, fit_sines, half_wheelbase, noise_levels
+from skate_ros.core.identification.input_fit import (ROLES, fit_sines, half_wheelbase,
+                                                     noise_levels)
 from skate_ros.core.interfaces import Session
 from skate_ros.core.params import from_mapping, load_ros_parameters, spec
 

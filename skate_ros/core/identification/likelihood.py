@@ -5,7 +5,8 @@ every parameter is fitted jointly to the raw data of the whole session, with no 
 data anywhere:
 
 - inputs: ``f, A1, phi1, A2, phi2`` (wheel angles), ``F_A, phi_F`` (the recorded force),
-  ``release_s, ramp_s`` when the inputs fade out (:class:`~skate_ros.core.board.inputs.ReleasedSineInputs`),
+  ``release_s, ramp_s`` when the inputs fade out
+  (:class:`~skate_ros.core.board.inputs.ReleasedSineInputs`),
   ``T_A`` (the yaw moment, in phase with the true force);
 - the initial state ``x0, y0, theta0, u0`` at the first frame with a complete pose;
 - the effect parameters (names as in :mod:`skate_ros.core.identification.identify`).
