@@ -20,6 +20,7 @@ BENCHMARKS = [
     ['accuracy.py'],
     ['warnings.py'],
     ['archive.py'],
+    ['identification.py'],
 ]
 
 
