@@ -32,7 +32,6 @@
   <exec_depend>python3-ezc3d-pip</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>python3-qtm-rt-pip</exec_depend>
-  <exec_depend>python3-dask-pip</exec_depend>
   <exec_depend>python3-distributed-pip</exec_depend>
   <exec_depend>python3-pyarrow-pip</exec_depend>
 

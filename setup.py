@@ -32,7 +32,7 @@ setup(
         # the independent MuJoCo board (`skate-ros mujoco-session`, its tests)
         'mujoco': ['mujoco'],
         # `skate-ros archive`: many sessions on a Dask cluster into one Parquet table
-        'archive': ['dask', 'distributed', 'pyarrow'],
+        'archive': ['distributed', 'pyarrow'],
         'test': ['pytest', 'pytest-timeout', 'natnet', 'mcap-ros2-support',
                  'colcon-core', 'colcon-ros', 'hypothesis'],
     },

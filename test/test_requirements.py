@@ -13,7 +13,7 @@ USE = {'numpy': 'numpy', 'scipy': 'scipy', 'filterpy': 'filterpy', 'sympy': 'sym
        'mcap': 'mcap', 'rosbags': 'rosbags', 'ezc3d': 'ezc3d', 'pyyaml': 'yaml',
        'matplotlib': 'matplotlib', 'mujoco': 'mujoco', 'pytest': 'pytest',
        'pytest-timeout': 'timeout =', 'natnet': 'natnet', 'mcap-ros2-support': 'mcap_ros2',
-       'colcon-core': 'colcon', 'colcon-ros': 'colcon', 'qtm-rt': 'qtm_rt', 'dask': 'dask',
+       'colcon-core': 'colcon', 'colcon-ros': 'colcon', 'qtm-rt': 'qtm_rt',
        'distributed': 'distributed', 'pyarrow': 'pyarrow', 'hypothesis': 'hypothesis'}
 # package.xml keys of the runtime distributions (rosdep system keys, or pip keys)
 ROSDEP = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'sympy': 'python3-sympy',
@@ -21,7 +21,7 @@ ROSDEP = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'sympy': 'python3-
           'filterpy': 'python3-filterpy-pip', 'mcap': 'python3-mcap-pip',
           'rosbags': 'python3-rosbags-pip', 'ezc3d': 'python3-ezc3d-pip',
           'mujoco': 'python3-mujoco-pip', 'qtm-rt': 'python3-qtm-rt-pip',
-          'dask': 'python3-dask-pip', 'distributed': 'python3-distributed-pip',
+          'distributed': 'python3-distributed-pip',
           'pyarrow': 'python3-pyarrow-pip'}
 
 

@@ -25,7 +25,7 @@
   replace: "J[:, :, 0] = tc * (a * c + b * s)"
   why: the window fit's Gauss-Newton steps use a wrong frequency derivative
   test: test/core/estimation/test_jacobians.py::test_window_fit_converges_to_the_least_squares_optimum
-- file: skate_ros/core/estimation/marker_fit.py
+- file: skate_ros/core/estimation/marker_model.py
   find: "dheading[10] += 1.0"
   replace: "dheading[10] += 0.5"
   why: the marker fit's forward-mode Jacobian has a wrong initial-heading derivative

@@ -66,8 +66,8 @@
   why: time going back feeds a huge negative slope into the trend instead of restarting it
   test: test/core/wobble/test_warning.py::test_time_going_back_restarts_the_trend
 - file: skate_ros/core/estimation/estimator.py
-  find: "shift = TWO_PI * fit[0] * self.origin.update(frame.frame_number, float(frame.stamp_s))"
-  replace: "shift = 0.0 * self.origin.update(frame.frame_number, float(frame.stamp_s))"
+  find: "shift = TWO_PI * fit[0] * self.origin.update(frame.frame_number, stamp)"
+  replace: "shift = 0.0 * self.origin.update(frame.frame_number, stamp)"
   why: phases referred to frame 0's own stamp (its latency) instead of t = 0 on the settled clock
   test: test/core/estimation/test_session_origin.py::test_phases_within_2_5_sigma_although_frame_0_was_late
 - file: skate_ros/core/estimation/clock.py

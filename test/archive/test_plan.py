@@ -25,7 +25,7 @@ def test_only_what_the_table_lacks_is_planned(tmp_path):
     a, b, c, d = _files(tmp_path, 4)
     rows = [_row(a, 'fit'), _row(a, 'analyze'),              # a: complete
             _row(b, 'fit'), _row(b, 'analyze', 'lost'),      # b: analyze lost -> again
-            _row(c, 'fit', 'error'), _row(c, 'analyze', version='v0'),   # c: old code
+            _row(c, 'fit', 'error'), _row(c, 'analyze', version='v0'),   # c: another code version
             ]
     tasks, skipped, duplicates = plan([a, b, c, d], ('analyze', 'fit'), rows, 'v1')
     assert skipped == 1 and duplicates == 0

@@ -320,3 +320,18 @@ def test_mujoco_long_session_finds_the_contact_lag_not_drag():
     assert kinds[0] == 'contact_lag' and 'aero_drag' not in kinds
     for key in ('travel_rms_m', 'position_rms_m', 'yaw_rms_rad'):
         assert out['error_after'][key] <= 0.2 * out['error_before'][key], key
+
+
+def test_readme_worked_example_is_case_b_as_printed():
+    """The README's headline row for `analyze` on case_b.c3d: the effect and c_v +/- 1-sigma
+    as printed (at their printed precision)."""
+    import re
+    readme = (Path(__file__).resolve().parents[3] / 'README.md').read_text(encoding='utf-8')
+    row = next(ln for ln in readme.splitlines() if ln.startswith('| `analyze` on `case_b.c3d`'))
+    kind = re.search(r'`(\w+)`, ([\d.]+) \+/- ([\d.]+) N s/m', row)
+    assert kind, row
+    effects = result('case_b').to_json()['effects']
+    assert [e['kind'] for e in effects] == [kind.group(1)]
+    for key, printed in (('parameters', kind.group(2)), ('uncertainty', kind.group(3))):
+        decimals = len(printed.split('.')[1])
+        assert f"{effects[0][key]['c_v']:.{decimals}f}" == printed
