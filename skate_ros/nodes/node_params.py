@@ -205,7 +205,10 @@ SPECS: dict[str, dict[str, Spec]] = {
         # up to 10 kHz: above any mocap frame rate (a benchmark lifts the limit this way)
         'warning.max_rate_hz': _f(1e-3, 1e4, 'Hz', live=True),
         'warning.accel_time_constant_s': _f(1e-3, 60.0, 's', live=True),
-        'warning.warn_below_model1_critical': Spec('bool', live=True),
+        'warning.stale_after_s': _f(1e-3, 3600.0, 's', live=True),
+        'warning.warn_below_self_stable_speed': Spec('bool', live=True),
+        'stale_check_period_s': PERIOD,
+        'scoring.approach_horizon_s': _f(0.0, 3600.0, 's'),
     },
     'recorder': {
         'output_dir': NAME, 'bag_name': TEXT, 'record_all': BOOL,
