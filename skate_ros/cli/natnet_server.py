@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from typing import Iterable, Sequence
 
 from skate_ros.core.errors import ParameterError
+from .serving import serve_until_done
 from skate_ros.core.interfaces import MarkerFrame
 
 HELP = 'serve a session as an OptiTrack NatNet stream on UDP (simulator, with fault injection)'
-POLL_S = 0.2   # how often the foreground checks the server thread
 
 
 def _ints(text: str) -> tuple[int, ...]:
@@ -115,20 +114,7 @@ def serve(frames: Iterable[MarkerFrame], labels: Sequence[str] | None,
           f'{params.host} command {command}, data {data}'
           f'{" multicast " + params.multicast_address if params.multicast else ""}, '
           f'{params.rate_hz:g} Hz, {params.up_axis}-up, {params.length_unit}', file=sys.stderr)
-    try:
-        while not server.done.wait(POLL_S):
-            pass
-        end = time.monotonic() + args.linger
-        while time.monotonic() < end:
-            time.sleep(min(POLL_S, max(0.0, end - time.monotonic())))
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.stop()
-    print(f'natnet-server: {server.stats}', file=sys.stderr)
-    if server.error is not None:
-        raise server.error
-    return 0
+    return serve_until_done(server, args.linger, 'natnet-server')
 
 
 def run(args: argparse.Namespace) -> int:

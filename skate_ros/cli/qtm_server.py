@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 from skate_ros.core.errors import ParameterError
+from .serving import serve_until_done
 
 HELP = 'serve a session as a Qualisys QTM real-time stream on TCP (simulator)'
-POLL_S = 0.2   # how often the foreground checks the server thread
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -61,17 +60,4 @@ def run(args: argparse.Namespace) -> int:
     print(f'qtm-server: QTM RT on {params.host}:{server.port}, {params.rate_hz:g} Hz, '
           f'{params.up_axis}-up, {params.length_unit}, labels {", ".join(session.labels)}',
           file=sys.stderr)
-    try:
-        while not server.done.wait(POLL_S):
-            pass
-        end = time.monotonic() + args.linger
-        while time.monotonic() < end:
-            time.sleep(min(POLL_S, max(0.0, end - time.monotonic())))
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.stop()
-    print(f'qtm-server: {server.stats}', file=sys.stderr)
-    if server.error is not None:
-        raise server.error
-    return 0
+    return serve_until_done(server, args.linger, 'qtm-server')

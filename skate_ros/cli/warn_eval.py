@@ -30,11 +30,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--json', action='store_true', help='print the result as JSON')
 
 
-def truth_beside(path: Path) -> dict | None:
-    """``<stem>.truth.json`` next to a session file or bag directory, if there is one."""
+def truth_beside(path: Path) -> tuple[dict | None, str]:
+    """``<stem>.truth.json`` next to a session file or bag directory, if there is one that
+    holds the true speed; and, where one is there but cannot be used, why (else '')."""
     stem = path.name[:-len(path.suffix)] if path.suffix else path.name
     candidate = path.with_name(stem + '.truth.json')
-    return json.loads(candidate.read_text()) if candidate.is_file() else None
+    if not candidate.is_file():
+        return None, ''
+    try:
+        truth = json.loads(candidate.read_text(encoding='utf-8'))
+        traj = truth['trajectory']
+        if len(traj['t_s']) != len(traj['u_mps']) or not traj['t_s']:
+            raise ValueError('t_s and u_mps differ in length or are empty')
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+        # a truth file without the true speed scores nothing: the estimate is the reference
+        return None, (f'{candidate.name} not used (no true speed: '
+                      f'{type(exc).__name__}: {exc})')
+    return truth, ''
 
 
 def estimated_speeds(session) -> tuple[np.ndarray, np.ndarray]:
@@ -95,7 +107,7 @@ def evaluate(path: str, somatosensory_weight: float | None = None) -> dict:
     if stamps.size == 0:
         raise DataError(f'{path}: no frame with the board, front and rear markers all visible')
     monitor = MonitorModels.from_config(somatosensory_weight)
-    truth = truth_beside(Path(path))
+    truth, truth_note = truth_beside(Path(path))
     t0 = float(session.t[0])
     result = score_session(monitor, stamps, speeds, t0, truth, int(session.frame_numbers[0]))
     an = monitor.analyzer
@@ -104,7 +116,8 @@ def evaluate(path: str, somatosensory_weight: float | None = None) -> dict:
             'self_stable_speed_mps': an.model2_self_stable_speed_mps,
             'model1_critical_speed_mps': an.model1_critical_speed_mps,
             'max_speed_mps': float(np.max(np.abs(speeds))),
-            'truth': truth is not None, **result}
+            'truth': truth is not None, **({'truth_note': truth_note} if truth_note else {}),
+            **result}
 
 
 def _fmt(x, unit: str = '', digits: int = 2) -> str:

@@ -265,11 +265,10 @@ def make_source(params: dict, labels) -> Any:
     kind = params['source']
     if kind == 'natnet':
         n = params['natnet']
-        overrides = {k: n[k] for k in ('up_axis', 'length_unit', 'marker_set', *NATNET_NODE_KEYS)
-                     if k in n}
+        overrides = {k: n[k] for k in ('up_axis', 'length_unit', 'marker_set',
+                                       'recheck_model_after_s', *NATNET_NODE_KEYS) if k in n}
         return NatNetSource(n['server_host'], int(n['command_port']), labels,
-                            float(n['recheck_model_after_s']), multicast=bool(n['multicast']),
-                            **overrides)
+                            multicast=bool(n['multicast']), **overrides)
     if kind == 'qualisys':
         q = params['qualisys']
         return QualisysSource(labels, **{k: q[k] for k in QUALISYS_NODE_KEYS if k in q})
