@@ -211,6 +211,12 @@ class QualisysSource:
         from ..qualisys.client import QtmReceiver
         self.receiver = QtmReceiver(labels=labels, **client_overrides)
         self.connected = False
+        self.notes: list[str] = []   # drained by the bridge to its console
+        self.labels_version = 0      # QTM's labels are the configured ones: never relearnt
+
+    def describe(self) -> str:
+        params = self.receiver.params
+        return f'Qualisys QTM at {params.host}:{params.port}'
 
     def open(self) -> None:
         pass  # connection is attempted (and retried) from poll, so start-up never blocks
