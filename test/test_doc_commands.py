@@ -88,6 +88,9 @@ def _start(command: str, cwd: Path, log: Path) -> subprocess.Popen:
                             start_new_session=True, stdin=subprocess.DEVNULL)
 
 
+# A page runs all its commands in turn (the README: analyze, warn-eval, bag-repair, replay, the
+# streaming dry run...): several minutes on two cores, beyond pytest.ini's 300 s per test.
+@pytest.mark.timeout(1200)
 @pytest.mark.parametrize('page', PAGES_WITH_COMMANDS, ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_page_commands_run_as_written(page, clone, tmp_path):
     todo = [c for c in commands(page) if c not in RUN_ELSEWHERE]
