@@ -2,13 +2,17 @@
 machine and the command that re-runs it."""
 from __future__ import annotations
 
+import importlib.util
 import re
-import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / 'benchmarks'))
-import record  # noqa: E402  (benchmarks/record.py)
+# loaded from its file, not by putting benchmarks/ on sys.path: its archive.py and warnings.py
+# would then shadow test/archive and the standard library's warnings in this process and in
+# every process it spawns
+_spec = importlib.util.spec_from_file_location('benchmark_record', ROOT / 'benchmarks' / 'record.py')
+record = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(record)
 
 
 def test_index_is_current():

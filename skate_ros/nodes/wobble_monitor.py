@@ -103,8 +103,8 @@ class WobbleMonitor(Node):
         self.counts[a.level_name] += 1
         if a.level_name != getattr(self, '_last_warning', 'OK'):  # every level change
             self._last_warning = a.level_name
-            self.get_logger().info(f'rider warning {a.level_name} at {a.speed_mps:.2f} m/s: '
-                                   f'{a.message}')
+            at = '' if a.speed_mps is None else f' at {a.speed_mps:.2f} m/s'  # STALE: no speed
+            self.get_logger().info(f'rider warning {a.level_name}{at}: {a.message}')
         now = self.get_clock().now().nanoseconds * 1e-9
         # latency_ms: mocap mid-exposure to this message; for STALE it is the last frame's age
         values = {**a.values(), 'latency_ms': (now - stamp) * 1e3}

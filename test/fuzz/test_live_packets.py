@@ -4,8 +4,6 @@ publishing, and /diagnostics counts what it could not use."""
 from __future__ import annotations
 
 import struct
-import sys
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
@@ -19,8 +17,7 @@ from skate_ros.natnet.server import NatNetServer  # noqa: E402
 from skate_ros.nodes.mocap_bridge import MocapBridge  # noqa: E402
 from skate_ros.nodes.runner import SpinningGraph  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).parents[1] / 'nodes'))
-from test_mocap_bridge import LABELS, TOPICS, statuses  # noqa: E402
+from nodes.test_mocap_bridge import LABELS, TOPICS, statuses  # noqa: E402
 from ros_helpers import Collector, wait_for  # noqa: E402
 
 EDGE_NUMBERS = [-1, -2 ** 31, 2 ** 31 - 1, 0, 1]

@@ -3,7 +3,6 @@ declaration, and mutated MarkerFrames into a real bridge's source thread over re
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 import pytest
@@ -19,8 +18,7 @@ from skate_ros.nodes import convert  # noqa: E402
 from skate_ros.nodes.node_params import config_defaults, declare_from_config, spec_for  # noqa
 from skate_ros.nodes.runner import SpinningGraph  # noqa: E402
 
-sys.path.insert(0, str(__import__('pathlib').Path(__file__).parents[1] / 'nodes'))
-from test_mocap_bridge import LABELS, TOPICS, bridge_on_queue, good_frame, statuses  # noqa
+from nodes.test_mocap_bridge import LABELS, TOPICS, bridge_on_queue, good_frame, statuses  # noqa
 from ros_helpers import wait_for  # noqa: E402
 
 CONFIGS = {'mocap_bridge': 'mocap_bridge.yaml', 'estimator': 'estimator_node.yaml',

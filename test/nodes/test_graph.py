@@ -54,7 +54,8 @@ def test_committed_session_replays_through_the_nodes_and_matches_the_truth(ros):
     # The player starts once each topic has a reader; on a loaded machine this observer may
     # match a few frames later than the estimator. What matters: no frame lost after the
     # first one each received.
-    bag_stamps = read_session(bag).t    # the player keeps the recorded stamps
+    session = read_session(bag)         # t counts from the session's epoch
+    bag_stamps = session.t + session.meta['start_epoch_ns'] * 1e-9  # the player keeps them
     first = int(np.argmin(np.abs(bag_stamps - obs.first_frame[1])))
     assert abs(bag_stamps[first] - obs.first_frame[1]) < 1e-6
     assert obs.frames == n - first, f'{n - first - obs.frames} frames lost after the first'
