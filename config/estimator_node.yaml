@@ -7,6 +7,9 @@ estimator:
     diagnostics_period_s: 1.0
     stale_after_s: 1.0            # no markers for this long: /diagnostics says input stopped
     console_period_s: 10.0        # the console gets frames, estimates and errors this often
+    queue_depth: 100              # frames held while a callback runs (0.8 s at 120 Hz); a
+                                  #   longer backlog is dropped oldest first, as live a late
+                                  #   frame is worth less than the next (replay raises it)
     denoised_topics:              # the band-passed inputs (docs/TOPICS.md)
       wheel_angles: /board/denoised/wheel_angles   # sensor_msgs/JointState
       force: /board/denoised/force                 # geometry_msgs/WrenchStamped, force.y

@@ -8,6 +8,7 @@ wobble_monitor:
     table_step_mps: 0.01              # ... every this many m/s, interpolated in between
     diagnostics_period_s: 1.0
     stale_check_period_s: 0.05        # how often the monitor checks that frames still come
+    queue_depth: 100                  # estimates held while a callback runs (as the estimator's)
     warning:
       warn_speed_margin_mps: 0.5      # WARN within this of the critical wobble speed
       lookahead_s: 1.2                # WARN when the current acceleration reaches it this soon

@@ -62,8 +62,9 @@ def test_no_placeholder_in_a_command():
             assert not re.search(r'<[A-Z_]+>', command), f'{page.name}: {command}'
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture
 def clone(tmp_path_factory):
+    """A fresh copy for each page: a page's commands may write where another page's do."""
     dest = tmp_path_factory.mktemp('clone')
     files = subprocess.run(['git', 'ls-files', '-co', '--exclude-standard'], cwd=ROOT,
                            capture_output=True, text=True, check=True).stdout.splitlines()

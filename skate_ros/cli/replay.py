@@ -17,6 +17,7 @@ from pathlib import Path
 from .jsonout import print_json
 
 HELP = 'replay a bag through the estimator and wobble monitor into a new bag'
+QUEUE_MARGIN = 100   # the latched labels, the first /clock, a few diagnostics
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -36,13 +37,21 @@ class Drained:
     """Done once the player (last node) has played everything, the recorder (first node) holds
     every message it played, and nothing but the periodic topics has been recorded for QUIET_S:
     the estimator and monitor have answered the last frame. Stopping at the player's end
-    instead drops what a loaded machine still has queued."""
+    instead drops what a loaded machine still has queued.
+
+    If the recorder still lacks some of what was played but nothing new has arrived for
+    STALLED_S, those messages are not coming (a queue overflowed): the run ends and
+    ``missing`` says what the new bag lacks, rather than waiting for ever."""
 
     QUIET_S = 1.0
+    STALLED_S = 10.0
 
     def __init__(self, periodic: tuple[str, ...]) -> None:
-        self.periodic = periodic  # topics published on timers (/diagnostics): never quiet
+        # topics published on timers: never quiet (/diagnostics; /rider/warning repeats
+        # STALE once the frames stop)
+        self.periodic = periodic
         self._last: tuple[int, float] | None = None
+        self.missing: dict[str, int] = {}
 
     def __call__(self, nodes) -> bool:
         recorder, player = nodes[0], nodes[-1]
@@ -50,15 +59,21 @@ class Drained:
             return False
         if recorder.writer.closed:  # a write error: nothing more will come
             return True
-        if any(recorder.counts.get(t, 0) < n for t, n in player.played_by_topic.items()):
-            self._last = None
-            return False
         total = sum(n for t, n in recorder.counts.items() if t not in self.periodic)
         now = time.monotonic()
         if self._last is None or self._last[0] != total:
             self._last = (total, now)
             return False
-        return now - self._last[1] >= self.QUIET_S
+        quiet = now - self._last[1]
+        self.missing = {t: n - recorder.counts.get(t, 0)
+                        for t, n in player.played_by_topic.items()
+                        if recorder.counts.get(t, 0) < n}
+        return quiet >= (self.STALLED_S if self.missing else self.QUIET_S)
+
+
+def config_queue_depth() -> int:
+    from ..nodes.node_params import config_defaults
+    return int(config_defaults('recorder.yaml', 'recorder')['queue_depth'])
 
 
 def truth_beside(bag: Path) -> dict | None:
@@ -97,16 +112,20 @@ def run(args: argparse.Namespace) -> int:
         'somatosensory_weight': args.somatosensory_weight}
     log = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr))
     log(f'replay: {bag} ({n_frames} frames) at rate {args.rate:g} -> {out}')
+    # Every queue holds the whole session: in one process the graph may digest frames slower
+    # than the player sends them (rate 0 always does); the backlog waits, nothing is dropped.
+    depth = {'queue_depth': max(n_frames + QUEUE_MARGIN, config_queue_depth())}
+    done = Drained((topics['diagnostics'], topics['rider_warning']))
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
         # the recorder logs on the player's /clock: the new bag keeps the original times
         result = run_graph(context, [
             (Recorder, {'output_dir': str(out.parent), 'bag_name': out.name,
-                        'use_sim_time': not args.wall_clock}),
-            (Estimator, {}), (WobbleMonitor, monitor),
-            (Player, {'bag': str(bag), 'rate': args.rate, 'only_topics': inputs}),
-        ], topics, done=Drained((topics['diagnostics'],)), timeout_s=3600.0,
+                        'use_sim_time': not args.wall_clock, **depth}),
+            (Estimator, depth), (WobbleMonitor, {**monitor, **depth}),
+            (Player, {'bag': str(bag), 'rate': args.rate, 'only_topics': inputs, **depth}),
+        ], topics, done=done, timeout_s=3600.0,
             progress=lambda t: log(f'  {t:4.0f} s'))
     finally:
         context.try_shutdown()
@@ -114,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
     summary = {'bag_in': str(bag), 'bag_out': result.bag_path, 'frames_in_bag': n_frames,
                'frames_replayed': obs.frames, 'estimates': len(obs.odometry),
                'warnings': {lvl: sum(1 for w in obs.warnings if w['level'] == k)
-                            for k, lvl in enumerate(('OK', 'WARN', 'ERROR'))},
+                            for k, lvl in enumerate(('OK', 'WARN', 'ERROR', 'STALE'))},
                'damage': reader.damage}
     if obs.fit:
         row, sigma = fit_row_degrees(obs.fit[-1][1])
@@ -123,6 +142,10 @@ def run(args: argparse.Namespace) -> int:
     truth = truth_beside(bag)
     if truth is not None:
         summary['estimates_vs_truth'] = compare_with_truth(obs, truth)
+    if done.missing:
+        summary['not_recorded'] = done.missing
+        print(f'WARNING: the new bag lacks messages the player sent: {done.missing}',
+              file=sys.stderr)
     if obs.frames < n_frames:
         print(f'WARNING: {n_frames - obs.frames} of {n_frames} frames were not delivered at rate '
               f'{args.rate:g}: replay slower (--rate 1 is real time)', file=sys.stderr)
@@ -131,4 +154,4 @@ def run(args: argparse.Namespace) -> int:
     else:
         for key, value in summary.items():
             print(f'{key}: {value}')
-    return 0 if summary['estimates'] > 0 else 1
+    return 0 if summary['estimates'] > 0 and not done.missing else 1

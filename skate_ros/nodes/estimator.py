@@ -43,18 +43,19 @@ class Estimator(Node):
         topics = p['topics']
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
-        self.pub_joints = self.create_publisher(JointState, topics['wheel_angles'], 100)
-        self.pub_odom = self.create_publisher(Odometry, topics['odometry'], 100)
-        self.pub_wrench = self.create_publisher(WrenchStamped, topics['wrench_estimate'], 100)
-        self.pub_fit = self.create_publisher(Float64MultiArray, topics['sine_fit'], 100)
+        depth = int(p['queue_depth'])
+        self.pub_joints = self.create_publisher(JointState, topics['wheel_angles'], depth)
+        self.pub_odom = self.create_publisher(Odometry, topics['odometry'], depth)
+        self.pub_wrench = self.create_publisher(WrenchStamped, topics['wrench_estimate'], depth)
+        self.pub_fit = self.create_publisher(Float64MultiArray, topics['sine_fit'], depth)
         self.pub_denoised_angles = self.create_publisher(
-            JointState, p['denoised_topics']['wheel_angles'], 100)
+            JointState, p['denoised_topics']['wheel_angles'], depth)
         self.pub_denoised_force = self.create_publisher(
-            WrenchStamped, p['denoised_topics']['force'], 100)
+            WrenchStamped, p['denoised_topics']['force'], depth)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.create_subscription(String, topics['marker_labels'], self.on_labels, latched)
-        self.create_subscription(WrenchStamped, topics['force'], self.on_force, 100)
-        self.create_subscription(PointCloud2, topics['markers'], self.on_markers, 100)
+        self.create_subscription(WrenchStamped, topics['force'], self.on_force, depth)
+        self.create_subscription(PointCloud2, topics['markers'], self.on_markers, depth)
         self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
         self.pairing = ForcePairing(float(p['force_absent_after_s']), int(p['force_buffer_frames']))
         self.cost = RunningStats()          # update_state() + odometry: the warning's path

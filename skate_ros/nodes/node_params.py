@@ -188,6 +188,7 @@ SPECS: dict[str, dict[str, Spec]] = {
         'diagnostics_period_s': PERIOD,
         'stale_after_s': _f(1e-3, 3600.0, 's'),
         'console_period_s': PERIOD,
+        'queue_depth': _i(1, 10_000_000, 'messages'),
     },
     'wobble_monitor': {
         'rosatello_config': NAME,
@@ -208,12 +209,13 @@ SPECS: dict[str, dict[str, Spec]] = {
         'warning.stale_after_s': _f(1e-3, 3600.0, 's', live=True),
         'warning.warn_below_self_stable_speed': Spec('bool', live=True),
         'stale_check_period_s': PERIOD,
+        'queue_depth': _i(1, 10_000_000, 'messages'),
         'scoring.approach_horizon_s': _f(0.0, 3600.0, 's'),
     },
     'recorder': {
         'output_dir': NAME, 'bag_name': TEXT, 'record_all': BOOL,
         'discovery_period_s': PERIOD,
-        'queue_depth': _i(1, 1_000_000, 'messages'),
+        'queue_depth': _i(1, 10_000_000, 'messages'),
     },
     'player': {
         'bag': TEXT,
@@ -222,7 +224,7 @@ SPECS: dict[str, dict[str, Spec]] = {
         'publish_clock': BOOL,
         'clock_period_s': PERIOD,
         'wait_for_subscribers_s': DURATION,
-        'queue_depth': _i(1, 1_000_000, 'messages'),
+        'queue_depth': _i(1, 10_000_000, 'messages'),
     },
 }
 

@@ -44,10 +44,11 @@ class WobbleMonitor(Node):
         self.policy = WarningPolicy(models.params)
         self.add_post_set_parameters_callback(self._apply_warning_params)  # after validation
         topics = p['topics']
-        self.pub_margins = self.create_publisher(Float64MultiArray, topics['wobble_margins'], 100)
-        self.pub_warning = self.create_publisher(DiagnosticArray, topics['rider_warning'], 100)
+        depth = int(p['queue_depth'])
+        self.pub_margins = self.create_publisher(Float64MultiArray, topics['wobble_margins'], depth)
+        self.pub_warning = self.create_publisher(DiagnosticArray, topics['rider_warning'], depth)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
-        self.create_subscription(Odometry, topics['odometry'], self.on_odometry, 100)
+        self.create_subscription(Odometry, topics['odometry'], self.on_odometry, depth)
         self.latency = RunningStats()
         self.counts = {'OK': 0, 'WARN': 0, 'ERROR': 0, 'STALE': 0}
         self.frames = 0
