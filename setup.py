@@ -33,8 +33,8 @@ setup(
         'mujoco': ['mujoco'],
         # `skate-ros archive`: many sessions on a Dask cluster into one Parquet table
         'archive': ['distributed', 'pyarrow'],
-        'test': ['pytest', 'pytest-timeout', 'natnet', 'mcap-ros2-support',
-                 'colcon-core', 'colcon-ros', 'hypothesis'],
+        'test': ['pytest', 'pytest-timeout', 'pytest-xdist', 'execnet', 'natnet',
+                 'mcap-ros2-support', 'colcon-core', 'colcon-ros', 'hypothesis'],
     },
     entry_points={
         'console_scripts': [

@@ -136,17 +136,20 @@ def converged_after(times, errors, start, stop, cols) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--short', action='store_true', help='1 seed (about a minute)')
+    ap.add_argument('--short', action='store_true',
+                    help='trials 1 and 5, 1 seed, 6 s sessions (a check that it runs)')
     ap.add_argument('--seeds', type=int, default=20)
-    ap.add_argument('--duration', type=float, default=10.0)
+    ap.add_argument('--duration', type=float)
     args = ap.parse_args(argv)
     seeds = 1 if args.short else args.seeds
+    args.duration = args.duration or (6.0 if args.short else 10.0)
+    trials = (1, 5) if args.short else range(1, 6)
     window = OnlineEstimator.from_config().params.fit_window_s
-    print(f'# accuracy: 5 trials x {seeds} seed(s), {args.duration:.0f} s sessions, '
+    print(f'# accuracy: {len(trials)} trials x {seeds} seed(s), {args.duration:.0f} s sessions, '
           f'0.5 mm markers, 1 N force; phases at the newest sample; CRB of the last '
           f'{window:.0f} s and of the session')
     summary, table, bandpass_rows = [], [], []
-    for trial in range(1, 6):
+    for trial in trials:
         base = SineInputs.from_trial(trial)
         truth = truth_row(base)
         e_on, e_pa, s_on, e_ek = [], [], [], []

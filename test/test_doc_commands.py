@@ -31,6 +31,12 @@ STOP_S = 20.0          # a node's clean shutdown on Ctrl-C, on a loaded 2-core m
 FINITE_TIMEOUT_S = 300.0
 # the test command runs this test: CI runs it (.ci/run), so it is checked there, not here
 RUN_ELSEWHERE = {'./skate test': ROOT / '.ci' / 'run'}
+# a benchmark's short run: the test command runs every one (benchmarks/run_all.py --short)
+SHORT_BENCHMARK = re.compile(r'^\./skate exec python benchmarks/(\w+)\.py --short$')
+
+
+def run_elsewhere(command: str) -> bool:
+    return command in RUN_ELSEWHERE or bool(SHORT_BENCHMARK.match(command))
 
 
 def commands(page: Path) -> list[str]:
@@ -54,6 +60,14 @@ def test_the_readme_has_its_two_commands():
 def test_commands_run_elsewhere_are_run_there():
     for command, where in RUN_ELSEWHERE.items():
         assert command in where.read_text().splitlines(), (command, where)
+    skate = (ROOT / 'skate').read_text()
+    assert 'python benchmarks/run_all.py --short' in skate   # in `./skate test`
+    run_all = (ROOT / 'benchmarks' / 'run_all.py').read_text()
+    for page in PAGES:
+        for command in commands(page):
+            match = SHORT_BENCHMARK.match(command)
+            if match:
+                assert f"['{match.group(1)}.py']" in run_all, f'{page.name}: {command}'
 
 
 def test_no_placeholder_in_a_command():
@@ -94,7 +108,7 @@ def _start(command: str, cwd: Path, log: Path) -> subprocess.Popen:
 @pytest.mark.timeout(1200)
 @pytest.mark.parametrize('page', PAGES_WITH_COMMANDS, ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_page_commands_run_as_written(page, clone, tmp_path):
-    todo = [c for c in commands(page) if c not in RUN_ELSEWHERE]
+    todo = [c for c in commands(page) if not run_elsewhere(c)]
     failures = []
     streams = []
     for n, command in enumerate(todo):
