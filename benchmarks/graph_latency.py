@@ -34,6 +34,7 @@ import numpy as np
 PING, PONG = '/skate_bench/ping', '/skate_bench/pong'
 QOS_DEPTH = 100            # the graph's publishers and subscriptions: reliable, keep last 100
 PAYLOAD = 24               # doubles per ping (the order of a PointCloud2 of three markers)
+STALE_LEVEL = 3            # diagnostic_msgs/DiagnosticStatus.STALE (docs/WEARABLE.md)
 
 
 def load_average() -> list[float]:
@@ -186,9 +187,12 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
             stop_nodes(procs)
         context.try_shutdown()
     obs = result.observer
-    t0 = min((w['stamp'] for w in obs.warnings), default=0.0)
+    # one warning per frame; STALE (level 3, once the frames stop) answers no frame: its
+    # latency_ms is the last frame's age
+    answers = [w for w in obs.warnings if w['level'] != STALE_LEVEL]
+    t0 = min((w['stamp'] for w in answers), default=0.0)
     # frames after the warm-up (discovery, the estimator's first frames) are the measurement
-    warn = [w for w in obs.warnings if w['stamp'] - t0 >= warmup_s]
+    warn = [w for w in answers if w['stamp'] - t0 >= warmup_s]
     # published: the monitor's own clock at publish (the budget's "warning on the topic");
     # received: this process's subscriber, which adds its own executor's delay
     lat = np.array([float(w['latency_ms']) for w in warn])

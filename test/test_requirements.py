@@ -12,8 +12,8 @@ ROOT = Path(__file__).resolve().parents[1]
 USE = {'numpy': 'numpy', 'scipy': 'scipy', 'filterpy': 'filterpy', 'sympy': 'sympy',
        'mcap': 'mcap', 'rosbags': 'rosbags', 'ezc3d': 'ezc3d', 'pyyaml': 'yaml',
        'matplotlib': 'matplotlib', 'mujoco': 'mujoco', 'pytest': 'pytest',
-       'pytest-timeout': 'timeout =', 'pytest-xdist': 'PYTEST_XDIST_WORKER',
-       'execnet': 'PYTEST_XDIST_WORKER',   # xdist's transport, pinned with it 'natnet': 'natnet', 'mcap-ros2-support': 'mcap_ros2',
+       'pytest-timeout': 'timeout =', 'pytest-xdist': '--dist loadscope',
+       'execnet': '--dist loadscope',   # xdist's transport, pinned with it 'natnet': 'natnet', 'mcap-ros2-support': 'mcap_ros2',
        'colcon-core': 'colcon', 'colcon-ros': 'colcon', 'qtm-rt': 'qtm_rt',
        'distributed': 'distributed', 'pyarrow': 'pyarrow', 'hypothesis': 'hypothesis'}
 # package.xml keys of the runtime distributions (rosdep system keys, or pip keys)
@@ -38,7 +38,8 @@ def pins(name: str) -> dict[str, str]:
 
 def _tree_text() -> str:
     parts = []
-    for pattern in ('skate_ros/**/*.py', 'test/**/*.py', 'benchmarks/*.py', 'pytest.ini'):
+    for pattern in ('skate_ros/**/*.py', 'test/**/*.py', 'benchmarks/*.py', 'pytest.ini',
+                    'skate'):
         parts += [p.read_text() for p in ROOT.glob(pattern) if p.name != 'test_requirements.py']
     return '\n'.join(parts)
 

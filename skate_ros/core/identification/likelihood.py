@@ -194,7 +194,17 @@ def simulate_batch(data: SessionData, names: list[str], cols: np.ndarray):
         return du
 
     with np.errstate(all='ignore'):  # a diverging trial step is rejected by its cost
-        stages = _integrate_speed(accel, b, n, h, p['u0_mps'], p['theta0_rad'], slope)
+        stages = None
+        if not (slope or slip or use_aero):
+            # du/dt = drive + lin u (- coulomb sign(u), constant while u keeps its sign):
+            # affine in u, so the RK4 step is u' = alpha u + beta with both known in advance
+            sign = np.sign(p['u0_mps'])
+            stages = _integrate_affine(drive_m - coulomb * sign[None, :], lin_m, n, h,
+                                       p['u0_mps'])
+            if use_coulomb and np.any(np.sign(stages) != sign[None, None, :]):
+                stages = None     # the speed changed sign: sign(u) is not constant
+        if stages is None:
+            stages = _integrate_speed(accel, b, n, h, p['u0_mps'], p['theta0_rad'], slope)
         state = _pose(stages, a, b, h, p)
     if not np.all(np.isfinite(state[-1])):
         raise DataError('the whole-session simulation diverged')
@@ -227,6 +237,35 @@ def _integrate_speed(accel, b, n, h, u0, theta0, slope):
     last = np.empty((1, 4) + np.shape(u0))
     last[0, :] = u
     return np.concatenate([stages, last])
+
+
+def _integrate_affine(drive, lin, n, h, u0):
+    """RK4 of du/dt = drive(t) + lin(t) u, exactly the steps of :func:`_integrate_speed`:
+    ``drive`` and ``lin`` at the frames and midpoints (2n - 1, B). Each stage is affine in the
+    step's start speed, so the step is ``u_next = alpha u + beta`` with alpha, beta computed for
+    all steps at once; only that recurrence is a loop. Returns the stages (n, 4, B)."""
+    d0, dm, de = drive[0:-1:2], drive[1::2], drive[2::2]
+    l0, lm, le = lin[0:-1:2], lin[1::2], lin[2::2]
+    half = 0.5 * h
+    # stage speeds as (coefficient of u, constant): u2 = c2 u + e2, ...
+    c2, e2 = 1.0 + half * l0, half * d0
+    c3, e3 = 1.0 + half * lm * c2, half * (dm + lm * e2)
+    c4, e4 = 1.0 + h * lm * c3, h * (dm + lm * e3)
+    # slopes k_i = d_i + l_i u_i, summed with the RK4 weights
+    alpha = 1.0 + h / 6.0 * (l0 + 2.0 * lm * (c2 + c3) + le * c4)
+    beta = h / 6.0 * (d0 + 2.0 * (2.0 * dm + lm * (e2 + e3)) + de + le * e4)
+    u = np.empty((n,) + np.shape(u0))
+    u[0] = u0
+    for k in range(n - 1):
+        u[k + 1] = alpha[k] * u[k] + beta[k]
+    stages = np.empty((n, 4) + np.shape(u0))
+    start = u[:-1]
+    stages[:-1, 0] = start
+    stages[:-1, 1] = c2 * start + e2
+    stages[:-1, 2] = c3 * start + e3
+    stages[:-1, 3] = c4 * start + e4
+    stages[-1, :] = u[-1]
+    return stages
 
 
 def _pose(stages, a, b, h, p):

@@ -53,6 +53,37 @@ def test_batch_simulation_is_the_scalar_rk4_of_the_caster_board():
     assert traj.x[-1] - traj.x[0] > 1.0  # the board did travel
 
 
+AFFINE = [{'kind': 'rolling_resistance_viscous', 'parameters': {'c_v': 1.0}},
+          {'kind': 'rolling_resistance_coulomb', 'parameters': {'f_c': 0.5}},
+          {'kind': 'yaw_damping', 'parameters': {'c_yaw': 0.3}},
+          {'kind': 'wheel_inertia', 'parameters': {'m_w_kg': 0.07}}]
+
+
+@pytest.mark.parametrize('u0', [0.4, 0.02])   # 0.02 m/s: Coulomb stops the board and u turns
+def test_affine_step_is_the_scalar_rk4_of_the_caster_board(u0):
+    """Without slope, slip or drag the speed's equation is affine in u, and simulate_batch
+    takes its closed-form RK4 step (u' = alpha u + beta); with Coulomb friction only while u
+    keeps its sign. Against the same independent scalar RK4: equal to rounding."""
+    board = BoardParams.from_config()
+    s = SineInputs.from_trial(3)
+    model = InertialCasterBoard(board, [effect_from_dict(e) for e in AFFINE])
+    traj = model.simulate(s, 3.0, 1 / 120, (0.1, 0.2, 0.3, u0))
+    n = len(traj.t)
+    data = lk.SessionData(traj.t, np.full((n, 3, 2), np.nan), np.zeros(n), 0, board, 1e-3, 1.0,
+                          False, 0.3)
+    vals = dict(f_hz=s.f_hz, A1_rad=s.A1_rad, phi1_rad=s.phi1_rad, A2_rad=s.A2_rad,
+                phi2_rad=s.phi2_rad, FA_N=s.FA_N, phiF_rad=s.phiF_rad, T_A_Nm=s.TA_Nm,
+                x0_m=0.1, y0_m=0.2, theta0_rad=0.3, u0_mps=u0, c_v=1.0, f_c=0.5, c_yaw=0.3,
+                m_w_kg=0.07)
+    names = list(vals)
+    cols = np.repeat(np.array([vals[k] for k in names])[:, None], 2, axis=1)
+    _, _, state = lk.simulate_batch(data, names, cols)
+    scale = np.max(np.abs(traj.u))
+    for i, ref in enumerate((traj.x, traj.y, traj.theta, traj.u)):
+        assert np.max(np.abs(state[:, i, 1] - ref)) < 1e-12 * max(1.0, scale)
+    assert (np.min(traj.u) < 0) == (u0 < 0.1)   # the second case does cross zero
+
+
 def test_explained_power_is_twice_the_lomb_scargle_periodogram():
     """The shared periodogram against scipy's Lomb-Scargle (an independent implementation):
     the least-squares sinusoid's explained sum of squares is twice its unnormalised power."""
