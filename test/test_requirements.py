@@ -13,7 +13,8 @@ USE = {'numpy': 'numpy', 'scipy': 'scipy', 'filterpy': 'filterpy', 'sympy': 'sym
        'mcap': 'mcap', 'rosbags': 'rosbags', 'ezc3d': 'ezc3d', 'pyyaml': 'yaml',
        'matplotlib': 'matplotlib', 'mujoco': 'mujoco', 'pytest': 'pytest',
        'pytest-timeout': 'timeout =', 'pytest-xdist': '--dist loadscope',
-       'execnet': '--dist loadscope',   # xdist's transport, pinned with it 'natnet': 'natnet', 'mcap-ros2-support': 'mcap_ros2',
+       'execnet': '--dist loadscope',   # xdist's transport, pinned with it
+       'natnet': 'natnet', 'mcap-ros2-support': 'mcap_ros2',
        'colcon-core': 'colcon', 'colcon-ros': 'colcon', 'qtm-rt': 'qtm_rt',
        'distributed': 'distributed', 'pyarrow': 'pyarrow', 'hypothesis': 'hypothesis'}
 # package.xml keys of the runtime distributions (rosdep system keys, or pip keys)
