@@ -20,7 +20,7 @@ setup(
     # the core, the formats, the NatNet codec and most subcommands run without them.
     install_requires=[
         'numpy', 'scipy', 'filterpy', 'sympy', 'mcap', 'rosbags', 'ezc3d', 'PyYAML',
-        'matplotlib', 'qtm-rt',
+        'matplotlib', 'qtm-rt', 'numba',
     ],
     python_requires='>=3.10',
     zip_safe=True,

@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 # distribution -> how the tree uses it: a module it imports, or a tool it runs
-USE = {'numpy': 'numpy', 'scipy': 'scipy', 'filterpy': 'filterpy', 'sympy': 'sympy',
+USE = {'numpy': 'numpy', 'scipy': 'scipy', 'numba': 'numba', 'filterpy': 'filterpy', 'sympy': 'sympy',
        'mcap': 'mcap', 'rosbags': 'rosbags', 'ezc3d': 'ezc3d', 'pyyaml': 'yaml',
        'matplotlib': 'matplotlib', 'mujoco': 'mujoco', 'pytest': 'pytest',
        'pytest-timeout': 'timeout =', 'pytest-xdist': '--dist loadscope',
@@ -18,7 +18,7 @@ USE = {'numpy': 'numpy', 'scipy': 'scipy', 'filterpy': 'filterpy', 'sympy': 'sym
        'colcon-core': 'colcon', 'colcon-ros': 'colcon', 'qtm-rt': 'qtm_rt',
        'distributed': 'distributed', 'pyarrow': 'pyarrow', 'hypothesis': 'hypothesis'}
 # package.xml keys of the runtime distributions (rosdep system keys, or pip keys)
-ROSDEP = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'sympy': 'python3-sympy',
+ROSDEP = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'numba': 'python3-numba', 'sympy': 'python3-sympy',
           'pyyaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
           'filterpy': 'python3-filterpy-pip', 'mcap': 'python3-mcap-pip',
           'rosbags': 'python3-rosbags-pip', 'ezc3d': 'python3-ezc3d-pip',

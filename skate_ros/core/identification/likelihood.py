@@ -16,13 +16,16 @@ the toe offset) and the recorded force. The residuals are Gaussian with one vari
 marker coordinates and one for the force; both are profiled out of the log-likelihood
 (estimated from the data). The fit is Levenberg-Marquardt on the residuals whitened by the
 fourth-difference noise levels; its Jacobian is a forward difference, all columns integrated
-at once (:func:`simulate_batch` vectorises the RK4 over parameter vectors).
+at once (:func:`simulate_batch`: every time-dependent term for all parameter vectors at once,
+then the speed's RK4 loop, in closed form where the equation is affine in the speed and
+compiled with numba where it is not).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from scipy import stats
 
@@ -171,28 +174,6 @@ def simulate_batch(data: SessionData, names: list[str], cols: np.ndarray):
     use_coulomb, use_aero = bool(np.any(coulomb)), bool(np.any(aero))
     umin = data.creep_min_speed_mps
 
-    def accel(j, u, th):
-        du = drive_m[j] + lin_m[j] * u
-        if use_coulomb:
-            du = du - coulomb[j] * np.sign(u)
-        if use_aero:
-            du = du - aero[j] * np.abs(u) * u
-        if slope:
-            ct, st = np.cos(th), np.sin(th)
-            aj = a[j]
-            du = du + gxm[j] * (ct - aj * st) + gym[j] * (st + aj * ct)
-        if slip:
-            lat = M * (a[j] * du + u * da[j] + b[j] * u * u) - force[j]
-            yaw = (inertia * (b[j] * du + u * db[j]) - torque[j]) / d
-            n1 = 0.5 * (lat + yaw) / c1[j]
-            n2 = 0.5 * (lat - yaw) / c2[j]
-            q = -comp * np.sign(u) * (n1 * n1 / np.abs(c1[j]) + n2 * n2 / np.abs(c2[j]))
-            scale = np.maximum(np.abs(u), umin)
-            q = q - creep * (n1 * n1 + n2 * n2) * u / scale ** 2
-            q = q - tau * (n1 * (b[j] * u + da1[j]) / c1[j] + n2 * (b[j] * u + da2[j]) / c2[j])
-            du = du + q * inv_mass[j]
-        return du
-
     with np.errstate(all='ignore'):  # a diverging trial step is rejected by its cost
         stages = None
         if not (slope or slip or use_aero):
@@ -204,39 +185,93 @@ def simulate_batch(data: SessionData, names: list[str], cols: np.ndarray):
             if use_coulomb and np.any(np.sign(stages) != sign[None, None, :]):
                 stages = None     # the speed changed sign: sign(u) is not constant
         if stages is None:
-            stages = _integrate_speed(accel, b, n, h, p['u0_mps'], p['theta0_rad'], slope)
+            # one memory layout for every array: one compiled signature
+            grid = lambda x: np.ascontiguousarray(np.broadcast_to(x, a.shape), float)  # noqa
+            col = lambda x: np.ascontiguousarray(np.broadcast_to(x, (nb,)), float)  # noqa
+            stages = np.empty((n, 4, nb))
+            _integrate_speed(stages, *map(grid, (drive_m, lin_m, coulomb, aero, gxm, gym, a, b,
+                                                 da, db, da1, da2, force, torque, c1, c2,
+                                                 inv_mass)),
+                             *map(col, (comp, creep, tau, p['u0_mps'], p['theta0_rad'])),
+                             float(h), float(M), float(inertia), float(d), float(umin),
+                             use_coulomb, use_aero, slope, slip)
         state = _pose(stages, a, b, h, p)
     if not np.all(np.isfinite(state[-1])):
         raise DataError('the whole-session simulation diverged')
     return _measurements(data, state, p, get, w, nb)
 
 
-def _integrate_speed(accel, b, n, h, u0, theta0, slope):
-    """RK4 of the speed (and of the heading, which only a slope feeds back): the speed at the
-    four stages of every step, (n - 1, 4, B). x, y and (without a slope) theta do not feed back,
-    so :func:`_pose` integrates them afterwards from these stages with the same RK4 weights."""
-    stages = np.empty((n - 1, 4) + np.shape(u0))
-    u, th = np.array(u0, dtype=float), np.array(theta0, dtype=float)
+@numba.njit(cache=True, nogil=True)
+def _integrate_speed(stages, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, da2, force,
+                     torque, c1, c2, inv_mass, comp, creep, tau, u0, theta0, h, M, inertia, d,
+                     umin, use_coulomb, use_aero, slope, slip):
+    """RK4 of the speed (and of the heading, which only a slope feeds back), compiled: fills
+    ``stages`` (n, 4, B) with the speed at the four stages of every step (the last row: the
+    final speed). x, y and (without a slope) theta do not feed back, so :func:`_pose`
+    integrates them afterwards from these stages with the same RK4 weights. The time-dependent
+    terms are given at the frames and midpoints (2n - 1, B); ``comp, creep, tau``, ``u0`` and
+    ``theta0`` per column (B,)."""
+    n, nb = stages.shape[0], stages.shape[2]
     half, sixth = 0.5 * h, h / 6.0
-    for k in range(n - 1):
-        j = 2 * k
-        k1 = accel(j, u, th)
-        u2 = u + half * k1
-        th2 = th + half * b[j] * u if slope else th
-        k2 = accel(j + 1, u2, th2)
-        u3 = u + half * k2
-        th3 = th + half * b[j + 1] * u2 if slope else th
-        k3 = accel(j + 1, u3, th3)
-        u4 = u + h * k3
-        th4 = th + h * b[j + 1] * u3 if slope else th
-        k4 = accel(j + 2, u4, th4)
-        stages[k, 0], stages[k, 1], stages[k, 2], stages[k, 3] = u, u2, u3, u4
-        if slope:
-            th = th + sixth * (b[j] * u + 2.0 * b[j + 1] * (u2 + u3) + b[j + 2] * u4)
-        u = u + sixth * (k1 + 2.0 * (k2 + k3) + k4)
-    last = np.empty((1, 4) + np.shape(u0))
-    last[0, :] = u
-    return np.concatenate([stages, last])
+    for col in range(nb):
+        u, th = u0[col], theta0[col]
+        for k in range(n - 1):
+            j = 2 * k
+            k1 = _accel(j, col, u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1,
+                        da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia, d,
+                        umin, use_coulomb, use_aero, slope, slip)
+            u2 = u + half * k1
+            th2 = th + half * b[j, col] * u if slope else th
+            k2 = _accel(j + 1, col, u2, th2, drive, lin, coulomb, aero, gx, gy, a, b, da, db,
+                        da1, da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia,
+                        d, umin, use_coulomb, use_aero, slope, slip)
+            u3 = u + half * k2
+            th3 = th + half * b[j + 1, col] * u2 if slope else th
+            k3 = _accel(j + 1, col, u3, th3, drive, lin, coulomb, aero, gx, gy, a, b, da, db,
+                        da1, da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia,
+                        d, umin, use_coulomb, use_aero, slope, slip)
+            u4 = u + h * k3
+            th4 = th + h * b[j + 1, col] * u3 if slope else th
+            k4 = _accel(j + 2, col, u4, th4, drive, lin, coulomb, aero, gx, gy, a, b, da, db,
+                        da1, da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia,
+                        d, umin, use_coulomb, use_aero, slope, slip)
+            stages[k, 0, col], stages[k, 1, col] = u, u2
+            stages[k, 2, col], stages[k, 3, col] = u3, u4
+            if slope:
+                th = th + sixth * (b[j, col] * u + 2.0 * b[j + 1, col] * (u2 + u3)
+                                   + b[j + 2, col] * u4)
+            u = u + sixth * (k1 + 2.0 * (k2 + k3) + k4)
+        for i in range(4):
+            stages[n - 1, i, col] = u
+
+
+@numba.njit(cache=True, nogil=True)
+def _accel(j, col, u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, da2, force,
+           torque, c1, c2, inv_mass, comp, creep, tau, M, inertia, d, umin, use_coulomb,
+           use_aero, slope, slip):
+    """du/dt = drive + lin u - coulomb sign(u) - aero |u| u + slope(theta) + slip, over the
+    mass, at time index ``j`` of column ``col``."""
+    du = drive[j, col] + lin[j, col] * u
+    if use_coulomb:
+        du -= coulomb[j, col] * np.sign(u)
+    if use_aero:
+        du -= aero[j, col] * abs(u) * u
+    if slope:
+        ct, st = math.cos(th), math.sin(th)
+        aj = a[j, col]
+        du += gx[j, col] * (ct - aj * st) + gy[j, col] * (st + aj * ct)
+    if slip:
+        aj, bj, cc1, cc2 = a[j, col], b[j, col], c1[j, col], c2[j, col]
+        lat = M * (aj * du + u * da[j, col] + bj * u * u) - force[j, col]
+        yaw = (inertia * (bj * du + u * db[j, col]) - torque[j, col]) / d
+        n1 = 0.5 * (lat + yaw) / cc1
+        n2 = 0.5 * (lat - yaw) / cc2
+        q = -comp[col] * np.sign(u) * (n1 * n1 / abs(cc1) + n2 * n2 / abs(cc2))
+        scale = max(abs(u), umin)
+        q -= creep[col] * (n1 * n1 + n2 * n2) * u / (scale * scale)
+        q -= tau[col] * (n1 * (bj * u + da1[j, col]) / cc1 + n2 * (bj * u + da2[j, col]) / cc2)
+        du += q * inv_mass[j, col]
+    return du
 
 
 def _integrate_affine(drive, lin, n, h, u0):
