@@ -35,8 +35,14 @@ RUN_ELSEWHERE = {'./skate test': ROOT / '.ci' / 'run'}
 SHORT_BENCHMARK = re.compile(r'^\./skate exec python benchmarks/(\w+)\.py --short$')
 
 
+# the live demo keeps pace with a 120 Hz rider and says INCOMPLETE RUN (exit 1) when it
+# cannot: it runs in a test of its own, with the machine to itself (marker `alone`)
+LIVE = re.compile(r'^\./skate demo\b')
+
+
 def run_elsewhere(command: str) -> bool:
-    return command in RUN_ELSEWHERE or bool(SHORT_BENCHMARK.match(command))
+    return (command in RUN_ELSEWHERE or bool(SHORT_BENCHMARK.match(command))
+            or bool(LIVE.match(command)))
 
 
 def commands(page: Path) -> list[str]:
@@ -103,6 +109,25 @@ def _start(command: str, cwd: Path, log: Path) -> subprocess.Popen:
                             start_new_session=True, stdin=subprocess.DEVNULL)
 
 
+def _run_finite(command: str, cwd: Path, log: Path) -> str | None:
+    """Run a command that ends; its failure text, or None."""
+    proc = _start(command, cwd, log)
+    try:
+        code = proc.wait(timeout=FINITE_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        code = 'timeout'
+    return None if code == 0 else f'{command}: exit {code}\n{log.read_text()[-2000:]}'
+
+
+@pytest.mark.alone
+def test_live_commands_run_as_written(clone, tmp_path):
+    live = sorted({c for page in PAGES for c in commands(page) if LIVE.match(c)})
+    assert live
+    failures = [f for n, c in enumerate(live) if (f := _run_finite(c, clone, tmp_path / f'{n}.log'))]
+    assert not failures, '\n\n'.join(failures)
+
+
 # A page runs all its commands in turn (the README: analyze, warn-eval, bag-repair, replay, the
 # streaming dry run...): several minutes on two cores, beyond pytest.ini's 300 s per test.
 @pytest.mark.timeout(1200)
@@ -113,18 +138,13 @@ def test_page_commands_run_as_written(page, clone, tmp_path):
     streams = []
     for n, command in enumerate(todo):
         log = tmp_path / f'{n}.log'
-        proc = _start(command, clone, log)
         if STREAMING.search(command):
-            streams.append((command, proc, log))
+            streams.append((command, _start(command, clone, log), log))
             time.sleep(1.0)        # in the order written (a server before its client)
             continue
-        try:
-            code = proc.wait(timeout=FINITE_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            code = 'timeout'
-        if code != 0:
-            failures.append(f'{command}: exit {code}\n{log.read_text()[-2000:]}')
+        failure = _run_finite(command, clone, log)
+        if failure:
+            failures.append(failure)
     if streams:
         time.sleep(STREAM_S)
         for command, proc, log in streams:

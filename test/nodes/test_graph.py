@@ -111,6 +111,7 @@ def test_recorded_graph_bag_reads_everywhere_and_replays(tmp_path, capsys):
     assert BagReader(out).topics['/board/odometry'].message_count >= summary['frames_replayed'] - 2
 
 
+@pytest.mark.alone   # a live 120 Hz run: it keeps pace only with the machine to itself
 def test_the_demo_command_runs_the_graph_and_leaves_a_bag(tmp_path, capsys):
     out = tmp_path / 'demo'
     code = main(['demo', '--duration', '2', '--out', str(out), '--json'])
