@@ -240,7 +240,7 @@ def main(argv=None) -> int:
     args, ros = ap.parse_known_args(argv)
     if args.echo:
         return run_echo(ros)
-    duration = args.duration or (2.0 if args.short else 10.0)
+    duration = args.duration or (3.0 if args.short else 10.0)
     rates = args.rates or ([120.0, 500.0] if args.short else
                            [120.0, 250.0, 500.0, 750.0, 1000.0])
     load = start_load(os.cpu_count() - 1) if args.load else None

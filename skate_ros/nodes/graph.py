@@ -58,9 +58,15 @@ class Observer(Node):
             'sine_fit': (Float64MultiArray, self._fit),
             'rider_warning': (DiagnosticArray, self._warning),
             'diagnostics': (DiagnosticArray, self._diag)}
+        self.subscribed = {}
         for key in only:  # a benchmark listens to the warning alone, not to load the machine
             msg_type, callback = subscriptions[key]
-            self.create_subscription(msg_type, topics[key], callback, qos)
+            self.subscribed[key] = self.create_subscription(msg_type, topics[key], callback, qos)
+
+    def matched(self, keys: tuple[str, ...]) -> bool:
+        """Each of this observer's subscriptions among ``keys`` is matched to a publisher."""
+        return all(self.subscribed[k].get_publisher_count() > 0
+                   for k in keys if k in self.subscribed)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -111,14 +117,16 @@ class Observer(Node):
 def wait_for_discovery(observer: Node, topics: dict[str, str], timeout_s: float,
                        readers: int = 3) -> bool:
     """Wait until the chain's publishers exist and the markers and odometry have ``readers``
-    subscribers each (the demo: the next node, the recorder, this observer). Returns False on
-    timeout (the run goes on). The graph view can run ahead of the endpoint matching: settle."""
+    subscribers each (the demo: the next node, the recorder, this observer), and this observer's
+    own subscriptions are matched. Returns False on timeout (the run goes on). The graph view
+    runs ahead of the endpoint matching, which the other nodes' matching may still lag: settle."""
+    chain = ('markers', 'odometry', 'rider_warning')
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        if (all(observer.count_publishers(topics[k]) > 0
-                for k in ('markers', 'odometry', 'rider_warning'))
+        if (all(observer.count_publishers(topics[k]) > 0 for k in chain)
                 and observer.count_subscribers(topics['markers']) >= readers
-                and observer.count_subscribers(topics['odometry']) >= readers):
+                and observer.count_subscribers(topics['odometry']) >= readers
+                and (not isinstance(observer, Observer) or observer.matched(chain))):
             time.sleep(0.5)
             return True
         time.sleep(0.05)
