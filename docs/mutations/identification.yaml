@@ -10,7 +10,12 @@
   why: the detection bound's bisection must move towards the asked power
   test: test/core/identification/test_likelihood.py::test_detection_noncentrality_gives_the_power_asked
 - file: skate_ros/core/identification/likelihood.py
-  find: "q = q - tau * (n1 * (b[j] * u + da1[j]) / c1[j] + n2 * (b[j] * u + da2[j]) / c2[j])"
-  replace: "q = q - tau * (n1 * (b[j] * u + da1[j]) / c1[j] + n2 * (b[j] * u + da1[j]) / c2[j])"
+  find: "q -= tau[col] * (n1 * (bj * u + da1[j, col]) / cc1 + n2 * (bj * u + da2[j, col]) / cc2)"
+  replace: "q -= tau[col] * (n1 * (bj * u + da1[j, col]) / cc1 + n2 * (bj * u + da1[j, col]) / cc2)"
   why: each wheel's slip follows its own turning rate
   test: test/core/identification/test_likelihood.py::test_batch_simulation_is_the_scalar_rk4_of_the_caster_board
+- file: skate_ros/core/identification/likelihood.py
+  find: "beta = h / 6.0 * (d0 + 2.0 * (2.0 * dm + lm * (e2 + e3)) + de + le * e4)"
+  replace: "beta = h / 6.0 * (d0 + 2.0 * (2.0 * dm + lm * (e2 + e3)) + de)"
+  why: the affine RK4 step is the four-stage RK4, its last slope included
+  test: test/core/identification/test_likelihood.py::test_affine_step_is_the_scalar_rk4_of_the_caster_board
