@@ -20,7 +20,7 @@
     estimator_config: 'estimator.yaml'
     # Seconds between progress lines when stderr is not a terminal.
     progress_interval_s: 10.0
-    # How long to wait for a --scheduler to answer, s.
+    # How long to wait for a --scheduler to answer, and then for its first worker, s.
     connect_timeout_s: 30.0
     # --report DIR: forest plots (one row per session) and the Markdown page.
     report:

@@ -48,11 +48,19 @@ def _client(args, params, say):
     if args.scheduler:
         if args.workers is not None:
             say(f'--workers {args.workers} ignored: the cluster at {args.scheduler} has its own')
+        # a cluster just started: its scheduler may not listen yet, its workers not be in
         try:
-            return Client(args.scheduler, timeout=params.connect_timeout_s), None
+            client = Client(args.scheduler, timeout=params.connect_timeout_s)
         except (OSError, TimeoutError) as exc:
             raise DataError(f'cannot reach the Dask scheduler at {args.scheduler}: {exc}') \
                 from None
+        try:
+            client.wait_for_workers(1, timeout=params.connect_timeout_s)
+        except (OSError, TimeoutError):
+            client.close()
+            raise DataError(f'the Dask scheduler at {args.scheduler} has no worker after '
+                            f'{params.connect_timeout_s:g} s') from None
+        return client, None
     workers = args.workers if args.workers is not None else params.workers
     if workers < 0:
         raise DataError(f'--workers must be 0 (one per core) or more, got {workers}')

@@ -85,6 +85,13 @@ def test_the_command_refuses_bad_arguments_with_a_clear_error(archive_dir, tmp_p
                  str(tmp_path / 'r'), '--scheduler', 'tcp://127.0.0.1:9', '--config',
                  str(config)]) == 2
     assert 'cannot reach the Dask scheduler at tcp://127.0.0.1:9' in capsys.readouterr().err
+    # a scheduler with no worker: refused after the same timeout, not waited on for ever
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as empty:
+        assert main(['archive', str(archive_dir / 'rider_a' / 's1.c3d'), '--out',
+                     str(tmp_path / 'r'), '--scheduler', empty.scheduler_address, '--config',
+                     str(config)]) == 2
+    assert 'has no worker after 2 s' in capsys.readouterr().err
 
 
 def test_the_archive_package_does_not_import_ros():
