@@ -201,7 +201,7 @@ def simulate_batch(data: SessionData, names: list[str], cols: np.ndarray):
     return _measurements(data, state, p, get, w, nb)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model='numpy')  # x / 0 -> inf, as numpy
 def _integrate_speed(stages, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, da2, force,
                      torque, c1, c2, inv_mass, comp, creep, tau, u0, theta0, h, M, inertia, d,
                      umin, use_coulomb, use_aero, slope, slip):
@@ -245,7 +245,7 @@ def _integrate_speed(stages, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da
             stages[n - 1, i, col] = u
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model='numpy')  # x / 0 -> inf, as numpy
 def _accel(j, col, u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, da2, force,
            torque, c1, c2, inv_mass, comp, creep, tau, M, inertia, d, umin, use_coulomb,
            use_aero, slope, slip):

@@ -159,3 +159,14 @@ def test_detectable_sizes_are_in_each_kinds_unit(clean_fit):
     assert stiff['C_alpha_N_per_rad'] > 0
     delay = lk.detectable('force_time_offset', info['force_time_offset'], level, fit.data.board)
     assert 0 < delay['dt_s'] < 0.05
+
+
+def test_a_diverging_trial_step_gives_non_finite_speeds_not_an_exception():
+    """The compiled RK4 keeps numpy's float rules (x / 0 = inf): a trial step that diverges is
+    rejected by its cost (or a DataError), never a ZeroDivisionError out of the fit."""
+    stages = np.zeros((3, 4, 1))
+    zeros, col = np.zeros((5, 1)), np.zeros(1)
+    # every coefficient zero: the slip terms divide by cos(alpha) = 0
+    lk._integrate_speed(stages, *([zeros] * 17), *([col] * 5), 0.01, 1.0, 1.0, 0.1, 0.1,
+                        True, True, True, True)
+    assert not np.all(np.isfinite(stages))
