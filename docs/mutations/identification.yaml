@@ -19,3 +19,8 @@
   replace: "beta = h / 6.0 * (d0 + 2.0 * (2.0 * dm + lm * (e2 + e3)) + de)"
   why: the affine RK4 step is the four-stage RK4, its last slope included
   test: test/core/identification/test_likelihood.py::test_affine_step_is_the_scalar_rk4_of_the_caster_board
+- file: skate_ros/core/identification/analysis.py
+  find: "level = sel.significance_level / len(remaining)"
+  replace: "level = sel.significance_level"
+  why: a round tests its n candidates at the family-wise level (Bonferroni)
+  test: test/core/identification/test_analysis.py::test_each_round_tests_at_the_family_wise_level

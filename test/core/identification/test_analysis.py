@@ -191,6 +191,24 @@ def test_clean_session_finds_nothing_on_other_seeds(seed):
     assert out['effects'] == [] and out['unexplained'] is False
 
 
+def test_each_round_tests_at_the_family_wise_level():
+    """Each round tests its n candidates at significance_level / n (Bonferroni). Seed 1 with a
+    viscous resistance just under what the session can detect (c_v 2.4e-4, `detectable` says
+    2.6e-4): its likelihood-ratio p-value (measured 3.6e-4) lies between the family-wise level
+    and the unadjusted one, so it is not a discovery; at the unadjusted level it would be."""
+    from skate_ros.core.identification.analysis import SelectionParams
+    sel = SelectionParams.from_config()
+    case = {'effects': [{'kind': 'rolling_resistance_viscous', 'parameters': {'c_v': 2.4e-4}}],
+            'seed': 1}
+    res = analyze_session(simulate_case(case).session)
+    first = res.rounds[0]
+    viscous = first['rolling_resistance_viscous']
+    family_level = sel.significance_level / len(first)
+    assert family_level <= viscous['p_value'] < sel.significance_level, \
+        'the case no longer falls between the two levels: it does not probe the rule'
+    assert not viscous['significant'] and res.to_json()['effects'] == []
+
+
 def test_json_contract_is_exact():
     out = result('case_b').to_json()
     assert sorted(out) == sorted(['effects', 'error_before', 'error_after',
