@@ -1,7 +1,8 @@
 """The project's text speaks of the software as it is: no development history.
 
 README, docs, code, tests, config and scripts must not narrate how or when the software was
-written ("session 2's code", "before this change", "the issue's target"): git log holds that.
+written (a numbered work session, a change or commit referred to, a target set elsewhere): git
+log holds that.
 "session" alone is a domain word (a recorded motion-capture session), so the patterns target
 the history phrasings: a numbered session, the code of a run, a change or commit referred to.
 """
@@ -14,8 +15,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 HISTORY = re.compile('|'.join([
-    r"\bsessions? \d+\b",                         # "session 3", "sessions 1-2"
-    r"\b(session|run|clone)'s code\b",            # "session 3's code"
+    r"\bsessions? \d+\b",                         # a numbered session or range of them
+    r"\b(session|run|clone)'s code\b",            # the code of a numbered session
     r"\bof (this|the) (session|run)'s\b",
     r"\b(before|after|since|until) (this|the|that) (change|fix|commit|rewrite)\b",
     r"\b(before|since|in) (the )?(last|previous|earlier) (session|version|commit|design)\b",
@@ -51,8 +52,10 @@ def test_the_scan_covers_the_tree():
 
 
 def test_the_patterns_catch_history_and_spare_the_domain_word():
-    for text in ("on a fresh clone of session 3's code", 'before this change: 2.3 s',
-                 "the issue's target", 'fails on 5a5a30a', 'session 2 measured 3.1 ms'):
+    # the examples are assembled, so that this file holds no history phrase of its own
+    s, n = 'session', ' 3'
+    for text in (f"on a fresh clone of {s}{n}'s code", 'before ' + 'this change: 2.3 s',
+                 "the " + "issue's target", 'fails on ' + '5a5a30a', f'{s}{n} measured 3.1 ms'):
         assert HISTORY.search(text), text
     for text in ('a recorded session as .mcap', 'the session starts at rest',
                  'steps no longer than max_step_s', 'sessions of trial 5'):

@@ -28,6 +28,7 @@ from skate_ros.core.errors import DataError, ParameterError, ProtocolError, Skat
 from skate_ros.core.interfaces import MarkerFrame
 from skate_ros.core.params import from_mapping, spec, with_overrides
 from . import codec
+from .pacing import FramePacer
 from .client import check_axes, check_version, from_world, natnet_parameters
 from .packets import (ASSETS_SINCE, HEADER, MARKER_HAS_MODEL, MARKER_MODEL_SOLVED,
                       MARKER_OCCLUDED, RB_TRACKING_VALID, AnalogData, Asset,
@@ -392,26 +393,21 @@ class NatNetServer:
 
     # -- thread
     def _run(self) -> None:
-        period = 1.0 / self.params.rate_hz
-        due: float | None = None
+        pacer = FramePacer(self.params.rate_hz, MAX_LAG_PERIODS)
         try:
             while not self._stop.is_set():
                 now = time.monotonic()
                 if self._streaming and not self.done.is_set():
-                    if due is None:
-                        due = now
-                    wait = max(0.0, due - now)
+                    pacer.anchor(now)
+                    wait = pacer.wait_s(now)
                 else:
                     wait = SELECT_CAP_S
                 for key, _ in self._selector.select(min(wait, SELECT_CAP_S)):
                     self._serve_commands()
                 now = time.monotonic()
-                if self._streaming and not self.done.is_set() and due is not None \
-                        and now >= due:
+                if self._streaming and not self.done.is_set() and pacer.ready(now):
                     self._send_next()
-                    due += period
-                    if now - due > MAX_LAG_PERIODS * period:
-                        due = now + period
+                    pacer.advance(now)
         except (SkateError, OSError) as exc:
             if not self._stop.is_set():
                 self.error = exc

@@ -25,6 +25,7 @@ from skate_ros.core.errors import DataError, ProtocolError, SkateError
 from skate_ros.core.interfaces import MarkerFrame
 from skate_ros.core.params import from_mapping, spec, with_overrides
 from skate_ros.natnet.client import check_axes, from_world
+from skate_ros.natnet.pacing import FramePacer
 from . import rt
 from .client import qualisys_parameters
 
@@ -166,13 +167,12 @@ class QtmServer:
 
     # -- thread
     def _run(self) -> None:
-        period = 1.0 / self.params.rate_hz
-        due: float | None = None
+        pacer = FramePacer(self.params.rate_hz, MAX_LAG_PERIODS)
         try:
             while not self._stop.is_set():
                 streaming = any(c.components for c in self._clients.values())
                 now = time.monotonic()
-                wait = SELECT_CAP_S if not streaming or due is None else max(0.0, due - now)
+                wait = SELECT_CAP_S if not streaming or pacer.due is None else pacer.wait_s(now)
                 for key, _ in self._selector.select(min(wait, SELECT_CAP_S)):
                     if key.fileobj is self._listener:
                         self._accept()
@@ -181,12 +181,10 @@ class QtmServer:
                 streaming = any(c.components for c in self._clients.values())
                 if streaming and not self.done.is_set():
                     now = time.monotonic()
-                    due = now if due is None else due
-                    if now >= due:
+                    pacer.anchor(now)
+                    if pacer.ready(now):
                         self._send_next()
-                        due += period
-                        if now - due > MAX_LAG_PERIODS * period:
-                            due = now + period
+                        pacer.advance(now)
         except (SkateError, OSError) as exc:
             if not self._stop.is_set():
                 self.error = exc
