@@ -55,6 +55,10 @@
       # Timing.
       restart_gap_s: 1.0                   # a gap longer than this restarts the filter cleanly
       reorder_tolerance_s: 0.5             # an older frame within this is dropped; beyond, restart
+      # The filter and the fits run on frame numbers x the source's period, which the stamps'
+      # clock mapping cannot stretch; a frame whose number and stamp disagree by more than this
+      # is timed by its stamp instead (a restarted counter)
+      frame_clock_tolerance_s: 0.05
       max_step_s: 0.05                     # coasting is integrated in steps no longer than this
       fit_window_s: 2.0                    # fit_valid once this long since the (re)start
       # Coasting without usable markers: the model alone carries the state (speed, heading)

@@ -66,12 +66,17 @@
   why: time going back feeds a huge negative slope into the trend instead of restarting it
   test: test/core/wobble/test_warning.py::test_time_going_back_restarts_the_trend
 - file: skate_ros/core/estimation/estimator.py
-  find: "shift = TWO_PI * fit[0] * self.origin.update(frame.frame_number, stamp)"
-  replace: "shift = 0.0 * self.origin.update(frame.frame_number, stamp)"
-  why: phases referred to frame 0's own stamp (its latency) instead of t = 0 on the settled clock
-  test: test/core/estimation/test_session_origin.py::test_phases_within_2_5_sigma_although_frame_0_was_late
+  find: "t = self.clock.time(frame.frame_number, stamp)\n        self.ekf.predict"
+  replace: "t = stamp - self.t0\n        self.ekf.predict"
+  why: the filter timed by the stamps, whose clock mapping stretches, not by the frame numbers
+  test: test/core/estimation/test_session_clock.py::test_phases_within_2_5_sigma_although_the_mapping_stretched
 - file: skate_ros/core/estimation/clock.py
-  find: "period = float(np.median((s[m:] - s[:-m]) / (n[m:] - n[:-m])))"
-  replace: "period = float(np.median(np.diff(s) / np.diff(n)))"
-  why: the frame period from single intervals, whose stamp round-off the frame count multiplies
-  test: test/core/estimation/test_session_origin.py::test_origin_is_frame_0s_instant_on_the_settled_mapping
+  find: "return float(x[np.abs(x - mid) <= spread].mean())"
+  replace: "return float(x.mean())"
+  why: the period averaged over every span, the ones across a step of the mapping included
+  test: test/core/estimation/test_session_clock.py::test_a_step_of_the_mapping_leaves_the_period_exact
+- file: skate_ros/core/estimation/clock.py
+  find: "        if abs(since_stamp - t) > self.tolerance_s:"
+  replace: "        if False:"
+  why: frame numbers that jumped ahead of the stamps time the frames 50 s away
+  test: test/core/estimation/test_session_clock.py::test_numbers_far_from_their_stamps_are_timed_by_the_stamps

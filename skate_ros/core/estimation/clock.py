@@ -16,6 +16,7 @@ downstream. Stamps therefore advance by at least ``(1 - max_slew)`` of the sourc
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -75,57 +76,100 @@ class ClockMapper:
 
 
 
-class SessionOrigin:
-    """Where a session's t = 0 lies on the stamps' clock, from the frame numbers.
+class SessionClock:
+    """A session's own time axis: frame ``k``'s time is ``(n_k - n_0) T``, its frame number
+    since the session's first frame times the source's period, on the source's clock.
 
-    The first frame's stamp went through :class:`ClockMapper` before its offset estimate had
-    seen any other frame: it carries that frame's own latency, while later frames carry the
-    least latency seen, and that least latency itself wanders as the host's load changes
-    (0.2-0.6 ms over a 10 s ``skate-ros demo`` on a loaded host). Phases referred to frame
-    0's stamp are all off by ``2 pi f`` times the difference. Every frame ``k`` gives a
-    candidate for the origin, ``stamp_k - (n_k - n_0) T`` with ``T`` the median stamp interval
-    per frame number over spans of half the frames kept; the lowest candidate is the origin on
-    the lower envelope of the mapping (the ClockMapper's own principle, over the whole
-    session). Frames are kept at a spacing that doubles whenever ``SAMPLES`` are kept, so the
-    cost stays bounded over an hour-long session. Frames without a number (negative) give
-    none: the origin is then the first frame's stamp.
+    The stamps are the source's (camera) times plus the offset :class:`ClockMapper` applied
+    to each, and that offset is not constant: frame 0 carries its own latency, later frames
+    the least latency seen in the mapper's window, and that least latency wanders with the
+    host's load (on one 10 s ``skate-ros demo`` bag, relative to frame 0: -1.31 ms at frame
+    60, -1.55 ms at frame 600, -1.21 ms at frame 1200). On the stamps' axis that wander is a
+    stretch of time: over a 2 s fit window, 0.2 ms of it biases the fitted frequency by
+    1e-4, and the phase carried back to t = 0 from 10 s by 2 pi f 10 s 1e-4 = 1.1 deg at
+    3.1 Hz (8 sigma of the demo's phases). The frame numbers carry no such wander.
+
+    ``T`` is the stamp interval per frame number across ``SPAN`` frames, averaged over the
+    session's spans near their median. The mapper's offset is constant between its steps, so
+    most spans see the source's period exactly; a span across a step is an outlier (the mean
+    over long spans would take the wander in). Until ``MIN_SAMPLES`` spans have been seen,
+    and for frames without a number (negative), the time is the stamp minus the first
+    frame's, less the last offset measured (so that time stays continuous). So it is too for
+    a frame whose number disagrees with its stamp by more than ``tolerance_s`` (a counter
+    that restarted, a source that does not count frames): counted in :attr:`mismatches`.
+    Period samples are kept at a spacing that doubles whenever ``SAMPLES`` are kept, so the
+    cost stays bounded over an hour-long session.
     """
 
-    SAMPLES = 512   # frames kept for the envelope (decimated by 2 each time it fills)
+    SPAN = 16       # frames per period sample: a stamp near 1.7e9 s resolves 0.24 us, 15 ns
+                    # per frame over 16; few spans straddle a step of the mapper (s between)
+    SAMPLES = 512   # period samples kept (decimated by 2 each time it fills)
+    MIN_SAMPLES = 8 # before this many, the stamps time the frames (a median of 8 ignores 3
+                    # outliers: frame 0's own latency is in the first 16 spans)
+    CENTRAL_MADS = 4.0   # samples this many median deviations from the median are outliers
 
-    def __init__(self):
+    def __init__(self, tolerance_s: float):
+        if not tolerance_s > 0:
+            raise ParameterError(f'frame clock tolerance must be positive, got {tolerance_s}')
+        self.tolerance_s = float(tolerance_s)
+        self.mismatches = 0
         self.start(-1, float('nan'))
 
     def start(self, frame_number: int, stamp_s: float) -> None:
-        """A new session whose first frame is ``frame_number`` at ``stamp_s``."""
-        self._first = (int(frame_number), float(stamp_s))
-        self._numbers: list[int] = [int(frame_number)]
-        self._stamps: list[float] = [float(stamp_s)]
-        self._spacing = 1          # keep frames whose number is a multiple of this from n_0
-        self.origin_s = float(stamp_s)
+        """A new session whose first frame (time 0) is ``frame_number`` at ``stamp_s``."""
+        self._n0, self._s0 = int(frame_number), float(stamp_s)
+        self._periods: list[float] = []
+        self._spacing = 1          # keep every this-many-th period sample
+        self._seen = 0             # period samples seen
+        self._ring: deque[tuple[int, float]] = deque(maxlen=4 * self.SPAN)
+        self.period_s = math.nan
+        self.offset_s = 0.0        # the last frame's stamp - first stamp - its time
 
-    @property
-    def correction_s(self) -> float:
-        """The origin minus the first frame's stamp (s, <= 0)."""
-        return self.origin_s - self._first[1]
+    def time(self, frame_number: int, stamp_s: float) -> float:
+        """Frame ``frame_number``'s time since the first frame (s), on the source's clock."""
+        since_stamp = float(stamp_s) - self._s0          # a difference: exact in float
+        n = int(frame_number) - self._n0
+        if self._n0 < 0 or int(frame_number) < 0:
+            return since_stamp - self.offset_s
+        if n < 0:
+            self.mismatches += 1
+            return since_stamp - self.offset_s
+        self._add_period_sample(n, since_stamp)
+        if self.period_s != self.period_s:
+            return since_stamp - self.offset_s
+        t = n * self.period_s
+        if abs(since_stamp - t) > self.tolerance_s:
+            self.mismatches += 1
+            return since_stamp - self.offset_s
+        self.offset_s = since_stamp - t
+        return t
 
-    def update(self, frame_number: int, stamp_s: float) -> float:
-        """Take frame ``frame_number`` stamped ``stamp_s``; returns :attr:`correction_s`."""
-        n0, _ = self._first
-        number = int(frame_number)
-        if n0 < 0 or number <= self._numbers[-1] or (number - n0) % self._spacing:
-            return self.correction_s
-        self._numbers.append(number)
-        self._stamps.append(float(stamp_s))
-        if len(self._numbers) > self.SAMPLES:    # keep every other one: bounded cost
-            self._spacing *= 2
-            keep = [k for k, m in enumerate(self._numbers) if (m - n0) % self._spacing == 0]
-            self._numbers = [self._numbers[k] for k in keep]
-            self._stamps = [self._stamps[k] for k in keep]
-        n, s = np.asarray(self._numbers, dtype=float), np.asarray(self._stamps)
-        # the period over spans of half the frames kept: a stamp near 1.7e9 s resolves only
-        # 0.24 us, which one frame interval would multiply by the frame count
-        m = max(1, (len(n) - 1) // 2)
-        period = float(np.median((s[m:] - s[:-m]) / (n[m:] - n[:-m])))
-        self.origin_s = float(np.min(s - (n - n0) * period))   # frame 0's own is s0
-        return self.correction_s
+    def _add_period_sample(self, n: int, s: float) -> None:
+        ring = self._ring
+        if ring and n <= ring[-1][0]:
+            if n == ring[-1][0]:
+                return                            # the same frame again
+            ring.clear()                          # numbers went back: spans start again
+        while len(ring) > 1 and n - ring[1][0] >= self.SPAN:
+            ring.popleft()                        # keep the latest frame at least SPAN back
+        if ring and n - ring[0][0] >= self.SPAN:
+            self._seen += 1
+            if self._seen % self._spacing == 0:
+                self._periods.append((s - ring[0][1]) / (n - ring[0][0]))
+                if len(self._periods) > self.SAMPLES:
+                    self._spacing *= 2
+                    self._periods = self._periods[1::2]
+            if len(self._periods) >= self.MIN_SAMPLES and (
+                    len(self._periods) < 64 or self._seen % self.SPAN == 0):
+                self.period_s = self._central_mean()
+        ring.append((n, s))
+
+    def _central_mean(self) -> float:
+        """The mean of the period samples near their median: the median sets aside the spans
+        across a step of the mapping, the mean of the rest averages the stamps' rounding (a
+        median alone sits on their 2.4e-7 s / SPAN grid: 1e-6 of the period, 9 us by frame
+        1200)."""
+        x = np.asarray(self._periods)
+        mid = float(np.median(x))
+        spread = self.CENTRAL_MADS * float(np.median(np.abs(x - mid))) + 1e-12
+        return float(x[np.abs(x - mid) <= spread].mean())

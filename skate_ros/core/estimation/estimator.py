@@ -5,10 +5,11 @@ implausible coordinates, a missing force channel), runs the board EKF
 (:mod:`skate_ros.core.estimation.ekf`) on every frame, and feeds two sliding-window fits in
 stages: the output-error fit to the raw markers (:mod:`.marker_fit`) and the shared-frequency
 fit of the EKF's wheel angles (:mod:`.window_fit`). The reported Table 1 row comes from the
-most accurate source that is valid (:mod:`.row_arbiter`: markers, window, EKF). Phases are
-referred to the session's first frame (t = 0), at its instant on the settled clock mapping
-(:class:`.clock.SessionOrigin`, from the frame numbers, not its own stamp); a stamp that goes
-back by more than ``reorder_tolerance_s`` starts a new session.
+most accurate source that is valid (:mod:`.row_arbiter`: markers, window, EKF). The filter
+and the fits run on the session's own time axis, the frame numbers at the source's period
+(:class:`.clock.SessionClock`), not on the stamps, whose clock mapping wanders; phases are
+referred to the session's first frame (t = 0). A stamp that goes back by more than
+``reorder_tolerance_s`` starts a new session.
 
 Without usable markers the EKF coasts on its model for at most ``max_coast_s``, and only while
 its position sigma stays below ``max_coast_position_sigma_m``; then there is no fix: no
@@ -24,13 +25,13 @@ from typing import Any
 import numpy as np
 
 from skate_ros.core.board.caster import BoardParams
-from skate_ros.core.estimation.clock import SessionOrigin
+from skate_ros.core.estimation.clock import SessionClock
 from skate_ros.core.estimation.ekf import (IA1, IA2, IDT, IF, IOX, IOY, IR1, IR2, IT, ITH, IU,
                                            IW, IWD, IX, IY, N_STATE, BoardEKF)
 from skate_ros.core.estimation.marker_fit import MarkerFit, MarkerFitParams
 from skate_ros.core.estimation.online_params import OnlineParams
 from skate_ros.core.estimation.row_arbiter import choose_row
-from skate_ros.core.estimation.sinefit import canonical_row, row_from_oscillators
+from skate_ros.core.estimation.sinefit import row_from_oscillators
 from skate_ros.core.estimation.tracking_bandpass import BandpassParams, TrackingBandpass
 from skate_ros.core.estimation.window_fit import WindowFit, WindowFitParams
 from skate_ros.core.errors import ParameterError
@@ -114,7 +115,8 @@ class OnlineEstimator:
     def reset(self) -> None:
         """Forget everything: the next usable frame starts a new session."""
         self.t0: float | None = None          # session's first frame stamp
-        self.origin = SessionOrigin()         # t = 0 of the reported phases
+        self.clock = SessionClock(self.params.frame_clock_tolerance_s)   # t of the dynamics
+        self.last_t: float | None = None      # session time of the last frame fused
         self.last_stamp: float | None = None
         self.last_frame: int | None = None
         self.started_at: float | None = None  # stamp of the last (re)start of the filter
@@ -243,8 +245,9 @@ class OnlineEstimator:
             self._lose_fix(stamp)
             self.counts['no_fix'] += 1
             return None
-        self.ekf.predict(stamp - self.last_stamp)
-        self.last_stamp, self.last_frame = stamp, frame.frame_number
+        t = self.clock.time(frame.frame_number, stamp)
+        self.ekf.predict(t - self.last_t)
+        self.last_stamp, self.last_frame, self.last_t = stamp, frame.frame_number, t
         info = self.ekf.update(markers, force, same_phase=not math.isfinite(force))
         self.counts['rejected'] += info['rejected']
         if info['markers_used']:
@@ -278,8 +281,10 @@ class OnlineEstimator:
             return None
         if self.t0 is None:
             self.t0 = pending[0]                      # t = 0: the session's first frame used
-            self.origin.start(pending[2], pending[0])
-        dt = stamp - pending[0]
+            self.clock.start(pending[2], pending[0])
+        t_pending = self.clock.time(pending[2], pending[0])
+        t = self.clock.time(frame.frame_number, stamp)
+        dt = t - t_pending
         axis = markers[1] - markers[2]
         heading = axis / max(float(np.hypot(*axis)), 1e-9)
         # u: the centre's displacement along the heading; sigma from the marker noise
@@ -291,7 +296,7 @@ class OnlineEstimator:
             self._pending = None
             return None
         self.started_at = self.last_fix = self.last_stamp = stamp
-        self.last_frame = frame.frame_number
+        self.last_frame, self.last_t = frame.frame_number, t
         self._pending = None
         return self._state_estimate(frame, force, {'markers_used': 3, 'rejected': 0}, False)
 
@@ -314,7 +319,7 @@ class OnlineEstimator:
         ekf, p = self.ekf, self.params
         x, P = ekf.kf.x, ekf.kf.P
         stamp = float(frame.stamp_s)
-        t = stamp - float(self.t0)
+        t = self.last_t
         ekf_row, ekf_sigma = row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)
         sd = np.sqrt(np.maximum(P.diagonal(), 0.0))
         win = self._window_step(t, x, P, force, coasting)
@@ -326,10 +331,6 @@ class OnlineEstimator:
             ekf_row, ekf_sigma, win, None, x, P, t, self.marker_fit_params).row)
         fit, fit_sigma, row_source = choose_row(ekf_row, ekf_sigma, win, mfit, x, P, t,
                                                 self.marker_fit_params)
-        # phases referred to t = 0 on the settled clock mapping, not to frame 0's own stamp
-        shift = TWO_PI * fit[0] * self.origin.update(frame.frame_number, stamp)
-        if shift:
-            fit = canonical_row(np.concatenate([fit[:1], fit[1:4] + shift, fit[4:]]))
         force_sigma, torque_sigma = float(sd[IF]), float(sd[IT])
         # Without F_N for a whole fit window, F_A (and with it T_A) is not observed: the same-
         # phase model leaves a F_N + b T with little to separate them (its CRB from the markers

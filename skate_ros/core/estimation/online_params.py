@@ -44,6 +44,7 @@ class OnlineParams:
     max_plausible_speed_mps: float = field(metadata=spec('m/s', 'positive'))
     restart_gap_s: float = field(metadata=spec('s', 'positive'))
     reorder_tolerance_s: float = field(metadata=spec('s', 'nonnegative'))
+    frame_clock_tolerance_s: float = field(metadata=spec('s', 'positive'))
     max_step_s: float = field(metadata=spec('s', 'positive'))
     fit_window_s: float = field(metadata=spec('s', 'positive'))
     max_coast_s: float = field(metadata=spec('s', 'positive'))

@@ -1,0 +1,164 @@
+"""The estimator's time axis is the frame numbers at the source's period, not the stamps.
+
+The bridge's ClockMapper stamps frame 0 before its offset estimate has seen a second frame,
+and its least latency wanders afterwards with the host's load (one demo bag, relative to frame
+0: -1.31 ms at frame 60, -1.55 ms at frame 600, -1.21 ms at frame 1200). On the stamps' axis
+a wander is a stretch of time: the fitted frequency is biased, and the phase carried back to
+t = 0 from seconds later is off by 2 pi f t times the stretch.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from skate_ros.core.board.rider import RiderParams, simulate_session
+from skate_ros.core.errors import ParameterError
+from skate_ros.core.estimation.clock import ClockMapper, ClockParams, SessionClock
+from skate_ros.core.estimation.estimator import OnlineEstimator
+from skate_ros.core.estimation.sinefit import row_error
+
+RATE = 120.0
+TOLERANCE_S = 0.05       # config/estimator.yaml online.frame_clock_tolerance_s
+LATE_S = 0.0008          # frame 0 received this much later than the frames after it
+RAMP_S_PER_S = 0.0003    # from 2 s on, the least latency rises this fast (a host getting busy)
+HOST_OFFSET_S = 1.7e9    # source clock -> host clock (a ROS time)
+LATENCY_S = 0.0003       # the network's least latency
+
+
+def receive_delay(t: float, first: bool, rng) -> float:
+    """The receive latency at source time t: frame 0 late, a floor that ramps up from 2 s,
+    jitter above the floor (exponential, mean 0.2 ms)."""
+    floor = RAMP_S_PER_S * max(0.0, t - 2.0)
+    return LATENCY_S + (LATE_S if first else 0.0) + floor + rng.exponential(0.0002)
+
+
+def mapped(session, seed=0, numbered=True):
+    """The session's frames stamped as the bridge stamps them (ClockMapper, bridge config);
+    ``numbered=False`` takes their frame numbers away (-1: unknown)."""
+    mapper = ClockMapper(ClockParams(window=240, reset_jump_s=0.5, max_slew=0.5))
+    rng = np.random.default_rng(seed)
+    for k, frame in enumerate(session.frames()):
+        receive = frame.stamp_s + HOST_OFFSET_S + receive_delay(frame.stamp_s, k == 0, rng)
+        yield dataclasses.replace(frame, stamp_s=mapper.map(frame.stamp_s, receive),
+                                  frame_number=frame.frame_number if numbered else -1)
+
+
+def clock_times(frames):
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(frames[0].frame_number, frames[0].stamp_s)
+    return clock, np.array([clock.time(f.frame_number, f.stamp_s) for f in frames])
+
+
+def test_time_is_the_frame_number_times_the_period():
+    frames = list(mapped(simulate_session(RiderParams.from_config(duration_s=6.0)).session))
+    clock, times = clock_times(frames)
+    stamps = np.array([f.stamp_s for f in frames]) - frames[0].stamp_s
+    true = np.array([f.frame_number for f in frames]) / RATE
+    # the case is one the stamps get wrong: frame 0 is 0.8 ms late, and the mapper follows
+    # the ramp 2 s behind (its window), 0.6 ms by 6 s
+    assert np.ptp(stamps - true) > 0.8e-3
+    # 2e-6 s: 1.7e9 s stamps resolve 2.4e-7 s, 1.5e-8 s per frame over a 16-frame span;
+    # the mean over the central spans is good to a fraction of that, times 720 frames
+    timed = SessionClock.SPAN + SessionClock.MIN_SAMPLES - 1    # the frame of the 8th span
+    assert np.abs(times[timed:] - true[timed:]).max() < 2e-6
+    # before the period is known the stamps are the time (offset 0 at frame 0)
+    assert np.array_equal(times[:timed], stamps[:timed])
+    assert clock.period_s == pytest.approx(1.0 / RATE, rel=1e-6) and clock.mismatches == 0
+
+
+def test_a_step_of_the_mapping_leaves_the_period_exact():
+    """Spans across a step of the offset are outliers to the median."""
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(0, 50.0)
+    for k in range(1, 1200):
+        step = -0.0004 if k >= 300 else 0.0     # the mapper found a lower latency at frame 300
+        step += 0.0002 if k >= 800 else 0.0     # its window forgot it at frame 800
+        t = clock.time(k, 50.0 + k / RATE + step)
+    # stamps near 60 s resolve 7e-15 s: the period is exact to rounding
+    assert clock.period_s == pytest.approx(1.0 / RATE, rel=1e-9)
+    assert t == pytest.approx(1199 / RATE, abs=1e-9)
+    assert clock.offset_s == pytest.approx(-0.0002, abs=1e-9)
+
+
+def test_dropped_and_repeated_frames():
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(10, 5.0)
+    numbers = [k for k in range(11, 500) if k % 7]          # every seventh frame dropped
+    numbers[100:100] = [numbers[99]]                          # one sent twice
+    for n in numbers:
+        t = clock.time(n, 5.0 - 0.0003 + (n - 10) / RATE)
+        if n > 10 + 2 * SessionClock.SPAN:
+            assert t == pytest.approx((n - 10) / RATE, abs=1e-9)
+    assert clock.period_s == pytest.approx(1.0 / RATE, rel=1e-9)
+
+
+def test_frames_without_numbers_are_timed_by_their_stamps():
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(-1, 10.0)
+    for k in range(1, 100):
+        assert clock.time(-1, 10.0 + k / RATE + 0.001) == pytest.approx(k / RATE + 0.001)
+
+
+def test_a_restarted_counter_is_timed_by_its_stamps_and_counted():
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(5000, 20.0)
+    for k in range(1, 240):
+        t = clock.time(5000 + k, 20.0 + 0.0004 + k / RATE)
+    # the server restarted its counter at frame 240; the stamps go on
+    after = [clock.time(k - 240, 20.0 + 0.0004 + k / RATE) for k in range(240, 480)]
+    # continuous: the last offset measured (0.4 ms) is kept; 1e-9: rounding near 22 s
+    assert after[0] - t == pytest.approx(1.0 / RATE, abs=1e-9)
+    assert after[-1] == pytest.approx(479 / RATE, abs=1e-9)
+    assert clock.mismatches == 240
+
+
+def test_numbers_far_from_their_stamps_are_timed_by_the_stamps():
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(0, 20.0)
+    for k in range(1, 240):
+        t = clock.time(k, 20.0 + k / RATE)
+    # the counter jumps 6000 frames (50 s) ahead while the stamps go on by one frame
+    after = [clock.time(k + 6000, 20.0 + k / RATE) for k in range(240, 300)]
+    assert after[0] - t == pytest.approx(1.0 / RATE, abs=1e-9)
+    assert after[-1] == pytest.approx(299 / RATE, abs=1e-9)
+    assert clock.mismatches == 60
+
+
+def test_tolerance_must_be_positive():
+    with pytest.raises(ParameterError, match='positive'):
+        SessionClock(0.0)
+
+
+def final_row_z(sim, frames):
+    est = OnlineEstimator.from_config()
+    out = None
+    for frame in frames:
+        out = est.update(frame) or out
+    truth = np.array([sim.inputs.f_hz, sim.inputs.phi1_rad, sim.inputs.phi2_rad,
+                      sim.inputs.phiF_rad, sim.inputs.A1_rad, sim.inputs.A2_rad,
+                      sim.inputs.FA_N, sim.inputs.TA_Nm])
+    return row_error(out.fit, truth)[1:4] / out.fit_sigma[1:4]
+
+
+@pytest.mark.parametrize('seed', [0, 1])
+def test_phases_within_2_5_sigma_although_the_mapping_stretched(seed):
+    sim = simulate_session(RiderParams.from_config(trial=5, duration_s=6.0))
+    z = final_row_z(sim, mapped(sim.session, seed))
+    assert np.all(np.abs(z) < 2.5), z
+    # the same frames timed by their stamps (no frame numbers) are more than 3 sigma off:
+    # the case is one the stamps' axis gets wrong
+    z_stamps = final_row_z(sim, mapped(sim.session, seed, numbered=False))
+    assert np.all(np.abs(z_stamps) > 3.0), z_stamps
+
+
+def test_ten_minutes_of_frames_keep_a_bounded_sample():
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(7, 100.0)
+    for k in range(1, 72_000):              # ten minutes at 120 Hz: 7 halvings
+        t = clock.time(7 + k, 100.0 - 0.0005 + k / RATE)
+    assert len(clock._periods) <= SessionClock.SAMPLES
+    # 1e-6 s: stamps near 700 s resolve 1.1e-13 s, times 72 000 frames
+    assert t == pytest.approx(71_999 / RATE, abs=1e-6)
