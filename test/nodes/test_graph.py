@@ -114,16 +114,23 @@ def test_recorded_graph_bag_reads_everywhere_and_replays(tmp_path, capsys):
 @pytest.mark.alone   # a live 120 Hz run: it keeps pace only with the machine to itself
 def test_the_demo_command_runs_the_graph_and_leaves_a_bag(tmp_path, capsys):
     out = tmp_path / 'demo'
-    code = main(['demo', '--duration', '2', '--out', str(out), '--json'])
+    code = main(['demo', '--out', str(out), '--json'])      # the default: 10 s of trial 5
     summary = json.loads(capsys.readouterr().out)
     # the session starts once every node is up: it is served whole however long that took
-    assert summary['frames']['served'] == summary['frames']['simulated'] == 241
+    assert summary['frames']['served'] == summary['frames']['simulated'] == 1201
     # and the demo's verdict is the truth: exit 0 exactly when nothing was lost on the way
     # (bridge, estimator) and every level the true speed reaches was reached
     assert code == 0, summary['problems']
     assert summary['problems'] == []
-    assert summary['frames']['published_by_bridge'] == 241
-    assert summary['frames']['estimated'] >= 240   # the estimator speaks from its 2nd frame
+    assert summary['frames']['published_by_bridge'] == 1201
+    assert summary['frames']['estimated'] >= 1200   # the estimator speaks from its 2nd frame
+    # the live Table 1 row's phases are as honest as the offline ones: within 2.5 of their
+    # own sigma of the truth (timed by the frame numbers, the clock mapping's wander of about
+    # 1 ms over the run cannot move them)
+    fit = summary['estimates_vs_truth']['fit']
+    for name in ('phi1_deg', 'phi2_deg', 'phiF_deg'):
+        z = (fit[name]['estimate'] - fit[name]['truth']) / fit[name]['sigma']
+        assert abs(z) < 2.5, (name, fit[name])
     assert BagReader(out).topics['/rider/warning'].message_count > 0
     assert (tmp_path / 'demo.truth.json').is_file()
     lat = summary['latency']['mocap_frame_to_warning']
