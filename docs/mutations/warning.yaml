@@ -80,3 +80,8 @@
   replace: "        if False:"
   why: frame numbers that jumped ahead of the stamps time the frames 50 s away
   test: test/core/estimation/test_session_clock.py::test_numbers_far_from_their_stamps_are_timed_by_the_stamps
+- file: skate_ros/core/estimation/clock.py
+  find: "        if t <= self._last_t:"
+  replace: "        if False:"
+  why: a frame numbered behind the last one times the filter backwards
+  test: test/core/estimation/test_session_clock.py::test_numbers_going_back_on_advancing_stamps_keep_time_advancing

@@ -96,7 +96,9 @@ class SessionClock:
     and for frames without a number (negative), the time is the stamp minus the first
     frame's, less the last offset measured (so that time stays continuous). So it is too for
     a frame whose number disagrees with its stamp by more than ``tolerance_s`` (a counter
-    that restarted, a source that does not count frames): counted in :attr:`mismatches`.
+    that restarted, a source that does not count frames), and a frame numbered at or behind
+    the last one is put half a period after it: time always advances. Both are counted in
+    :attr:`mismatches`.
     Period samples are kept at a spacing that doubles whenever ``SAMPLES`` are kept, so the
     cost stays bounded over an hour-long session.
     """
@@ -124,25 +126,39 @@ class SessionClock:
         self._ring: deque[tuple[int, float]] = deque(maxlen=4 * self.SPAN)
         self.period_s = math.nan
         self.offset_s = 0.0        # the last frame's stamp - first stamp - its time
+        self._last_t = -math.inf   # the last time returned, and its frame's stamp - first
+        self._last_since = 0.0
 
     def time(self, frame_number: int, stamp_s: float) -> float:
         """Frame ``frame_number``'s time since the first frame (s), on the source's clock."""
         since_stamp = float(stamp_s) - self._s0          # a difference: exact in float
         n = int(frame_number) - self._n0
         if self._n0 < 0 or int(frame_number) < 0:
-            return since_stamp - self.offset_s
+            return self._stamp_time(since_stamp)
         if n < 0:
             self.mismatches += 1
-            return since_stamp - self.offset_s
+            return self._stamp_time(since_stamp)
         self._add_period_sample(n, since_stamp)
         if self.period_s != self.period_s:
-            return since_stamp - self.offset_s
+            return self._stamp_time(since_stamp)
         t = n * self.period_s
         if abs(since_stamp - t) > self.tolerance_s:
             self.mismatches += 1
-            return since_stamp - self.offset_s
+            return self._stamp_time(since_stamp)
+        if t <= self._last_t:
+            # a number at or just behind the last one's on a stamp that advanced (numbered
+            # out of order): half a period on, so that the frames after it keep their times
+            self.mismatches += 1
+            self._last_t += 0.5 * min(self.period_s, since_stamp - self._last_since)
+            self._last_since = since_stamp
+            return self._last_t
         self.offset_s = since_stamp - t
+        self._last_t, self._last_since = t, since_stamp
         return t
+
+    def _stamp_time(self, since_stamp: float) -> float:
+        self._last_t, self._last_since = since_stamp - self.offset_s, since_stamp
+        return self._last_t
 
     def _add_period_sample(self, n: int, s: float) -> None:
         ring = self._ring

@@ -115,6 +115,17 @@ def test_a_restarted_counter_is_timed_by_its_stamps_and_counted():
     assert clock.mismatches == 240
 
 
+def test_a_counter_restarted_from_the_first_number_is_timed_by_its_stamps():
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(0, 20.0)
+    for k in range(1, 240):
+        clock.time(k, 20.0 + k / RATE)
+    after = np.array([clock.time(k - 240, 20.0 + k / RATE) for k in range(240, 480)])
+    # 1e-9: rounding near 24 s
+    assert np.abs(after - np.arange(240, 480) / RATE).max() < 1e-9
+    assert clock.mismatches == 240
+
+
 def test_numbers_far_from_their_stamps_are_timed_by_the_stamps():
     clock = SessionClock(TOLERANCE_S)
     clock.start(0, 20.0)
@@ -125,6 +136,21 @@ def test_numbers_far_from_their_stamps_are_timed_by_the_stamps():
     assert after[0] - t == pytest.approx(1.0 / RATE, abs=1e-9)
     assert after[-1] == pytest.approx(299 / RATE, abs=1e-9)
     assert clock.mismatches == 60
+
+
+def test_numbers_going_back_on_advancing_stamps_keep_time_advancing():
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(0, 20.0)
+    numbers = list(range(1, 100))
+    numbers[60], numbers[61] = numbers[61], numbers[60]      # two frames numbered swapped
+    times = np.array([clock.time(n, 20.0 + k / RATE) for k, n in zip(range(1, 100), numbers)])
+    # the one behind is put half a period after the frame before it; every other frame
+    # keeps its number's time (1e-9: rounding near 21 s)
+    assert np.all(np.diff(times) > 0.25 / RATE)
+    assert times[61] - times[60] == pytest.approx(0.5 / RATE, abs=1e-9)
+    others = np.delete(np.arange(99), 61)
+    assert np.abs(times[others] - np.delete(np.array(numbers), 61) / RATE).max() < 1e-9
+    assert clock.mismatches == 1
 
 
 def test_tolerance_must_be_positive():
