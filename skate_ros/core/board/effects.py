@@ -330,3 +330,42 @@ class ContactLag(Effect):
 
 
 EFFECT_TYPES[ContactLag.kind] = ContactLag
+
+
+def lag_kinematics(tau, u, alpha1, alpha2, dalpha1, dalpha2, a, b, da, db, d: float):
+    """The board's kinematic coefficients when its wheels' contacts lag by ``tau`` (ContactLag).
+
+    The contact of wheel ``i`` moves where its heading pointed ``tau`` earlier: in the world
+    frame its velocity direction is ``theta(t - tau) + h_i(t - tau)`` (``h_i`` the wheel's heading
+    relative to the board), so relative to the board it is
+    ``h_i(t - tau) - tau omega`` to first order in ``tau``. The heading's own delay is a phase
+    shift of a sinusoidal heading (what the input model's ``alpha_i`` carries), but ``tau omega``
+    is not: the yaw rate grows with the speed, so at 3.5 m/s the velocity directions lag the
+    sinusoid by a further 0.3 deg rms (MuJoCo's board, docs/ANALYSIS.md). With
+    ``eps = tau omega`` common to both wheels, ``tan(alpha_i - eps) = tan alpha_i - eps sec^2
+    alpha_i`` gives (first order in ``tau``, ``omega = b u``)
+
+    ``a' = a - tau b u S / 2``, ``b' = b - tau b u D``, ``S = sec^2 a1 + sec^2 a2``,
+    ``D = (sec^2 a1 - sec^2 a2) / (2 d)``,
+
+    with ``v = a' u``, ``omega = b' u``. They depend on ``u``, so the power balance of
+    ``E = M (u^2 + v^2) / 2 + I omega^2 / 2`` reads
+    ``[M (1 + a'^2 + a' u da'/du) + I (b'^2 + b' u db'/du)] du/dt
+    = a' F_N + b' T - (M a' da'/dt + I b' db'/dt) u + Q``.
+
+    Returns ``(a', b', da'/dt, db'/dt, a' u da'/du, b' u db'/du)`` (the last two enter the mass
+    as ``M`` and ``I`` times them).
+    """
+    c1, c2 = np.cos(alpha1), np.cos(alpha2)
+    t1, t2 = np.tan(alpha1), np.tan(alpha2)
+    sec1, sec2 = 1.0 / (c1 * c1), 1.0 / (c2 * c2)
+    s = sec1 + sec2
+    dd = (sec1 - sec2) / (2.0 * d)
+    ds = 2.0 * (sec1 * t1 * dalpha1 + sec2 * t2 * dalpha2)
+    ddd = (sec1 * t1 * dalpha1 - sec2 * t2 * dalpha2) / d
+    tu = tau * u
+    a_l = a - 0.5 * tu * b * s
+    b_l = b - tu * b * dd
+    da_l = da - 0.5 * tu * (db * s + b * ds)
+    db_l = db - tu * (db * dd + b * ddd)
+    return a_l, b_l, da_l, db_l, -0.5 * a_l * tu * b * s, -b_l * tu * b * dd

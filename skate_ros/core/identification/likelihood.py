@@ -30,7 +30,7 @@ import numpy as np
 from scipy import stats
 
 from skate_ros.core.board.caster import BoardParams
-from skate_ros.core.board.effects import GRAVITY_MPS2
+from skate_ros.core.board.effects import GRAVITY_MPS2, lag_kinematics
 from skate_ros.core.errors import DataError
 from skate_ros.core.identification.identify import (LINEAR_PARAMETERS, NONLINEAR_PARAMETERS,
                                                     NONNEGATIVE, parameter_names)
@@ -195,7 +195,19 @@ def simulate_batch(data: SessionData, names: list[str], cols: np.ndarray):
                              *map(col, (comp, creep, tau, p['u0_mps'], p['theta0_rad'])),
                              float(h), float(M), float(inertia), float(d), float(umin),
                              use_coulomb, use_aero, slope, slip)
-        state = _pose(stages, a, b, h, p)
+        if np.any(tau):
+            # the contacts' velocity directions lag by tau omega (lag_kinematics)
+            rows = np.arange(n)
+            a_l = np.empty((n, 4, nb))
+            b_l = np.empty((n, 4, nb))
+            for i, off in enumerate((0, 1, 1, 2)):
+                j = np.minimum(2 * rows + off, 2 * n - 2)
+                al, bl = lag_kinematics(tau[None, :], stages[:, i], a1[j], a2[j], da1[j],
+                                        da2[j], a[j], b[j], da[j], db[j], d)[:2]
+                a_l[:, i], b_l[:, i] = al, bl
+            state = _pose(stages, a, b, h, p, (a_l, b_l))
+        else:
+            state = _pose(stages, a, b, h, p)
     if not np.all(np.isfinite(state[-1])):
         raise DataError('the whole-session simulation diverged')
     return _measurements(data, state, p, get, w, nb)
@@ -221,25 +233,33 @@ def _integrate_speed(stages, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da
                         da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia, d,
                         umin, use_coulomb, use_aero, slope, slip)
             u2 = u + half * k1
-            th2 = th + half * b[j, col] * u if slope else th
+            lag = slip and tau[col] != 0.0
+            bw = (_lag_b(tau[col], u, c1[j, col], c2[j, col], b[j, col], d) if lag
+                  else b[j, col])
+            th2 = th + half * bw * u if slope else th
             k2 = _accel(j + 1, col, u2, th2, drive, lin, coulomb, aero, gx, gy, a, b, da, db,
                         da1, da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia,
                         d, umin, use_coulomb, use_aero, slope, slip)
             u3 = u + half * k2
-            th3 = th + half * b[j + 1, col] * u2 if slope else th
+            bw2 = (_lag_b(tau[col], u2, c1[j + 1, col], c2[j + 1, col], b[j + 1, col], d)
+                   if lag else b[j + 1, col])
+            th3 = th + half * bw2 * u2 if slope else th
             k3 = _accel(j + 1, col, u3, th3, drive, lin, coulomb, aero, gx, gy, a, b, da, db,
                         da1, da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia,
                         d, umin, use_coulomb, use_aero, slope, slip)
             u4 = u + h * k3
-            th4 = th + h * b[j + 1, col] * u3 if slope else th
+            bw3 = (_lag_b(tau[col], u3, c1[j + 1, col], c2[j + 1, col], b[j + 1, col], d)
+                   if lag else b[j + 1, col])
+            th4 = th + h * bw3 * u3 if slope else th
             k4 = _accel(j + 2, col, u4, th4, drive, lin, coulomb, aero, gx, gy, a, b, da, db,
                         da1, da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia,
                         d, umin, use_coulomb, use_aero, slope, slip)
             stages[k, 0, col], stages[k, 1, col] = u, u2
             stages[k, 2, col], stages[k, 3, col] = u3, u4
             if slope:
-                th = th + sixth * (b[j, col] * u + 2.0 * b[j + 1, col] * (u2 + u3)
-                                   + b[j + 2, col] * u4)
+                bw4 = (_lag_b(tau[col], u4, c1[j + 2, col], c2[j + 2, col], b[j + 2, col], d)
+                       if lag else b[j + 2, col])
+                th = th + sixth * (bw * u + 2.0 * (bw2 * u2 + bw3 * u3) + bw4 * u4)
             u = u + sixth * (k1 + 2.0 * (k2 + k3) + k4)
         for i in range(4):
             stages[n - 1, i, col] = u
@@ -262,6 +282,17 @@ def _accel(j, col, u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, 
         du += gx[j, col] * (ct - aj * st) + gy[j, col] * (st + aj * ct)
     if slip:
         aj, bj, cc1, cc2 = a[j, col], b[j, col], c1[j, col], c2[j, col]
+        mass = 1.0 / inv_mass[j, col]
+        if tau[col] != 0.0:
+            # the contacts' velocity directions lag by tau omega: v = a' u, omega = b' u
+            # (lag_kinematics), the power balance with the other forces as they are
+            al, bl, dal, dbl, ma, mb = _lag(tau[col], u, cc1, cc2, da1[j, col], da2[j, col],
+                                            aj, bj, da[j, col], db[j, col], d)
+            fsum = (du * mass + (al - aj) * force[j, col] + (bl - bj) * torque[j, col]
+                    - M * u * (al * dal - aj * da[j, col])
+                    - inertia * u * (bl * dbl - bj * db[j, col]))
+            mass = mass + M * (al * al - aj * aj + ma) + inertia * (bl * bl - bj * bj + mb)
+            du = fsum / mass
         lat = M * (aj * du + u * da[j, col] + bj * u * u) - force[j, col]
         yaw = (inertia * (bj * du + u * db[j, col]) - torque[j, col]) / d
         n1 = 0.5 * (lat + yaw) / cc1
@@ -270,8 +301,30 @@ def _accel(j, col, u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, 
         scale = max(abs(u), umin)
         q -= creep[col] * (n1 * n1 + n2 * n2) * u / (scale * scale)
         q -= tau[col] * (n1 * (bj * u + da1[j, col]) / cc1 + n2 * (bj * u + da2[j, col]) / cc2)
-        du += q * inv_mass[j, col]
+        du += q / mass
     return du
+
+
+@numba.njit(cache=True, nogil=True, error_model='numpy')
+def _lag(tau, u, c1, c2, da1, da2, a, b, da, db, d):
+    """:func:`skate_ros.core.board.effects.lag_kinematics` at one instant (compiled)."""
+    t1, t2 = a + b * d, a - b * d
+    sec1, sec2 = 1.0 / (c1 * c1), 1.0 / (c2 * c2)
+    s = sec1 + sec2
+    dd = (sec1 - sec2) / (2.0 * d)
+    ds = 2.0 * (sec1 * t1 * da1 + sec2 * t2 * da2)
+    ddd = (sec1 * t1 * da1 - sec2 * t2 * da2) / d
+    tu = tau * u
+    a_l = a - 0.5 * tu * b * s
+    b_l = b - tu * b * dd
+    return (a_l, b_l, da - 0.5 * tu * (db * s + b * ds), db - tu * (db * dd + b * ddd),
+            -0.5 * a_l * tu * b * s, -b_l * tu * b * dd)
+
+
+@numba.njit(cache=True, nogil=True, error_model='numpy')
+def _lag_b(tau, u, c1, c2, b, d):
+    """The yaw coefficient ``b'`` of :func:`_lag` alone."""
+    return b - tau * u * b * (1.0 / (c1 * c1) - 1.0 / (c2 * c2)) / (2.0 * d)
 
 
 def _integrate_affine(drive, lin, n, h, u0):
@@ -303,20 +356,32 @@ def _integrate_affine(drive, lin, n, h, u0):
     return stages
 
 
-def _pose(stages, a, b, h, p):
+def _pose(stages, a, b, h, p, lagged=None):
     """(n, 4, B) states ``x, y, theta, u`` at the frames from the speed's RK4 stages: each of
     x, y, theta advanced with the RK4 weights on its stage derivatives (exactly the four-state
-    RK4, since none of them feeds back into the others' derivatives except theta into x, y)."""
-    u1, u2, u3, u4 = (stages[:-1, i] for i in range(4))
+    RK4, since none of them feeds back into the others' derivatives except theta into x, y).
+    ``lagged``: the coefficients ``a', b'`` at each stage (n, 4, B) when they depend on the
+    stage's speed (a contact lag)."""
     bj, bm, be = b[0:-1:2], b[1::2], b[2::2]
     aj, am, ae = a[0:-1:2], a[1::2], a[2::2]
+    if lagged is not None:
+        al, bl = lagged
+        aj, a2, a3, ae = (al[:-1, i] for i in range(4))
+        bj, b2, b3, be = (bl[:-1, i] for i in range(4))
+        return _pose_stages(stages, (aj, a2, a3, ae), (bj, b2, b3, be), h, p)
+    return _pose_stages(stages, (aj, am, am, ae), (bj, bm, bm, be), h, p)
+
+
+def _pose_stages(stages, a_st, b_st, h, p):
+    """:func:`_pose` with the coefficients given at the four stages of every step."""
+    u1, u2, u3, u4 = (stages[:-1, i] for i in range(4))
+    bj, b2, b3, be = b_st
     half, sixth = 0.5 * h, h / 6.0
-    dth = sixth * (bj * u1 + 2.0 * bm * (u2 + u3) + be * u4)
+    dth = sixth * (bj * u1 + 2.0 * (b2 * u2 + b3 * u3) + be * u4)
     th = p['theta0_rad'][None, :] + np.concatenate([np.zeros((1, dth.shape[1])),
                                                     np.cumsum(dth, axis=0)])
     t0 = th[:-1]
-    th_st = (t0, t0 + half * bj * u1, t0 + half * bm * u2, t0 + h * bm * u3)
-    a_st = (aj, am, am, ae)
+    th_st = (t0, t0 + half * bj * u1, t0 + half * b2 * u2, t0 + h * b3 * u3)
     u_st = (u1, u2, u3, u4)
     wts = (1.0, 2.0, 2.0, 1.0)
     dx = sixth * sum(wt * u * (np.cos(t) - aa * np.sin(t))
