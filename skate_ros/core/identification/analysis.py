@@ -10,7 +10,8 @@ The decision is the likelihood of the raw markers and force over the whole sessi
    parameters) and by Rao's score test of the whole-session likelihood at the current model.
    The ``full_fit_candidates`` best by either are fitted jointly with the model to the raw data;
    each gets a likelihood-ratio test at ``significance_level / n_candidates`` (Bonferroni) with
-   both noise variances profiled out. The significant candidate of largest penalised ratio
+   both noise variances profiled out; the significant ones are iterated to convergence and
+   tested again (their ranking compares likelihoods). The significant candidate of largest penalised ratio
    ``LR - 2 k`` joins the model; candidates within ``distinguishable_lr`` of it are reported as
    ``ambiguous`` with their likelihood ratio. The loop ends when no candidate is significant.
 3. Whiteness: Ljung-Box on each channel's output-error residual (six marker coordinates, the
@@ -263,6 +264,17 @@ def select_effects(ws: WholeSession, sel: SelectionParams):
                 entry.update(lr=float(lr), p_value=p, significant=bool(p < level),
                              fitted=True, penalised=float(lr - 2 * dk))
             scores[kind] = entry
+        # the choice compares likelihoods: an unconverged fit understates its candidate's LR by
+        # however far its optimiser stopped short, so every significant candidate is iterated to
+        # convergence before they are ranked
+        for kind in [c for c, e in scores.items() if e['significant']]:
+            say(f'round {round_no}: whole-session fit with {kind} to convergence')
+            alt = ws.polish(ws(current.kinds + (kind,), current))
+            lr = lk.likelihood_ratio(current, alt)
+            dk = len(lk.kind_names(kind))
+            p = float(stats.chi2.sf(lr, dk))
+            scores[kind].update(lr=float(lr), p_value=p, significant=bool(p < level),
+                                penalised=float(lr - 2 * dk))
         rounds.append(scores)
         significant = [c for c, e in scores.items() if e['significant']]
         if not significant:
@@ -278,7 +290,7 @@ def select_effects(ws: WholeSession, sel: SelectionParams):
                     f'(penalised LR {gap:.1f} apart)')
         say(f'round {round_no}: adding {best} (LR {scores[best]["lr"]:.1f}, '
             f'p {scores[best]["p_value"]:.2g})')
-        current = ws.polish(ws(current.kinds + (best,), current))
+        current = ws(current.kinds + (best,), current)
     return current, rounds, ambiguous
 
 

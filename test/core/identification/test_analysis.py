@@ -281,6 +281,34 @@ def check_lag(value: float, sigma: float, name: str) -> None:
     assert abs(value - truth) <= 3.0 * sigma + LAG_TRUTH_REL * truth, (value, sigma, truth)
 
 
+def test_mujoco_contact_velocity_directions_are_the_headings_lagged_by_tau_omega():
+    """The kinematics of contact_lag (effects.lag_kinematics) on MuJoCo's truth: each wheel's
+    contact velocity direction relative to the board, atan2(v +- d omega, u), is a sinusoid
+    (the servo-tracked heading, delayed) minus tau omega, omega the board's yaw rate. With the
+    energy-equivalent tau the sinusoid fits it to within the servos' own tracking error (the
+    truth's steering_error_max: the heading itself is a sinusoid to that); without the
+    tau omega term it does not (the yaw rate grows with the speed, 0 -> 3.7 m/s)."""
+    from scipy.optimize import least_squares
+    truth = json.loads((MUJOCO / 'trial5_coast.truth.json').read_text())
+    s = {k: np.asarray(v, dtype=float) for k, v in truth['series'].items()}
+    t, u, v, omega = s['t_s'], s['u_mps'], s['v_mps'], s['omega_radps']
+    d = truth['board']['half_wheelbase_m']
+    f = truth['table1_row']['f_hz']
+    driven = (t > 0.3) & (t < truth['release']['release_s'])   # u > 0.1 m/s, sinusoidal inputs
+    tau = mujoco_truth_lag('trial5_coast')
+
+    def misfit(direction):
+        def r(x):
+            return x[0] * np.sin(2 * np.pi * x[2] * t[driven] + x[1]) - direction[driven]
+        return math.sqrt(np.mean(least_squares(r, [0.4, 0.0, f]).fun ** 2))
+
+    for sign, wheel in ((1.0, 'front'), (-1.0, 'rear')):
+        direction = np.arctan2(v + sign * d * omega, u)
+        bound = truth['contact_summary'][wheel]['steering_error_max_rad']
+        assert misfit(direction + tau * omega) <= bound, wheel
+        assert misfit(direction) > bound, wheel
+
+
 # The whole-session analysis of MuJoCo's 10-13 s sessions takes minutes on this machine:
 # `-m slow` runs them (docs/TESTING.md); the test command runs the 4 s session.
 @pytest.mark.slow

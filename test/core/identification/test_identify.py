@@ -122,8 +122,10 @@ def test_cornering_compliance_dissipates_its_slip_power():
                                   inp.force, inp.torque)
     power = -(np.abs(traj.u / np.cos(inp.alpha1)) * n1 ** 2
               + np.abs(traj.u / np.cos(inp.alpha2)) * n2 ** 2) / slip.C_alpha_N_per_rad
-    energy = 0.5 * effective_mass(board, a, b) * traj.u ** 2
-    work = cumulative_simpson((a * inp.force + b * inp.torque) * traj.u + power, dx=step,
+    a_l, b_l = lag_kinematics(lag.tau_s, traj.u, inp.alpha1, inp.alpha2, inp.dalpha1,
+                              inp.dalpha2, a, b, da, db, board.half_wheelbase_m)[:2]
+    energy = 0.5 * effective_mass(board, a_l, b_l) * traj.u ** 2
+    work = cumulative_simpson((a_l * inp.force + b_l * inp.torque) * traj.u + power, dx=step,
                               initial=0.0)
     lost = -cumulative_simpson(power, dx=step, initial=0.0)[-1]
     assert lost > 0.1  # it does dissipate (0.77 J measured over 2 s)
@@ -134,13 +136,16 @@ def test_cornering_compliance_dissipates_its_slip_power():
 
 
 def test_contact_lag_dissipates_its_slip_power():
-    """InertialCasterBoard with contact_lag: the board's kinetic energy changes by the input
-    work minus ``integral tau sum N_i s_i Omega_i dt`` (N_i recomputed from the trajectory's own
-    du/dt), as for cornering_compliance."""
+    """InertialCasterBoard with contact_lag: the board's kinetic energy
+    ``M (u^2 + v^2) / 2 + I omega^2 / 2`` (v = a' u, omega = b' u: the lagged velocity
+    directions of lag_kinematics) changes by the input work ``(a' F_N + b' T) u`` minus
+    ``integral tau sum N_i s_i Omega_i dt`` (N_i recomputed from the trajectory's own du/dt), as
+    for cornering_compliance. This checks the mass and steering-power terms the lagged
+    kinematics add to the speed's equation."""
     from scipy.integrate import cumulative_simpson
 
     from skate_ros.core.board.caster import BoardParams, effective_mass, no_slip_coefficients
-    from skate_ros.core.board.effects import ContactLag, lateral_wheel_forces
+    from skate_ros.core.board.effects import ContactLag, lag_kinematics, lateral_wheel_forces
     from skate_ros.core.board.inertial import InertialCasterBoard
 
     board = BoardParams.from_config()
@@ -156,8 +161,10 @@ def test_contact_lag_dissipates_its_slip_power():
     omega = b * traj.u
     power = -lag.tau_s * (n1 * traj.u / np.cos(inp.alpha1) * (omega + inp.dalpha1)
                           + n2 * traj.u / np.cos(inp.alpha2) * (omega + inp.dalpha2))
-    energy = 0.5 * effective_mass(board, a, b) * traj.u ** 2
-    work = cumulative_simpson((a * inp.force + b * inp.torque) * traj.u + power, dx=step,
+    a_l, b_l = lag_kinematics(lag.tau_s, traj.u, inp.alpha1, inp.alpha2, inp.dalpha1,
+                              inp.dalpha2, a, b, da, db, board.half_wheelbase_m)[:2]
+    energy = 0.5 * effective_mass(board, a_l, b_l) * traj.u ** 2
+    work = cumulative_simpson((a_l * inp.force + b_l * inp.torque) * traj.u + power, dx=step,
                               initial=0.0)
     lost = -cumulative_simpson(power, dx=step, initial=0.0)[-1]
     assert lost > 0.1  # it dissipates (1.18 J over 2 s measured)
