@@ -237,14 +237,23 @@ def test_detectable_is_what_the_session_could_see():
 
 
 MUJOCO = DATA.parent / 'mujoco'
-MUJOCO_TRUTH = {'f_c': 0.12,      # Crr M g / 2 per wheel (docs/MUJOCO.md)
-                'm_w_kg': 0.075}  # J / r^2 = 9.19e-5 kg m^2 / (0.035 m)^2 per wheel
 # The truth's own uncertainty as a contact_lag: the energy book leaves the integrator's O(dt)
 # share unbooked (1.37 J of 34.1 J contact friction on 10 s, 0.10 of 2.86 J on 4 s: ~4 %).
 LAG_TRUTH_REL = 0.04
-# Without wheel_inertia in the model, the axle friction decelerates M + 2 m_w with a force the
-# model gives M: the fitted f_c is lower by 2 m_w / (M + 2 m_w) = 3 %.
-COULOMB_WITHOUT_SPIN_REL = 0.03
+# The coast-down fixes the axle friction only through the deceleration it gives the mass
+# M + 2 J/r^2 (f_c = decel (M + 2 m_w) / 2); the wheels' share 2 m_w / (M + 2 m_w) = 3 % of
+# that mass is what the session's m_w may take up or leave out (wheel_inertia absent, or
+# standing in also for the casters' steering inertia, which the library lacks).
+COULOMB_MASS_REL = 0.03
+
+
+def mujoco_axle_friction(name: str) -> float:
+    """MuJoCo's axle friction as the reduced model's f_c per wheel, N: Crr M g / 2 (its axle
+    torque is Crr (M g / 2) r: docs/MUJOCO.md), from the truth JSON."""
+    from skate_ros.core.board.effects import GRAVITY_MPS2
+    truth = json.loads((MUJOCO / f'{name}.truth.json').read_text())
+    return (truth['mujoco']['contact']['rolling_resistance'] * truth['board']['mass_kg']
+            * GRAVITY_MPS2 / 2.0)
 
 
 @lru_cache(maxsize=None)
@@ -275,10 +284,32 @@ def mujoco_truth_lag(name: str) -> float:
     return truth['energy_J']['contact_friction_dissipated_J'] / np.trapezoid(power, t)
 
 
+def mujoco_slip_lag(name: str) -> float:
+    """MuJoCo's kinematic contact lag, s: the least-squares tau of the true lateral slip
+    velocities against ``-tau s_i Omega_i`` over |u| > 0.3 m/s, both wheels (docs/MUJOCO.md:
+    2.32 ms on the coast session)."""
+    truth = json.loads((MUJOCO / f'{name}.truth.json').read_text())
+    s = {k: np.asarray(v, dtype=float) for k, v in truth['series'].items()}
+    t, u, omega = s['t_s'], s['u_mps'], s['omega_radps']
+    moving = np.abs(u) > 0.3
+    x, y = [], []
+    for wheel in ('front', 'rear'):
+        alpha = s[f'alpha_{wheel}_rad']
+        x.append((-u / np.cos(alpha) * (omega + np.gradient(alpha, t)))[moving])
+        y.append(s[f'slip_lat_{wheel}_mps'][moving])
+    x, y = np.concatenate(x), np.concatenate(y)
+    return float(x @ y / (x @ x))
+
+
 def check_lag(value: float, sigma: float, name: str) -> None:
-    """The fitted lag against the truth: 3 sigma of the fit plus the truth's own 4 %."""
-    truth = mujoco_truth_lag(name)
-    assert abs(value - truth) <= 3.0 * sigma + LAG_TRUTH_REL * truth, (value, sigma, truth)
+    """The fitted lag against the truth. MuJoCo's contact is not exactly one time constant: its
+    slip velocities give tau = 2.32 ms (mujoco_slip_lag), its dissipated energy 2.10 ms
+    (mujoco_truth_lag). With the lagged kinematics the model's one tau is fitted to both (the
+    markers see the velocity directions, the travel the dissipation), so it must lie between
+    the two, widened by 3 sigma of the fit and the energy book's own 4 %."""
+    lo, hi = sorted((mujoco_truth_lag(name), mujoco_slip_lag(name)))
+    assert (lo * (1.0 - LAG_TRUTH_REL) - 3.0 * sigma <= value
+            <= hi * (1.0 + LAG_TRUTH_REL) + 3.0 * sigma), (value, sigma, lo, hi)
 
 
 def test_mujoco_contact_velocity_directions_are_the_headings_lagged_by_tau_omega():
@@ -312,15 +343,12 @@ def test_mujoco_contact_velocity_directions_are_the_headings_lagged_by_tau_omega
 # The whole-session analysis of MuJoCo's 10-13 s sessions takes minutes on this machine:
 # `-m slow` runs them (docs/TESTING.md); the test command runs the 4 s session.
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason='the whole-session selection takes aero_drag after '
-                   'contact_lag on the coast-down session where the axle friction is expected '
-                   '(docs/ANALYSIS.md: MuJoCo)')
 def test_mujoco_coast_down_session_finds_the_contact_lag_and_the_axle_friction():
     """test/data/mujoco/trial5_coast (10 s of trial 5, inputs released, 3 s coasting): MuJoCo's
     own extra effects are found, no air drag. The lateral slip of its soft contacts follows the
     wheels' turning (velocity direction ~2 ms behind the heading: docs/MUJOCO.md), which is
-    contact_lag, and the axle's dry friction is rolling_resistance_coulomb within 3 % of
-    Crr M g / 2. The coast-down is what rejects drag: c_d |u|^3 would decelerate the coasting
+    contact_lag, and the axle's dry friction is rolling_resistance_coulomb within 3 sigma plus
+    the wheels' 3 % share of the decelerated mass (COULOMB_MASS_REL) of Crr M g / 2. The coast-down is what rejects drag: c_d |u|^3 would decelerate the coasting
     board, which only the axle friction does."""
     out = mujoco_result('trial5_coast').to_json()
     effects = {e['kind']: e for e in out['effects']}
@@ -330,8 +358,8 @@ def test_mujoco_coast_down_session_finds_the_contact_lag_and_the_axle_friction()
     check_lag(lag['parameters']['tau_s'], lag['uncertainty']['tau_s'], 'trial5_coast')
     coulomb = effects['rolling_resistance_coulomb']
     f_c, sigma = coulomb['parameters']['f_c'], coulomb['uncertainty']['f_c']
-    assert abs(f_c - MUJOCO_TRUTH['f_c']) <= (3.0 * sigma
-                                              + COULOMB_WITHOUT_SPIN_REL * MUJOCO_TRUTH['f_c'])
+    truth = mujoco_axle_friction('trial5_coast')
+    assert abs(f_c - truth) <= 3.0 * sigma + COULOMB_MASS_REL * truth, (f_c, sigma, truth)
     before, after = out['error_before'], out['error_after']
     for key in ('travel_rms_m', 'position_rms_m', 'yaw_rms_rad'):
         assert after[key] <= 0.2 * before[key], key
@@ -367,8 +395,6 @@ def test_mujoco_short_session_finds_the_contact_lag():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason='the whole-session selection takes aero_drag and '
-                   'ground_slope after contact_lag on the 10 s session (docs/ANALYSIS.md: MuJoCo)')
 def test_mujoco_long_session_finds_the_contact_lag_not_drag():
     """10 s of trial 5 without the coast-down (speed 0 -> 3.6 m/s): contact_lag, no drag."""
     out = mujoco_result('trial5_10s').to_json()
