@@ -343,6 +343,7 @@ def test_mujoco_contact_velocity_directions_are_the_headings_lagged_by_tau_omega
 # The whole-session analysis of MuJoCo's 10-13 s sessions takes minutes on this machine:
 # `-m slow` runs them (docs/TESTING.md); the test command runs the 4 s session.
 @pytest.mark.slow
+@pytest.mark.timeout(1200)  # four rounds, the significant candidates iterated to convergence
 def test_mujoco_coast_down_session_finds_the_contact_lag_and_the_axle_friction():
     """test/data/mujoco/trial5_coast (10 s of trial 5, inputs released, 3 s coasting): MuJoCo's
     own extra effects are found, no air drag. The lateral slip of its soft contacts follows the
@@ -366,6 +367,7 @@ def test_mujoco_coast_down_session_finds_the_contact_lag_and_the_axle_friction()
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1200)  # runs the coast-down analysis when it is not cached
 def test_mujoco_coast_down_release_is_found_in_the_inputs():
     """The rider lets go at 10 s over 0.3 s (truth JSON); the sinusoid fit finds both from the
     markers and the force (measured 10.002 s, 0.298 s; 1-sigma 3.6 and 6.9 ms: 5 sigma)."""
@@ -378,17 +380,16 @@ def test_mujoco_coast_down_release_is_found_in_the_inputs():
 
 def test_mujoco_short_session_finds_the_contact_lag():
     """4 s of trial 5 (speed < 2.0 m/s): the whole-session likelihood selects contact_lag alone
-    (round-1 LR 13838 against viscous 13232, yaw damping 13203, drag 12366; the local
+    (round-1 LR 13855 against viscous 13232, yaw damping 13203, drag 12366; the local
     regression could not tell them apart), and the model after is at its floor and white.
-    Its tau (measured 1.895 +- 0.004 ms) is 11 % below the energy-equivalent lag (2.13 ms):
-    that figure averages MuJoCo's contact-friction energy over the session, the fit matches
-    the trajectory; 15 % is the measured gap between the two definitions plus the book's 4 %."""
+    Its tau (measured 2.164 +- 0.005 ms) lies between MuJoCo's energy-equivalent (2.13 ms) and
+    slip-velocity (2.36 ms) lags, as check_lag requires."""
     res = mujoco_result('trial5')
     out = res.to_json()
     assert [e['kind'] for e in out['effects']] == ['contact_lag']
     assert out['unexplained'] is False
-    tau = out['effects'][0]['parameters']['tau_s']
-    assert tau == pytest.approx(mujoco_truth_lag('trial5'), rel=0.15)
+    lag = out['effects'][0]
+    check_lag(lag['parameters']['tau_s'], lag['uncertainty']['tau_s'], 'trial5')
     for key in ('travel_rms_m', 'position_rms_m', 'yaw_rms_rad'):
         assert out['error_after'][key] <= 1.2 * out['floor'][key], key
     assert out['error_after']['travel_rms_m'] <= 0.5 * out['error_before']['travel_rms_m']

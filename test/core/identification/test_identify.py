@@ -122,10 +122,8 @@ def test_cornering_compliance_dissipates_its_slip_power():
                                   inp.force, inp.torque)
     power = -(np.abs(traj.u / np.cos(inp.alpha1)) * n1 ** 2
               + np.abs(traj.u / np.cos(inp.alpha2)) * n2 ** 2) / slip.C_alpha_N_per_rad
-    a_l, b_l = lag_kinematics(lag.tau_s, traj.u, inp.alpha1, inp.alpha2, inp.dalpha1,
-                              inp.dalpha2, a, b, da, db, board.half_wheelbase_m)[:2]
-    energy = 0.5 * effective_mass(board, a_l, b_l) * traj.u ** 2
-    work = cumulative_simpson((a_l * inp.force + b_l * inp.torque) * traj.u + power, dx=step,
+    energy = 0.5 * effective_mass(board, a, b) * traj.u ** 2
+    work = cumulative_simpson((a * inp.force + b * inp.torque) * traj.u + power, dx=step,
                               initial=0.0)
     lost = -cumulative_simpson(power, dx=step, initial=0.0)[-1]
     assert lost > 0.1  # it does dissipate (0.77 J measured over 2 s)
