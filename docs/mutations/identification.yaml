@@ -1,7 +1,7 @@
 # Mutations of the whole-session likelihood that a test must catch.
 - file: skate_ros/core/identification/likelihood.py
-  find: "dth = sixth * (bj * u1 + 2.0 * bm * (u2 + u3) + be * u4)"
-  replace: "dth = sixth * (bj * u1 + bm * (u2 + u3) + be * u4)"
+  find: "dth = sixth * (bj * u1 + 2.0 * (b2 * u2 + b3 * u3) + be * u4)"
+  replace: "dth = sixth * (bj * u1 + (b2 * u2 + b3 * u3) + be * u4)"
   why: the heading must be integrated with the RK4 weights of the speed's stages
   test: test/core/identification/test_likelihood.py::test_batch_simulation_is_the_scalar_rk4_of_the_caster_board
 - file: skate_ros/core/identification/likelihood.py
