@@ -24,3 +24,13 @@
   replace: "level = sel.significance_level"
   why: a round tests its n candidates at the family-wise level (Bonferroni)
   test: test/core/identification/test_analysis.py::test_each_round_tests_at_the_family_wise_level
+- file: skate_ros/core/board/effects.py
+  find: "    b_l = b - tu * b * dd"
+  replace: "    b_l = b"
+  why: the contact lag's turn of the velocity directions left out of the yaw kinematics
+  test: test/core/board/test_effects.py::test_lag_kinematics_are_the_exact_ones_of_the_lagged_angles_to_first_order
+- file: skate_ros/core/board/effects.py
+  find: "    da_l = da - 0.5 * tu * (db * s + b * ds)"
+  replace: "    da_l = da - 0.5 * tu * db * s"
+  why: the lagged coefficient's time derivative without the wheel angles' own change
+  test: test/core/board/test_effects.py::test_lag_kinematics_derivatives_by_finite_differences

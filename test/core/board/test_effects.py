@@ -123,3 +123,45 @@ def test_slip_effects_dissipate_force_times_slip_velocity():
         assert effect_from_dict(effect.as_dict()) == effect
     with pytest.raises(ParameterError, match='contact_lag needs'):
         lag.generalized_force(KIN)
+
+
+def _lagged(tau, t, u=3.0, d=0.3):
+    """lag_kinematics on sinusoidal wheel angles at time t (trial-5-like amplitudes)."""
+    from skate_ros.core.board.effects import lag_kinematics
+    w = 2 * math.pi * 3.1
+    a1, a2 = 0.39 * math.sin(w * t - 0.27), -0.49 * math.sin(w * t + 0.33)
+    da1, da2 = 0.39 * w * math.cos(w * t - 0.27), -0.49 * w * math.cos(w * t + 0.33)
+    a, b, da, db = no_slip_coefficients(a1, a2, da1, da2, d)
+    return lag_kinematics(tau, u, a1, a2, da1, da2, a, b, da, db, d), (a1, a2, a, b)
+
+
+@pytest.mark.parametrize('t', [0.0, 0.05, 0.11, 0.2])
+def test_lag_kinematics_are_the_exact_ones_of_the_lagged_angles_to_first_order(t):
+    """The independent oracle: no_slip_coefficients of the velocity directions alpha_i - eps,
+    eps = tau omega = tau b u. The first-order formula's error must fall as tau^2 (the ratio of
+    the errors at tau and tau / 2 near 4: between 3 and 5 allows the next order's share)."""
+    errors = []
+    for tau in (4e-3, 2e-3):
+        (a_l, b_l, *_), (a1, a2, a, b) = _lagged(tau, t)
+        eps = tau * b * 3.0
+        a_x, b_x, _, _ = no_slip_coefficients(a1 - eps, a2 - eps, 0.0, 0.0, 0.3)
+        errors.append(max(abs(a_l - a_x), abs(b_l - b_x)))
+        # first order: the lag's own effect is far larger than what is left
+        assert max(abs(a_l - a), abs(b_l - b)) > 10 * errors[-1]
+    assert 3.0 < errors[0] / errors[1] < 5.0
+
+
+def test_lag_kinematics_derivatives_by_finite_differences():
+    """da'/dt and db'/dt at constant u, and the mass terms a' u da'/du, b' u db'/du, against
+    central differences (step 1e-6: truncation ~1e-12, rounding ~1e-10 on values of order 1)."""
+    from skate_ros.core.board.effects import lag_kinematics
+    tau, t, h = 2e-3, 0.07, 1e-6
+    (a_l, b_l, da_l, db_l, ma, mb), _ = _lagged(tau, t)
+    (a_p, b_p, *_), _ = _lagged(tau, t + h)
+    (a_m, b_m, *_), _ = _lagged(tau, t - h)
+    assert da_l == pytest.approx((a_p - a_m) / (2 * h), abs=1e-6)
+    assert db_l == pytest.approx((b_p - b_m) / (2 * h), abs=1e-6)
+    (a_up, b_up, *_), _ = _lagged(tau, t, u=3.0 + h)
+    (a_um, b_um, *_), _ = _lagged(tau, t, u=3.0 - h)
+    assert ma == pytest.approx(a_l * 3.0 * (a_up - a_um) / (2 * h), abs=1e-6)
+    assert mb == pytest.approx(b_l * 3.0 * (b_up - b_um) / (2 * h), abs=1e-6)
