@@ -356,8 +356,15 @@ def lag_kinematics(tau, u, alpha1, alpha2, dalpha1, dalpha2, a, b, da, db, d: fl
     Returns ``(a', b', da'/dt, db'/dt, a' u da'/du, b' u db'/du)`` (the last two enter the mass
     as ``M`` and ``I`` times them).
     """
-    c1, c2 = np.cos(alpha1), np.cos(alpha2)
-    t1, t2 = np.tan(alpha1), np.tan(alpha2)
+    return lagged_coefficients(tau, u, np.cos(alpha1), np.cos(alpha2), dalpha1, dalpha2,
+                               a, b, da, db, d)
+
+
+def lagged_coefficients(tau, u, c1, c2, dalpha1, dalpha2, a, b, da, db, d: float):
+    """:func:`lag_kinematics` from the wheel angles' cosines ``c1, c2`` (their tangents are
+    ``a +- b d``). Plain arithmetic, so that the same code serves numpy arrays, floats and the
+    whole-session likelihood's compiled integration (which compiles it with numba)."""
+    t1, t2 = a + b * d, a - b * d
     sec1, sec2 = 1.0 / (c1 * c1), 1.0 / (c2 * c2)
     s = sec1 + sec2
     dd = (sec1 - sec2) / (2.0 * d)

@@ -30,7 +30,7 @@ import numpy as np
 from scipy import stats
 
 from skate_ros.core.board.caster import BoardParams
-from skate_ros.core.board.effects import GRAVITY_MPS2, lag_kinematics
+from skate_ros.core.board.effects import GRAVITY_MPS2, lagged_coefficients
 from skate_ros.core.errors import DataError
 from skate_ros.core.identification.identify import (LINEAR_PARAMETERS, NONLINEAR_PARAMETERS,
                                                     NONNEGATIVE, parameter_names)
@@ -202,8 +202,8 @@ def simulate_batch(data: SessionData, names: list[str], cols: np.ndarray):
             b_l = np.empty((n, 4, nb))
             for i, off in enumerate((0, 1, 1, 2)):
                 j = np.minimum(2 * rows + off, 2 * n - 2)
-                al, bl = lag_kinematics(tau[None, :], stages[:, i], a1[j], a2[j], da1[j],
-                                        da2[j], a[j], b[j], da[j], db[j], d)[:2]
+                al, bl = lagged_coefficients(tau[None, :], stages[:, i], c1[j], c2[j],
+                                             da1[j], da2[j], a[j], b[j], da[j], db[j], d)[:2]
                 a_l[:, i], b_l[:, i] = al, bl
             state = _pose(stages, a, b, h, p, (a_l, b_l))
         else:
@@ -305,25 +305,13 @@ def _accel(j, col, u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, 
     return du
 
 
-@numba.njit(cache=True, nogil=True, error_model='numpy')
-def _lag(tau, u, c1, c2, da1, da2, a, b, da, db, d):
-    """:func:`skate_ros.core.board.effects.lag_kinematics` at one instant (compiled)."""
-    t1, t2 = a + b * d, a - b * d
-    sec1, sec2 = 1.0 / (c1 * c1), 1.0 / (c2 * c2)
-    s = sec1 + sec2
-    dd = (sec1 - sec2) / (2.0 * d)
-    ds = 2.0 * (sec1 * t1 * da1 + sec2 * t2 * da2)
-    ddd = (sec1 * t1 * da1 - sec2 * t2 * da2) / d
-    tu = tau * u
-    a_l = a - 0.5 * tu * b * s
-    b_l = b - tu * b * dd
-    return (a_l, b_l, da - 0.5 * tu * (db * s + b * ds), db - tu * (db * dd + b * ddd),
-            -0.5 * a_l * tu * b * s, -b_l * tu * b * dd)
+# effects.lag_kinematics at one instant, compiled from the same code
+_lag = numba.njit(cache=True, nogil=True, error_model='numpy')(lagged_coefficients)
 
 
 @numba.njit(cache=True, nogil=True, error_model='numpy')
 def _lag_b(tau, u, c1, c2, b, d):
-    """The yaw coefficient ``b'`` of :func:`_lag` alone."""
+    """The yaw coefficient ``b'`` of :func:`_lag` alone (the heading's stages need no more)."""
     return b - tau * u * b * (1.0 / (c1 * c1) - 1.0 / (c2 * c2)) / (2.0 * d)
 
 
