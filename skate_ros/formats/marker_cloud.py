@@ -11,6 +11,8 @@ the formats layer a rosbags one (:func:`skate_ros.formats.cdr.point_cloud2`).
 """
 from __future__ import annotations
 
+import math
+import struct
 from typing import Any, NamedTuple, Sequence
 
 import numpy as np
@@ -51,6 +53,11 @@ POINT_DTYPE = np.dtype({'names': ['x', 'y', 'z', 'marker_id', 'flags', 'frame_nu
 
 _UINT16_MAX = 0xFFFF
 _UINT32_MAX = 0xFFFFFFFF
+# One point as a struct (the same bytes as POINT_DTYPE). Up to SMALL_CLOUD points a frame is
+# packed and unpacked point by point: numpy's fixed cost per call is most of the work on the
+# few markers of a board, and the bridge and the estimator do it on every frame.
+_POINT = struct.Struct('<dddHHI')
+SMALL_CLOUD = 16
 
 
 def pack_markers(positions: np.ndarray, frame_number: int,
@@ -84,6 +91,8 @@ def pack_markers(positions: np.ndarray, frame_number: int,
             raise FormatError(f'flags must have one entry per marker ({k}), got {flag_arr.shape}')
         if ((flag_arr < 0) | (flag_arr > _UINT16_MAX)).any():
             raise FormatError('flags outside the UINT16 field')
+    if flags is None and k <= SMALL_CLOUD:
+        return _pack_small(pos.tolist(), int(frame_number))
     visible = ~np.isnan(pos).any(axis=1)
     if not np.isfinite(pos[visible]).all():
         raise FormatError('positions must be finite or NaN (occluded), got an infinity')
@@ -94,6 +103,45 @@ def pack_markers(positions: np.ndarray, frame_number: int,
     out['flags'] = flag_arr[ids]
     out['frame_number'] = int(frame_number)
     return out.tobytes(), int(ids.size)
+
+
+def _pack_small(rows: list, frame_number: int) -> tuple[bytes, int]:
+    """:func:`pack_markers` of a few rows without flags, point by point."""
+    out = []
+    for i, (x, y, z) in enumerate(rows):
+        if x != x or y != y or z != z:   # a NaN: occluded, left out
+            continue
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            raise FormatError('positions must be finite or NaN (occluded), got an infinity')
+        out.append(_POINT.pack(x, y, z, i, 0, frame_number))
+    return b''.join(out), len(out)
+
+
+def _unpack_small(raw: bytes, width: int, n_labels: int
+                  ) -> tuple[np.ndarray, int | None, np.ndarray]:
+    """:func:`unpack_markers` of a few points (layout and size already checked)."""
+    positions = [[math.nan] * 3 for _ in range(n_labels)]
+    flags = [0] * n_labels
+    seen = set()
+    number = None
+    for x, y, z, i, flag, n in _POINT.iter_unpack(raw):
+        if i >= n_labels:
+            raise FormatError(f'marker_id {i} out of range for {n_labels} labels')
+        if i in seen:
+            raise FormatError('marker cloud repeats a marker_id: '
+                              f'{[p[3] for p in _POINT.iter_unpack(raw)]}')
+        if number is not None and n != number:
+            raise FormatError('marker cloud points disagree on frame_number: '
+                              f'{[p[5] for p in _POINT.iter_unpack(raw)]}')
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            raise FormatError('marker cloud holds a non-finite coordinate (occluded markers '
+                              'must be left out)')
+        seen.add(i)
+        number = n
+        positions[i] = [x, y, z]
+        flags[i] = flag
+    return (np.array(positions, dtype=float).reshape(n_labels, 3), number,
+            np.array(flags, dtype=np.uint16))
 
 
 def _as_field(f: Any) -> Field:
@@ -140,12 +188,14 @@ def unpack_markers(data: bytes | memoryview | np.ndarray, width: int, point_step
         range or repeated, frame numbers differing between points, non-finite coordinates.
     """
     check_layout(point_step, fields, is_bigendian, height)
-    raw = np.frombuffer(bytes(data) if not isinstance(data, np.ndarray) else data.tobytes(),
-                        dtype=np.uint8)
+    data = bytes(data) if not isinstance(data, np.ndarray) else data.tobytes()
     width = int(width)
-    if width < 0 or raw.size != width * POINT_STEP:
-        raise FormatError(f'marker cloud data is {raw.size} bytes, expected width {width} x '
+    if width < 0 or len(data) != width * POINT_STEP:
+        raise FormatError(f'marker cloud data is {len(data)} bytes, expected width {width} x '
                           f'{POINT_STEP}')
+    if width <= SMALL_CLOUD:
+        return _unpack_small(data, width, int(n_labels))
+    raw = np.frombuffer(data, dtype=np.uint8)
     pts = raw.view(POINT_DTYPE)
     positions = np.full((int(n_labels), 3), np.nan)
     flags = np.zeros(int(n_labels), dtype=np.uint16)

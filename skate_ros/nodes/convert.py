@@ -74,23 +74,80 @@ def to_seconds(stamp: Time) -> float:
 
 
 def finite(*values: float) -> bool:
-    return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+    """All ``values`` are finite numbers (NaN, infinity and a complex number are not)."""
+    try:  # math.isfinite per value: a tenth of numpy's cost for the handful a message has
+        return all(map(math.isfinite, values))
+    except TypeError:  # not a real scalar (a complex number, a numeric string...)
+        return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+
+
 
 
 # --- mocap bridge ------------------------------------------------------------------------------
 
 def marker_cloud_msg(frame: MarkerFrame, stamp_s: float, world_frame: str) -> PointCloud2:
-    data, width = marker_cloud.pack_markers(frame.positions, frame.frame_number)
     msg = PointCloud2()
-    msg.header.stamp = to_time(stamp_s)
     msg.header.frame_id = world_frame
-    msg.height, msg.width = 1, width
     msg.fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=f.count)
                   for f in marker_cloud.FIELDS]
-    msg.is_bigendian, msg.point_step = False, marker_cloud.POINT_STEP
-    msg.row_step, msg.is_dense = marker_cloud.POINT_STEP * width, True
+    msg.is_bigendian, msg.point_step, msg.height, msg.is_dense = (
+        False, marker_cloud.POINT_STEP, 1, True)
+    fill_marker_cloud(msg, frame, stamp_s)
+    return msg
+
+
+def fill_marker_cloud(msg: PointCloud2, frame: MarkerFrame, stamp_s: float) -> PointCloud2:
+    """Refill a cloud made by :func:`marker_cloud_msg` with ``frame``'s markers."""
+    data, width = marker_cloud.pack_markers(frame.positions, frame.frame_number)
+    msg.header.stamp = to_time(stamp_s)
+    msg.width, msg.row_step = width, marker_cloud.POINT_STEP * width
     msg.data = data
     return msg
+
+
+class BridgeMessages:
+    """The bridge's three messages per frame, built once and refilled (an rclpy message's
+    construction costs several times its filling; publish() serialises synchronously, so
+    reuse is safe)."""
+
+    def __init__(self, world_frame: str, board_frame: str, roles=('board', 'front', 'rear')):
+        self.roles = roles
+        self.cloud = marker_cloud_msg(MarkerFrame(0, 0.0, (), np.zeros((0, 3)), math.nan),
+                                      0.0, world_frame)
+        self.force = WrenchStamped()
+        self.force.header.frame_id = board_frame
+        self.pose = PoseStamped()
+        self.pose.header.frame_id = world_frame
+
+    def fill(self, frame: MarkerFrame, stamp_s: float):
+        """(force or None, cloud, pose or None) for ``frame`` stamped ``stamp_s``: None where
+        the force is missing or a marker the pose needs is occluded. Raises DataError or
+        FormatError (nothing filled is then fit to publish)."""
+        t = to_time(stamp_s)
+        cloud = fill_marker_cloud(self.cloud, frame, stamp_s)
+        force = None
+        if finite(frame.force_n):
+            force = self.force
+            force.header.stamp = t
+            force.wrench.force.y = float(frame.force_n)
+        pose = None
+        yaw_pose = _pose_of(frame, self.roles)
+        if yaw_pose is not None:
+            (x, y, z), yaw = yaw_pose
+            pose = self.pose
+            pose.header.stamp = t
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x, y, z
+            pose.pose.orientation.z, pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        return force, cloud, pose
+
+
+def _pose_of(frame: MarkerFrame, roles):
+    """((x, y, z) of the centre marker, yaw from the rear to the front toe marker), or None if
+    one of them is occluded."""
+    centre, front, rear = (frame.marker(r) for r in roles)
+    if not finite(*centre, *front, *rear):
+        return None
+    return tuple(map(float, centre)), math.atan2(front[1] - rear[1], front[0] - rear[0])
 
 
 def marker_frame_from_cloud(msg: PointCloud2, labels: tuple[str, ...],
@@ -111,13 +168,13 @@ def labels_msg(labels, force_label: str, world_frame: str) -> String:
 def board_pose_msg(frame: MarkerFrame, stamp_s: float, world_frame: str,
                    roles=('board', 'front', 'rear')) -> PoseStamped | None:
     """Centre from the board marker, heading from rear to front toe marker; None if occluded."""
-    centre, front, rear = (frame.marker(r) for r in roles)
-    if not finite(*centre, *front, *rear):
+    yaw_pose = _pose_of(frame, roles)
+    if yaw_pose is None:
         return None
-    yaw = math.atan2(front[1] - rear[1], front[0] - rear[0])
+    (x, y, z), yaw = yaw_pose
     msg = PoseStamped()
     msg.header.stamp, msg.header.frame_id = to_time(stamp_s), world_frame
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = map(float, centre)
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
     msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
     return msg
 
@@ -237,24 +294,49 @@ def speed_from_odometry(msg: Odometry) -> tuple[float, float]:
 
 # --- monitor and diagnostics -------------------------------------------------------------------
 
-def margins_msg(values: dict[str, float]) -> Float64MultiArray:
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=','.join(MARGIN_KEYS), size=len(MARGIN_KEYS),
-                                          stride=len(MARGIN_KEYS))]
+def margins_msg(values: dict[str, float], msg: Float64MultiArray | None = None
+                ) -> Float64MultiArray:
+    """/wobble/margins from ``values`` (refilling ``msg`` if given, one made here before)."""
+    if msg is None:
+        msg = Float64MultiArray()
+        msg.layout.dim = [MultiArrayDimension(label=','.join(MARGIN_KEYS),
+                                              size=len(MARGIN_KEYS), stride=len(MARGIN_KEYS))]
     # NaN means "no such speed" (no crossing in range); sent as -1, documented in TOPICS.md.
     msg.data = [float(values[k]) if finite(values[k]) else -1.0 for k in MARGIN_KEYS]
     return msg
 
 
+def _text(value) -> str:
+    if isinstance(value, float):
+        return f'{value:.6g}' if math.isfinite(value) else 'none'
+    return 'none' if value is None else str(value)
+
+
 def key_values(values: dict) -> list[KeyValue]:
-    out = []
-    for key, value in values.items():
-        if isinstance(value, float):
-            text = f'{value:.6g}' if math.isfinite(value) else 'none'
-        else:
-            text = 'none' if value is None else str(value)
-        out.append(KeyValue(key=key, value=text))
-    return out
+    return [KeyValue(key=key, value=_text(value)) for key, value in values.items()]
+
+
+class StatusMessage:
+    """A DiagnosticArray of one status, built once and refilled: the rider warning goes out
+    with every frame, and building its key-value list afresh costs more than its margins."""
+
+    def __init__(self, name: str, hardware_id: str):
+        self.msg = DiagnosticArray()
+        self.status = DiagnosticStatus(name=name, hardware_id=hardware_id)
+        self.msg.status = [self.status]
+        self._keys: tuple = ()
+
+    def fill(self, stamp_s: float, level: int, message: str, values: dict) -> DiagnosticArray:
+        self.msg.header.stamp = to_time(stamp_s)
+        status = self.status
+        status.level, status.message = bytes([level]), message
+        keys = tuple(values)
+        if keys != self._keys:   # (the same keys frame after frame: the pairs are kept)
+            status.values = [KeyValue(key=key) for key in keys]
+            self._keys = keys
+        for pair, value in zip(status.values, values.values()):
+            pair.value = _text(value)
+        return self.msg
 
 
 def diagnostic_array(stamp_s: float, statuses: list[tuple[int, str, str, str, dict]]

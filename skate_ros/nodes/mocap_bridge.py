@@ -58,6 +58,9 @@ class MocapBridge(Node):
         self.pub_force = self.create_publisher(WrenchStamped, topics['force'], 100)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.publish_labels()
+        # the first three labels are the pose's roles: centre, front toe, rear toe
+        self.messages = convert.BridgeMessages(p['world_frame'], p['board_frame'],
+                                               self.labels[:3])
         self.clock_map = ClockMapper(ClockParams.from_mapping(p['clock'], 'mocap_bridge.clock'))
         self.gate = FrameGate(int(p['restart_after_frames']))
         self.latency = RunningStats()
@@ -195,10 +198,8 @@ class MocapBridge(Node):
         if verdict == DROP:
             return
         stamp = self.clock_map.map(frame.stamp_s, receive_s, frame.transmit_s)
-        # Everything is built before anything is published: a frame goes out whole or not.
-        force = convert.force_msg(frame.force_n, stamp, self.p['board_frame'])
-        markers = convert.marker_cloud_msg(frame, stamp, self.p['world_frame'])
-        pose = convert.board_pose_msg(frame, stamp, self.p['world_frame'], self.labels)
+        # Everything is filled before anything is published: a frame goes out whole or not.
+        force, markers, pose = self.messages.fill(frame, stamp)
         if verdict == RESTART:
             self.get_logger().warning(f'stream restarted at frame {frame.frame_number} '
                                       '(time went backwards)')

@@ -49,6 +49,8 @@ class WobbleMonitor(Node):
         self.pub_warning = self.create_publisher(DiagnosticArray, topics['rider_warning'], depth)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.create_subscription(Odometry, topics['odometry'], self.on_odometry, depth)
+        self.warning = convert.StatusMessage(WARNING_NAME, 'wearable')   # refilled per frame
+        self.margins = convert.margins_msg(dict.fromkeys(convert.MARGIN_KEYS, float('nan')))
         self.latency = RunningStats()
         self.counts = {'OK': 0, 'WARN': 0, 'ERROR': 0, 'STALE': 0}
         self.frames = 0
@@ -92,7 +94,8 @@ class WobbleMonitor(Node):
             'model1_speed_margin_mps': m.model1_speed_margin_mps,
             'model2_speed_margin_mps': none if m.model2_speed_margin_mps is None
             else m.model2_speed_margin_mps,
-            'wobble_freq_hz': none if m.wobble_freq_hz is None else m.wobble_freq_hz}))
+            'wobble_freq_hz': none if m.wobble_freq_hz is None else m.wobble_freq_hz},
+            self.margins))
 
     def check_stale(self) -> None:
         a = self.policy.check_stale(self._monotonic())
@@ -109,9 +112,7 @@ class WobbleMonitor(Node):
         now = self.get_clock().now().nanoseconds * 1e-9
         # latency_ms: mocap mid-exposure to this message; for STALE it is the last frame's age
         values = {**a.values(), 'latency_ms': (now - stamp) * 1e3}
-        warning = convert.diagnostic_array(stamp, [(a.level, WARNING_NAME, 'wearable',
-                                                    a.message, values)])
-        self.pub_warning.publish(warning)
+        self.pub_warning.publish(self.warning.fill(stamp, a.level, a.message, values))
         if a.level_name != 'STALE':
             self.latency.add(self.get_clock().now().nanoseconds * 1e-9 - stamp)
 

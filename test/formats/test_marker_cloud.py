@@ -98,3 +98,44 @@ def test_rosbags_pointcloud2_round_trip():
                                       back.is_bigendian, back.height)
     np.testing.assert_array_equal(out, pos)
     assert frame == 42
+
+
+@pytest.mark.parametrize('k', [1, 3, mc.SMALL_CLOUD])
+def test_small_clouds_pack_and_unpack_as_the_array_path(k, monkeypatch):
+    # A board's few markers go point by point (struct), larger clouds through numpy's
+    # structured dtype: the two must give the same bytes, the same rows and the same errors.
+    rng = np.random.default_rng(k)
+    cases = []
+    for trial in range(20):
+        pos = rng.normal(size=(k, 3))
+        pos[rng.random(k) < 0.3] = np.nan          # occluded rows
+        if trial % 5 == 4:
+            pos[rng.integers(k), rng.integers(3)] = np.nan   # one NaN coordinate: occluded too
+        cases.append((pos, int(rng.integers(0, 2 ** 32))))
+    small = [mc.pack_markers(p, n) for p, n in cases]
+    small_back = [mc.unpack_markers(d, w, 32, mc.FIELDS, k) for d, w in small]
+    monkeypatch.setattr(mc, 'SMALL_CLOUD', -1)      # every cloud through the array path
+    for (pos, n), (data, width), back in zip(cases, small, small_back):
+        assert (data, width) == mc.pack_markers(pos, n)
+        for got, want in zip(back, mc.unpack_markers(data, width, 32, mc.FIELDS, k)):
+            np.testing.assert_array_equal(got, want)
+    inf = np.zeros((k, 3))
+    inf[0, 1] = np.inf
+    with pytest.raises(FormatError, match='infinity'):
+        mc.pack_markers(inf, 1)
+    monkeypatch.undo()
+    with pytest.raises(FormatError, match='infinity'):
+        mc.pack_markers(inf, 1)
+
+
+def test_small_cloud_unpack_refuses_what_the_array_path_refuses():
+    good, _ = mc.pack_markers(np.zeros((2, 3)), 5)
+    point = mc.POINT_DTYPE
+    for mutate, message in ((lambda a: a['marker_id'].__setitem__(1, 0), 'repeats'),
+                            (lambda a: a['marker_id'].__setitem__(1, 7), 'out of range'),
+                            (lambda a: a['frame_number'].__setitem__(1, 6), 'disagree'),
+                            (lambda a: a['x'].__setitem__(0, np.inf), 'non-finite')):
+        arr = np.frombuffer(good, dtype=point).copy()
+        mutate(arr)
+        with pytest.raises(FormatError, match=message):
+            mc.unpack_markers(arr.tobytes(), 2, 32, mc.FIELDS, 3)

@@ -51,14 +51,16 @@ class FrameGate:
         s = self.stats
         s.frames += 1
         pos = frame.positions
-        bad_rows = ~np.isfinite(pos).all(axis=1)
-        partial = bad_rows & ~np.isnan(pos).all(axis=1)
-        if partial.any():
-            s.nonfinite_markers += int(partial.sum())
-        pos[bad_rows] = np.nan  # an inf or half-NaN row is no measurement
-        for label, hidden in zip(frame.labels, bad_rows):
-            if hidden:
-                s.occlusions[label] = s.occlusions.get(label, 0) + 1
+        finite_rows = np.isfinite(pos).all(axis=1)
+        if not finite_rows.all():   # (the usual frame, every marker seen, skips this)
+            bad_rows = ~finite_rows
+            partial = bad_rows & ~np.isnan(pos).all(axis=1)
+            if partial.any():
+                s.nonfinite_markers += int(partial.sum())
+            pos[bad_rows] = np.nan  # an inf or half-NaN row is no measurement
+            for label, hidden in zip(frame.labels, bad_rows.tolist()):
+                if hidden:
+                    s.occlusions[label] = s.occlusions.get(label, 0) + 1
         last = self._last
         verdict = PASS
         if last is not None:
