@@ -73,6 +73,15 @@ def to_world(xyz: np.ndarray, up_axis: str, length_unit: str) -> np.ndarray:
     return xyz
 
 
+def world_row(x: float, y: float, z: float, up_axis: str, length_unit: str
+              ) -> tuple[float, float, float]:
+    """:func:`to_world` of one position."""
+    scale = LENGTH_UNITS[length_unit]
+    if up_axis == 'y':
+        return x * scale, -(z * scale), y * scale
+    return x * scale, y * scale, z * scale
+
+
 def from_world(xyz: np.ndarray, up_axis: str, length_unit: str) -> np.ndarray:
     """Inverse of :func:`to_world`: Z-up metres -> stream axes and units."""
     xyz = np.asarray(xyz, dtype=float)
@@ -297,24 +306,29 @@ class ClientProtocol:
             self.needs_modeldef = True
 
         k = len(self.labels)
-        raw = np.full((k, 3), np.nan)
+        raw = None
         for ms in frame.marker_sets:
             if ms.name == p.marker_set:
                 if len(ms.positions) != self._n_members:
                     raise self._fail(f'marker set {ms.name!r} has {len(ms.positions)} markers, '
                                      f'MODELDEF says {self._n_members}', 'marker_sets')
-                raw = np.array(ms.positions, dtype=float).reshape(-1, 3)[self._index]
+                raw = [ms.positions[i] for i in self._index.tolist()]
                 break
-        occluded = ~np.isfinite(raw).all(axis=1)
-        if p.zero_is_occluded:
-            occluded |= (raw == 0.0).all(axis=1)
-        if frame.labeled_markers:
-            flagged = {m.id for m in frame.labeled_markers if m.occluded}
-            if flagged:
-                occluded |= np.array([i in flagged for i in self._ids])
-        positions = to_world(raw, p.up_axis, p.length_unit)
-        positions[occluded] = np.nan
-        stats.occlusions += int(occluded.sum())
+        flagged = {m.id for m in frame.labeled_markers if m.occluded}
+        # row by row in Python: a board has a few markers, and numpy's cost per call (tens of
+        # microseconds on a core idle since the last frame) would be most of the frame's
+        nan = math.nan
+        rows = []
+        for i in range(k):
+            x, y, z = (float(v) for v in raw[i]) if raw is not None else (nan, nan, nan)
+            if (not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z))
+                    or (p.zero_is_occluded and x == 0.0 and y == 0.0 and z == 0.0)
+                    or self._ids[i] in flagged):
+                rows.append((nan, nan, nan))
+                stats.occlusions += 1
+            else:
+                rows.append(world_row(x, y, z, p.up_axis, p.length_unit))
+        positions = np.array(rows, dtype=float).reshape(k, 3)
 
         freq = self.clock_frequency_hz
         transmit = float('nan')

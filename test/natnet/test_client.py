@@ -9,7 +9,7 @@ import pytest
 from skate_ros.core.errors import DataError, ParameterError, ProtocolError
 from skate_ros.natnet import codec
 from skate_ros.natnet.client import (ClientParams, ClientProtocol, NatNetVersionError, State,
-                                     from_world, to_world)
+                                     from_world, to_world, world_row)
 from skate_ros.natnet.packets import (AnalogData, DeviceDescription, FrameOfData, LabeledMarker,
                                       MarkerSet, MarkerSetDescription, ModelDef, ServerInfo)
 
@@ -206,3 +206,14 @@ def test_axis_conversion_is_a_proper_rotation_and_inverts():
     # Y-up -> Z-up keeps handedness: x cross y = z holds in both frames
     ex, ey = to_world(np.eye(3), 'y', 'm')[0], to_world(np.eye(3), 'y', 'm')[1]
     np.testing.assert_array_equal(np.cross(ex, ey), to_world(np.eye(3), 'y', 'm')[2])
+
+
+def test_one_position_converts_as_the_array_form():
+    # the client converts a frame's few markers row by row (world_row); to_world is the
+    # array form the other readers use: the same numbers, bit for bit
+    rng = np.random.default_rng(1)
+    xyz = rng.normal(size=(50, 3)) * 1e3
+    for axis in ('y', 'z'):
+        for unit in ('m', 'mm'):
+            rows = np.array([world_row(*p, axis, unit) for p in xyz.tolist()])
+            np.testing.assert_array_equal(rows, to_world(xyz, axis, unit))

@@ -12,6 +12,7 @@ point with it and one without has none (the band edge is known to 0.01 m/s).
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -71,6 +72,20 @@ class WobbleTable:
         self.analyzer = analyzer
         self.speeds = np.arange(0.0, max_speed_mps + 0.5 * step_mps, step_mps)
         self.table = np.array([_row(analyzer.at_speed(float(u))) for u in self.speeds])
+        # the same as Python lists: a frame's lookup is a bisection and five products, no
+        # numpy call (each costs tens of microseconds on a core that idled since the last frame)
+        self._speeds = self.speeds.tolist()
+        self._rows = self.table.tolist()
+
+    def interpolated(self, u: float) -> list[float]:
+        """The table's row at ``0 <= u <= max speed``, as ``np.interp`` of each column gives
+        it (a NaN neighbour gives NaN, a grid speed its own row)."""
+        speeds, rows = self._speeds, self._rows
+        j = bisect.bisect_right(speeds, u) - 1       # speeds[j] <= u < speeds[j + 1]
+        if j >= len(speeds) - 1 or speeds[j] == u:
+            return list(rows[min(j, len(speeds) - 1)])
+        x0, x1 = speeds[j], speeds[j + 1]
+        return [(b - a) / (x1 - x0) * (u - x0) + a for a, b in zip(rows[j], rows[j + 1])]
 
     def at_speed(self, u: float) -> Margins:
         u = abs(float(u))
@@ -79,7 +94,7 @@ class WobbleTable:
         if u > self.speeds[-1]:  # beyond the table: evaluate exactly (rare, slower)
             row = _row(self.analyzer.at_speed(u))
         else:
-            row = [np.interp(u, self.speeds, self.table[:, k]) for k in range(5)]
+            row = self.interpolated(u)
         m1, m2, real, freq, divergence = (float(v) for v in row)
         an = self.analyzer
         return Margins(u, m1, m2, _none(real), _none(freq), _none(divergence),

@@ -36,3 +36,19 @@ def test_no_wobble_mode_below_its_band_and_the_edge_to_a_grid_step():
     # the table has no mode wherever the exact track has none, and agrees one grid step on
     assert not any(g and not e for g, e in zip(got, exact))
     assert all(g for g, u in zip(got, speeds) if u >= edge + 0.01)
+
+
+def test_the_lookup_is_numpy_interp_of_each_column():
+    # The per-frame lookup is plain Python; np.interp per column is its definition, NaN
+    # neighbours (no wobble mode) and grid speeds included. Same arithmetic: equal to 1 ulp.
+    table = WobbleTable(WobbleAnalyzer(RosatelloParams.from_config()), 20.0, 0.25)
+    rng = np.random.default_rng(3)
+    speeds = np.concatenate([rng.uniform(0.0, 20.0, 400), table.speeds[::7], [0.0, 20.0]])
+    nan_neighbours = 0
+    for u in speeds:
+        want = [np.interp(u, table.speeds, table.table[:, k]) for k in range(5)]
+        got = table.interpolated(float(u))
+        np.testing.assert_allclose(got, want, rtol=4e-16, atol=0.0)
+        assert np.array_equal(np.isnan(got), np.isnan(want))
+        nan_neighbours += int(np.isnan(want).any())
+    assert nan_neighbours > 0      # the wobble columns' NaN edge was crossed
