@@ -10,8 +10,9 @@ core/estimation/clock.py).
 
 The floor, measured in the same run with the same executor and QoS: a two-process ping-pong
 (this process publishes a Float64MultiArray[24], an echo process republishes it, this process
-receives it), i.e. two hops, as bridge -> estimator -> monitor is. The ratio graph p50 / floor
-p50 is the figure that survives a loaded machine; the load average is printed with it.
+receives it), i.e. two hops, as bridge -> estimator -> monitor is, paced at 120 Hz and at each
+rate run. The ratio graph p50 / floor p50 is the figure that survives a loaded machine; the
+load average is printed with it.
 
 `--load` adds a CPU-bound process pinned to the last core; `--pin CPU` pins every node (and
 the echo) to that core, `--fifo PRIO` asks for SCHED_FIFO (config/executor.yaml).
@@ -252,10 +253,16 @@ def main(argv=None) -> int:
               f'{f", nodes pinned to CPU {args.pin}" if args.pin is not None else ""}'
               f'{f", SCHED_FIFO {args.fifo}" if args.fifo else ""}); '
               f'load average {before} ({os.cpu_count()} cores)', flush=True)
-        floor = measure_floor(args, 120.0, min(duration, 10.0), 1.0)
-        print(f"floor: two-process ping-pong at 120 Hz, {floor['sent']} round trips, "
-              f"{floor['lost']} lost: p50 {floor['p50_ms']:.2f} ms  p99 {floor['p99_ms']:.2f} "
-              f'ms', flush=True)
+        # The floor at each rate too: on a virtual machine a message's cost grows with the
+        # idle time before it (caches and TLB cold), so 120 Hz costs more per hop than 1 kHz.
+        floors = {}
+        for rate in sorted({120.0, *rates}):
+            floors[rate] = measure_floor(args, rate, min(duration, 10.0), 1.0)
+            f = floors[rate]
+            print(f"floor: two-process ping-pong at {rate:g} Hz, {f['sent']} round trips, "
+                  f"{f['lost']} lost: p50 {f['p50_ms']:.2f} ms  p99 {f['p99_ms']:.2f} ms",
+                  flush=True)
+        floor = floors[120.0]
         print(f"{'rate Hz':>8} {'sent':>6} {'bridged':>8} {'estim.':>7} {'warned':>7} "
               f"{'lost':>5} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'rcv p99':>8} "
               f"{'p50/floor':>9} {'p99/floor':>9}")
@@ -280,7 +287,10 @@ def main(argv=None) -> int:
            'executor': args.executor, 'processes': args.processes,
            'cpu_load_process': bool(load), 'pin': args.pin, 'fifo': args.fifo,
            'duration_s': duration, 'load_average': {'start': before, 'end': after},
-           'details': rows, 'floor_details': floor}
+           'details': rows, 'floor_details': floor,
+           'floor_by_rate': [{'rate_hz': r, 'p50_ms': f['p50_ms'], 'p99_ms': f['p99_ms'],
+                              'lost': f['lost'], 'sent': f['sent']}
+                             for r, f in sorted(floors.items())]}
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
     silent = [r['rate_hz'] for r in rows if not r['warnings']]
@@ -307,13 +317,18 @@ def _record(out: dict) -> None:
              f'{out["load_average"]["start"]} at the start, {out["load_average"]["end"]} at '
              f'the end, {os.cpu_count()} cores.', '',
              f'Floor (two-process ping-pong, 120 Hz, same executor and QoS): p50 '
-             f'{f["p50_ms"]:.2f} ms, p99 {f["p99_ms"]:.2f} ms.', '',
-             '| rate Hz | sent | lost | p50 ms | p99 ms | p50 / floor p50 | p99 / floor p99 |',
-             '|---|---|---|---|---|---|---|']
+             f'{f["p50_ms"]:.2f} ms, p99 {f["p99_ms"]:.2f} ms. The ratios are to it; the '
+             'floor at each rate is beside them (the same ping-pong paced at that rate).', '',
+             '| rate Hz | sent | lost | p50 ms | p99 ms | p50 / floor p50 | p99 / floor p99 '
+             '| floor at this rate p50 / p99 ms |',
+             '|---|---|---|---|---|---|---|---|']
+    by_rate = {x['rate_hz']: x for x in out['floor_by_rate']}
     for r in out['rates']:
+        fr = by_rate[r['rate_hz']]
         lines.append(f"| {r['rate_hz']:.0f} | {r['sent']} | {r['lost']} | {r['p50_ms']:.2f} | "
                      f"{r['p99_ms']:.2f} | {r['p50_ms'] / f['p50_ms']:.2f} | "
-                     f"{r['p99_ms'] / f['p99_ms']:.2f} |")
+                     f"{r['p99_ms'] / f['p99_ms']:.2f} | {fr['p50_ms']:.2f} / "
+                     f"{fr['p99_ms']:.2f} |")
     tag = '_'.join(['processes' if out['processes'] else 'one_process', out['executor']]
                    + (['load'] if out['cpu_load_process'] else [])
                    + ([f'pin{out["pin"]}'] if out['pin'] is not None else [])
