@@ -3,9 +3,11 @@
 The real chain over real DDS: NatNet simulator (loopback UDP) -> mocap bridge -> estimator ->
 wobble monitor, in one process as `./skate demo --layout one-process` runs them or, with
 `--processes`, each node in a process of its own (as deployed). The warning's rate limit is
-lifted so every frame yields one, and the simulator's exposure-to-transmit delay is zero, so
-the figure is this package's part of the budget: frame on the wire -> warning on the topic,
-on the monitor's clock (stamps are mapped through NatNet's transmit stamp,
+lifted so every frame yields one (`--warning-rate HZ` keeps a deployed limit instead: the
+warnings are then a sample of the frames, and a frame is lost if the estimator or the monitor
+never received it, from their own counts), and the simulator's exposure-to-transmit delay is
+zero, so the figure is this package's part of the budget: frame on the wire -> warning on the
+topic, on the monitor's clock (stamps are mapped through NatNet's transmit stamp,
 core/estimation/clock.py).
 
 The floor, measured in the same run with the same executor and QoS: a two-process ping-pong
@@ -156,7 +158,9 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
     topics = graph_topics()
     sched = scheduling_params(args)
     bridge = {'source': 'natnet', 'natnet.command_port': server.ports[0], 'natnet.up_axis': 'y'}
-    monitor = {'warning.max_rate_hz': 1e4}   # above every frame rate run: one warning a frame
+    # by default the rate limit is lifted above every frame rate run: one warning a frame;
+    # --warning-rate keeps a deployed limit (then the loss is counted from the nodes' counts)
+    monitor = {'warning.max_rate_hz': args.warning_rate or 1e4}
     procs = []
     if args.processes:  # bridge, estimator and monitor each in a process of its own
         from skate_ros.nodes.launch import start_node, stop_nodes
@@ -206,10 +210,16 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
         expected = min(expected, int(round(span * rate_hz)) + 1)
     est = obs.diagnostics.get('skate_ros: estimator', {})
     bridged = obs.diagnostics.get('skate_ros: mocap_bridge', {})
+    monitored = obs.diagnostics.get('skate_ros: wobble_monitor', {})
+    lost = max(expected - len(warn), 0)
+    if args.warning_rate:   # frames the estimator never received, odometry the monitor never did
+        lost = (max(int(bridged.get('published', 0)) - int(est.get('frames', 0)), 0)
+                + max(int(est.get('estimates', 0)) - int(monitored.get('frames', 0)), 0))
+        expected = int(bridged.get('published', 0))
 
     def pct(a, q):
         return float(np.percentile(a, q)) if a.size else float('nan')
-    return {'rate_hz': rate_hz, 'sent': expected, 'lost': max(expected - len(warn), 0),
+    return {'rate_hz': rate_hz, 'sent': expected, 'lost': lost,
             'bridged': int(bridged.get('published', 0)),
             'estimated': int(est.get('estimates', 0)), 'warnings': len(warn),
             'p50_ms': pct(lat, 50), 'p99_ms': pct(lat, 99),
@@ -236,6 +246,9 @@ def main(argv=None) -> int:
                     help='a CPU-bound process on the last core during the run')
     ap.add_argument('--pin', type=int, help='pin every node (and the echo) to this CPU')
     ap.add_argument('--fifo', type=int, default=0, help='SCHED_FIFO priority of the nodes')
+    ap.add_argument('--warning-rate', type=float, metavar='HZ',
+                    help='keep the rider warning\'s rate limit at HZ (as deployed; default: '
+                         'lifted, one warning a frame)')
     ap.add_argument('--json', metavar='OUT', help='write the figures as JSON to OUT')
     ap.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     args, ros = ap.parse_known_args(argv)
@@ -286,6 +299,7 @@ def main(argv=None) -> int:
            'floor': {'p50_ms': floor['p50_ms'], 'p99_ms': floor['p99_ms']},
            'executor': args.executor, 'processes': args.processes,
            'cpu_load_process': bool(load), 'pin': args.pin, 'fifo': args.fifo,
+           'warning_rate_hz': args.warning_rate,
            'duration_s': duration, 'load_average': {'start': before, 'end': after},
            'details': rows, 'floor_details': floor,
            'floor_by_rate': [{'rate_hz': r, 'p50_ms': f['p50_ms'], 'p99_ms': f['p99_ms'],
@@ -312,7 +326,8 @@ def _record(out: dict) -> None:
              f"{out['executor']} executor"
              f"{', CPU-bound process on the last core' if out['cpu_load_process'] else ''}"
              f"{', nodes pinned to CPU %d' % out['pin'] if out['pin'] is not None else ''}"
-             f"{', SCHED_FIFO %d' % out['fifo'] if out['fifo'] else ''}")
+             f"{', SCHED_FIFO %d' % out['fifo'] if out['fifo'] else ''}"
+             f"{', warnings at %g Hz' % out['warning_rate_hz'] if out['warning_rate_hz'] else ''}")
     lines = [f'Setup: {setup}; {out["duration_s"]:g} s per rate. Load average (1, 5, 15 min) '
              f'{out["load_average"]["start"]} at the start, {out["load_average"]["end"]} at '
              f'the end, {os.cpu_count()} cores.', '',
@@ -333,6 +348,7 @@ def _record(out: dict) -> None:
                    + (['load'] if out['cpu_load_process'] else [])
                    + ([f'pin{out["pin"]}'] if out['pin'] is not None else [])
                    + ([f'fifo{out["fifo"]}'] if out['fifo'] else [])
+                   + ([f'warn{out["warning_rate_hz"]:g}hz'] if out['warning_rate_hz'] else [])
                    + ([f'{out["duration_s"]:g}s'] if out['duration_s'] != 10.0 else []))
     # the deployed setup is the headline page; the others sit beside it
     name = 'graph_latency' if tag == 'processes_events' else f'graph_latency_{tag}'
