@@ -42,7 +42,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from filterpy.kalman import predict as kalman_predict
 from filterpy.kalman import update as kalman_update
@@ -105,10 +104,6 @@ class BoardEKF:
         self._y = np.zeros(MAX_ROWS)
         self._r = np.zeros(MAX_ROWS)
         self._qp = None
-        # compiled (or loaded from numba's cache) here, not inside the first frame's update
-        self.jacobian(self.kf.x)
-        self.propagate(self.kf.x, 0.0)
-        self.marker_model(self.kf.x)
 
     # ---- initialisation ------------------------------------------------------------------
     def initialise(self, centre: np.ndarray, front: np.ndarray, rear: np.ndarray,
@@ -150,20 +145,78 @@ class BoardEKF:
         self.consecutive_rejections = 0
         self.nis_avg, self.q_scale = 1.0, 1.0
 
-    # ---- process model (compiled: module functions below) ---------------------------------
-    def _f(self, s) -> list:
-        """Continuous-time derivative of the state ``s`` (16 floats)."""
-        return _derivative(np.asarray(s, dtype=float), self.d, self.M, self.I).tolist()
+    # ---- process model -------------------------------------------------------------------
+    def _f(self, s: list) -> list:
+        """Continuous-time derivative of the state ``s`` (a list of 16 floats)."""
+        th, u, a1, r1, a2, r2 = s[ITH], s[IU], s[IA1], s[IR1], s[IA2], s[IR2]
+        t1, t2 = math.tan(a1), math.tan(a2)
+        s1, s2 = 1.0 + t1 * t1, 1.0 + t2 * t2
+        d2 = 2.0 * self.d
+        a, b = 0.5 * (t1 + t2), (t1 - t2) / d2
+        da, db = 0.5 * (s1 * r1 + s2 * r2), (s1 * r1 - s2 * r2) / d2
+        c, sn = math.cos(th), math.sin(th)
+        w2 = s[IW] * s[IW]
+        # m_eff du/dt = a F_N + b T - (M a a' + I b b') u,  m_eff = M (1 + a^2) + I b^2
+        udot = ((a * s[IF] + b * s[IT] - (self.M * a * da + self.I * b * db) * u)
+                / (self.M * (1.0 + a * a) + self.I * b * b))
+        return [u * (c - a * sn),   # x' = u cos th - v sin th, v = a u
+                u * (sn + a * c),   # y' = u sin th + v cos th
+                b * u,              # th' = omega = b u
+                udot,
+                r1, -w2 * a1,       # q' = r, r' = -omega_f^2 q (each oscillator)
+                r2, -w2 * a2,
+                s[IDF], -w2 * s[IF],
+                s[IDT], -w2 * s[IT],
+                s[IWD],             # omega_f' = omega_f rate
+                0.0, 0.0, 0.0]
 
     def propagate(self, x: np.ndarray, dt: float) -> np.ndarray:
         """One RK4 step of the process model (the board, the oscillators, the cadence)."""
-        return _rk4(np.ascontiguousarray(x, dtype=float), dt, self.d, self.M, self.I)
+        s = x.tolist()
+        h2 = 0.5 * dt
+        k1 = self._f(s)
+        k2 = self._f([v + h2 * k for v, k in zip(s, k1)])
+        k3 = self._f([v + h2 * k for v, k in zip(s, k2)])
+        k4 = self._f([v + dt * k for v, k in zip(s, k3)])
+        h6 = dt / 6.0
+        return np.array([v + h6 * (p + 2.0 * q + 2.0 * r + z)
+                         for v, p, q, r, z in zip(s, k1, k2, k3, k4)])
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """A = df/dx, analytic (written into a preallocated array: do not keep it)."""
-        _process_jacobian(np.ascontiguousarray(x, dtype=float), self.d, self.M, self.I,
-                          self._A)
-        return self._A
+        th, u, a1, r1, a2, r2, F, T, w = (x[ITH], x[IU], x[IA1], x[IR1], x[IA2], x[IR2],
+                                          x[IF], x[IT], x[IW])
+        t1, t2 = math.tan(a1), math.tan(a2)
+        s1, s2 = 1.0 + t1 * t1, 1.0 + t2 * t2
+        d, M, I = self.d, self.M, self.I
+        a, b = 0.5 * (t1 + t2), (t1 - t2) / (2.0 * d)
+        da = 0.5 * (s1 * r1 + s2 * r2)
+        db = (s1 * r1 - s2 * r2) / (2.0 * d)
+        c, s = math.cos(th), math.sin(th)
+        m = M * (1.0 + a * a) + I * b * b
+        udot = (a * F + b * T - (M * a * da + I * b * db) * u) / m
+        A = self._A
+        A[IX, ITH], A[IX, IU] = u * (-s - a * c), c - a * s
+        A[IX, IA1], A[IX, IA2] = -u * s * 0.5 * s1, -u * s * 0.5 * s2
+        A[IY, ITH], A[IY, IU] = u * (c - a * s), s + a * c
+        A[IY, IA1], A[IY, IA2] = u * c * 0.5 * s1, u * c * 0.5 * s2
+        A[ITH, IU], A[ITH, IA1], A[ITH, IA2] = b, u * s1 / (2 * d), -u * s2 / (2 * d)
+        A[IU, IU] = -(M * a * da + I * b * db) / m
+        A[IU, IR1] = -(M * a * 0.5 * s1 + I * b * s1 / (2 * d)) * u / m
+        A[IU, IR2] = -(M * a * 0.5 * s2 - I * b * s2 / (2 * d)) * u / m
+        A[IU, IF], A[IU, IT] = a / m, b / m
+        # d(udot)/d(alpha_k) = (dN/d alpha_k - udot dm/d alpha_k) / m, with N the numerator;
+        # d tan/d alpha = s, d s/d alpha = 2 t s
+        for col, ak, bk, dak, dbk in (
+                (IA1, 0.5 * s1, s1 / (2 * d), t1 * s1 * r1, t1 * s1 * r1 / d),
+                (IA2, 0.5 * s2, -s2 / (2 * d), t2 * s2 * r2, -t2 * s2 * r2 / d)):
+            dN = F * ak + T * bk - u * (M * (ak * da + a * dak) + I * (bk * db + b * dbk))
+            dm = 2.0 * M * a * ak + 2.0 * I * b * bk
+            A[IU, col] = (dN - udot * dm) / m
+        for i, j in OSCILLATORS:
+            A[j, i] = -w * w              # r' = -w^2 q
+            A[j, IW] = -2.0 * w * x[i]
+        return A
 
     def predict(self, dt: float) -> None:
         """Propagate the posterior by ``dt`` (split into steps no longer than max_step_s)."""
@@ -230,8 +283,17 @@ class BoardEKF:
     def marker_model(self, x: np.ndarray):
         """Predicted (3, 2) marker positions and their (6, 16) Jacobian (a view of a
         preallocated array)."""
-        z = _marker_model(np.ascontiguousarray(x, dtype=float), self.d, self._H)
-        return z.reshape(3, 2), self._H[:6]
+        th, ox, oy, px, py = x[ITH], x[IOX], x[IOY], x[IX], x[IY]
+        c, s = math.cos(th), math.sin(th)
+        H = self._H
+        z = [px, py, 0.0, 0.0, 0.0, 0.0]
+        for r, sign in ((2, 1.0), (4, -1.0)):
+            bx = sign * self.d + ox
+            z[r], z[r + 1] = px + c * bx - s * oy, py + s * bx + c * oy
+            H[r, ITH], H[r + 1, ITH] = -s * bx - c * oy, c * bx - s * oy
+            H[r, IOX], H[r, IOY] = c, -s
+            H[r + 1, IOX], H[r + 1, IOY] = s, c
+        return np.array(z).reshape(3, 2), H[:6]
 
     def update(self, markers: np.ndarray, force: float, same_phase: bool) -> dict:
         """Gate and fuse one frame.
@@ -373,99 +435,3 @@ class BoardEKF:
                       [0, 0, 0, b, s1 * u / d2, 0, -s2 * u / d2]])    # omega = b u
         sub = self.kf.P[:IA2 + 1, :IA2 + 1]
         return state, J @ sub @ J.T
-
-
-# ---- the model, compiled -----------------------------------------------------------------------
-# The filter runs on every mocap frame, up to 1 kHz. Compiled with numba, the process
-# derivative's RK4 step, the process Jacobian and the marker model cost 3.1 / 1.4 / 3.1 us a
-# call against 13.4 / 8.3 / 6.5 us as Python (back to back, one core of a 2-core VM). The
-# covariance steps stay filterpy's.
-_JIT = dict(cache=True, nogil=True, error_model='numpy')
-
-
-@numba.njit(**_JIT)
-def _derivative(s: np.ndarray, d: float, M: float, I: float) -> np.ndarray:
-    """Continuous-time derivative of the state ``s`` (16,)."""
-    th, u, a1, r1, a2, r2 = s[ITH], s[IU], s[IA1], s[IR1], s[IA2], s[IR2]
-    t1, t2 = math.tan(a1), math.tan(a2)
-    s1, s2 = 1.0 + t1 * t1, 1.0 + t2 * t2
-    d2 = 2.0 * d
-    a, b = 0.5 * (t1 + t2), (t1 - t2) / d2
-    da, db = 0.5 * (s1 * r1 + s2 * r2), (s1 * r1 - s2 * r2) / d2
-    c, sn = math.cos(th), math.sin(th)
-    w2 = s[IW] * s[IW]
-    out = np.zeros(N_STATE)
-    out[IX] = u * (c - a * sn)      # x' = u cos th - v sin th, v = a u
-    out[IY] = u * (sn + a * c)      # y' = u sin th + v cos th
-    out[ITH] = b * u                # th' = omega = b u
-    # m_eff du/dt = a F_N + b T - (M a a' + I b b') u,  m_eff = M (1 + a^2) + I b^2
-    out[IU] = ((a * s[IF] + b * s[IT] - (M * a * da + I * b * db) * u)
-               / (M * (1.0 + a * a) + I * b * b))
-    out[IA1], out[IR1] = r1, -w2 * a1   # q' = r, r' = -omega_f^2 q (each oscillator)
-    out[IA2], out[IR2] = r2, -w2 * a2
-    out[IF], out[IDF] = s[IDF], -w2 * s[IF]
-    out[IT], out[IDT] = s[IDT], -w2 * s[IT]
-    out[IW] = s[IWD]                # omega_f' = omega_f rate; offsets and the rate: constant
-    return out
-
-
-@numba.njit(**_JIT)
-def _rk4(x: np.ndarray, dt: float, d: float, M: float, I: float) -> np.ndarray:
-    h2 = 0.5 * dt
-    k1 = _derivative(x, d, M, I)
-    k2 = _derivative(x + h2 * k1, d, M, I)
-    k3 = _derivative(x + h2 * k2, d, M, I)
-    k4 = _derivative(x + dt * k3, d, M, I)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
-@numba.njit(**_JIT)
-def _process_jacobian(x: np.ndarray, d: float, M: float, I: float, A: np.ndarray) -> None:
-    """A = df/dx into ``A`` (its constant entries set by the caller once)."""
-    th, u, a1, r1, a2, r2, F, T, w = (x[ITH], x[IU], x[IA1], x[IR1], x[IA2], x[IR2],
-                                      x[IF], x[IT], x[IW])
-    t1, t2 = math.tan(a1), math.tan(a2)
-    s1, s2 = 1.0 + t1 * t1, 1.0 + t2 * t2
-    a, b = 0.5 * (t1 + t2), (t1 - t2) / (2.0 * d)
-    da = 0.5 * (s1 * r1 + s2 * r2)
-    db = (s1 * r1 - s2 * r2) / (2.0 * d)
-    c, s = math.cos(th), math.sin(th)
-    m = M * (1.0 + a * a) + I * b * b
-    udot = (a * F + b * T - (M * a * da + I * b * db) * u) / m
-    A[IX, ITH], A[IX, IU] = u * (-s - a * c), c - a * s
-    A[IX, IA1], A[IX, IA2] = -u * s * 0.5 * s1, -u * s * 0.5 * s2
-    A[IY, ITH], A[IY, IU] = u * (c - a * s), s + a * c
-    A[IY, IA1], A[IY, IA2] = u * c * 0.5 * s1, u * c * 0.5 * s2
-    A[ITH, IU], A[ITH, IA1], A[ITH, IA2] = b, u * s1 / (2 * d), -u * s2 / (2 * d)
-    A[IU, IU] = -(M * a * da + I * b * db) / m
-    A[IU, IR1] = -(M * a * 0.5 * s1 + I * b * s1 / (2 * d)) * u / m
-    A[IU, IR2] = -(M * a * 0.5 * s2 - I * b * s2 / (2 * d)) * u / m
-    A[IU, IF], A[IU, IT] = a / m, b / m
-    # d(udot)/d(alpha_k) = (dN/d alpha_k - udot dm/d alpha_k) / m, with N the numerator;
-    # d tan/d alpha = s, d s/d alpha = 2 t s
-    for col, ak, bk, dak, dbk in (
-            (IA1, 0.5 * s1, s1 / (2 * d), t1 * s1 * r1, t1 * s1 * r1 / d),
-            (IA2, 0.5 * s2, -s2 / (2 * d), t2 * s2 * r2, -t2 * s2 * r2 / d)):
-        dN = F * ak + T * bk - u * (M * (ak * da + a * dak) + I * (bk * db + b * dbk))
-        dm = 2.0 * M * a * ak + 2.0 * I * b * bk
-        A[IU, col] = (dN - udot * dm) / m
-    for i, j in OSCILLATORS:
-        A[j, i] = -w * w              # r' = -w^2 q
-        A[j, IW] = -2.0 * w * x[i]
-
-
-@numba.njit(**_JIT)
-def _marker_model(x: np.ndarray, d: float, H: np.ndarray) -> np.ndarray:
-    """Predicted marker positions (6,) (centre, front, rear; x and y each); their rows of the
-    Jacobian into ``H`` (the constant entries set by the caller once)."""
-    th, ox, oy, px, py = x[ITH], x[IOX], x[IOY], x[IX], x[IY]
-    c, s = math.cos(th), math.sin(th)
-    z = np.zeros(6)
-    z[0], z[1] = px, py
-    for r, sign in ((2, 1.0), (4, -1.0)):
-        bx = sign * d + ox
-        z[r], z[r + 1] = px + c * bx - s * oy, py + s * bx + c * oy
-        H[r, ITH], H[r + 1, ITH] = -s * bx - c * oy, c * bx - s * oy
-        H[r, IOX], H[r, IOY] = c, -s
-        H[r + 1, IOX], H[r + 1, IOY] = s, c
-    return z
