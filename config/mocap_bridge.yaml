@@ -21,8 +21,9 @@ mocap_bridge:
     clock:                       # camera mid-exposure stamps -> ROS clock
       window: 240                # running-minimum window (2 s at 120 Hz)
       reset_jump_s: 0.5          # an offset jump this large resets the mapping
-      max_slew: 0.5              # the offset falls by at most half the frame interval per
-                                 # frame: stamps never step back after a late first frame
+      max_slew: 0.5              # the offset moves by at most half the frame interval per
+                                 # frame, either way: stamps never step back after a late
+                                 # first frame, nor jump when an early one leaves the window
     wait_for_subscribers: 0      # >0: start the source once the markers have this many readers
     wait_for_subscribers_timeout_s: 20.0
     restart_after_frames: 60     # a frame number this far back = a new take / looped file

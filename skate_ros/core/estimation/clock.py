@@ -8,11 +8,15 @@ near its minimum, so a running minimum over a window tracks the offset while ign
 scheduling jitter (the usual NTP-style lower envelope). A jump larger
 than ``reset_jump_s`` (server restarted, a looped file) resets the estimate.
 
-The applied offset falls towards that minimum by at most ``max_slew`` times the source time
-since the previous frame (NTP's slewing rather than stepping): a first frame received late (a
-busy host at start-up, measured above 0.5 ms under load) would otherwise make the next stamp
-jump back by the improvement, and a stamp earlier than its predecessor is a dropped frame
-downstream. Stamps therefore advance by at least ``(1 - max_slew)`` of the source interval.
+The applied offset moves towards that minimum by at most ``max_slew`` times the source time
+since the previous frame, either way (NTP's slewing rather than stepping). Falling: a first
+frame received late (a busy host at start-up, measured above 0.5 ms under load) would
+otherwise make the next stamp jump back by the improvement, and a stamp earlier than its
+predecessor is a dropped frame downstream. Rising: a sample earlier than all that follow (a
+sender that stalled after its first frame, then served everything late) holds the minimum for
+a window and, as it ages out, would make one stamp jump by the whole difference. Stamps
+therefore advance by ``(1 -+ max_slew)`` of the source interval; a jump beyond
+``reset_jump_s`` resets instead.
 """
 from __future__ import annotations
 
@@ -66,11 +70,11 @@ class ClockMapper:
             self.resets += 1
         self._offsets.append(sample)
         target = self.offset_s
-        if self._applied is None or target >= self._applied:
+        if self._applied is None:
             self._applied = target
-        else:
+        else:   # towards the minimum by at most max_slew of the source interval, either way
             step = self.params.max_slew * max(source_s - self._last_source, 0.0)
-            self._applied = max(target, self._applied - step)
+            self._applied = min(max(target, self._applied - step), self._applied + step)
         self._last_source = source_s
         return source_s + self._applied
 

@@ -41,3 +41,20 @@ def test_a_late_first_frame_never_makes_a_stamp_step_back():
     # after the slew: the minimum's mapping exactly
     assert abs(stamps[-1] - (32 * dt + offset + 1e-4)) < 1e-9
     assert abs(stamps[10] - (10 * dt + offset + 1e-4)) < 1e-9
+
+
+def test_an_early_sample_ageing_out_of_the_window_never_makes_a_stamp_jump():
+    """A recorded demo: the simulator sent frame 0 on time, then stalled 104 ms and served the
+    rest 104 ms late. Frame 0 held the window's minimum for 240 frames; when it aged out the
+    minimum rose by 104 ms at once and the stamps jumped 112 ms in one frame (the estimator
+    then rejected 60 marker groups and restarted). The offset rises with the same slew as it
+    falls: no step between stamps outside (1 -+ max_slew) of the source interval."""
+    mapper = ClockMapper(ClockParams(window=240, reset_jump_s=0.5, max_slew=0.5))
+    offset, dt, stall = 1000.0, 1 / 120, 0.104
+    late = [1e-4] + [stall] * 599
+    stamps = [mapper.map(k * dt, k * dt + offset + d) for k, d in enumerate(late)]
+    steps = np.diff(stamps)
+    assert np.all(steps >= 0.5 * dt - 1e-9) and np.all(steps <= 1.5 * dt + 1e-9)
+    # the new minimum reached within 104 ms / (0.5 dt) ~ 25 frames of frame 0 ageing out
+    assert abs(stamps[-1] - (599 * dt + offset + stall)) < 1e-9
+    assert abs(stamps[240 + 26] - ((240 + 26) * dt + offset + stall)) < 1e-9
