@@ -119,9 +119,10 @@ def _pack_small(rows: list, frame_number: int) -> tuple[bytes, int]:
 
 def _unpack_small(raw: bytes, width: int, n_labels: int
                   ) -> tuple[np.ndarray, int | None, np.ndarray]:
-    """:func:`unpack_markers` of a few points (layout and size already checked)."""
-    positions = [[math.nan] * 3 for _ in range(n_labels)]
-    flags = [0] * n_labels
+    """:func:`unpack_markers` of a few points (layout and size already checked); the work is
+    per point, whatever the number of labels."""
+    positions = np.full((n_labels, 3), np.nan)
+    flags = np.zeros(n_labels, dtype=np.uint16)
     seen = set()
     number = None
     for x, y, z, i, flag, n in _POINT.iter_unpack(raw):
@@ -138,10 +139,9 @@ def _unpack_small(raw: bytes, width: int, n_labels: int
                               'must be left out)')
         seen.add(i)
         number = n
-        positions[i] = [x, y, z]
+        positions[i] = x, y, z
         flags[i] = flag
-    return (np.array(positions, dtype=float).reshape(n_labels, 3), number,
-            np.array(flags, dtype=np.uint16))
+    return positions, number, flags
 
 
 def _as_field(f: Any) -> Field:

@@ -139,3 +139,19 @@ def test_small_cloud_unpack_refuses_what_the_array_path_refuses():
         mutate(arr)
         with pytest.raises(FormatError, match=message):
             mc.unpack_markers(arr.tobytes(), 2, 32, mc.FIELDS, 3)
+
+
+def test_unpacking_a_small_cloud_costs_per_point_not_per_label():
+    # A reader that only wants the frame number passes a huge label count (the graph's
+    # observer: 2**16); the three points must not cost 65536 rows of Python work. Measured as
+    # the work's size, not a time: the result is numpy's own (n_labels, 3) array, not a list.
+    data, width = mc.pack_markers(np.zeros((3, 3)), 11)
+    import tracemalloc
+    tracemalloc.start()
+    positions, number, flags = mc.unpack_markers(data, width, 32, mc.FIELDS, 2 ** 16)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert number == 11 and positions.shape == (2 ** 16, 3) and flags.shape == (2 ** 16,)
+    # the arrays themselves: 65536 x 3 x 8 + 65536 x 2 bytes = 1.7 MB; a list of 65536 Python
+    # rows would add ~8 MB of objects
+    assert peak < 2.5e6
