@@ -20,6 +20,28 @@ from skate_ros.core.params import from_mapping, spec
 
 GRAVITY_MPS2 = 9.81
 
+# The speed over which the direction of a dry (speed-independent) force turns: every effect
+# term with sign(u) (Coulomb rolling resistance, cornering compliance's |s_i| / u) uses
+# smooth_sign(u) = tanh(u / SIGN_SPEED_MPS), so that the trajectory is differentiable in the
+# parameters and in the initial speed when the board starts from rest (u0 ~ 0) or stops: with
+# sign(u) the frame-step RK4 chatters there, by +-F h / m per step, and a fit's finite-difference
+# Jacobian sees a different chatter at every step of f_c or u0. Bounds on the value:
+# - above the RK4 step's own speed resolution: the linearised friction du/dt = -F u / (m u_eps)
+#   must stay inside RK4's stability interval (h lambda < 2.78) at the 1/120 s frame step,
+#   F h / (m u_eps) < 2.78; with m_eff >= M = 5 kg and F ~ 2.1 f_c (two wheels, 1/|cos a_i| at
+#   Ito's <= 28 deg) that holds up to f_c = 1.6 N per wheel at 2 mm/s;
+# - below what the markers can see: a board held by friction (drive D < F) creeps at
+#   u_eps artanh(D / F), under 1.5 u_eps for D < 0.9 F, i.e. 3 mm/s; before the drive first
+#   exceeds the friction (under half a stride, 0.2 s at Ito's 2.5-3.1 Hz) that moves it by
+#   under 0.6 mm, about the 0.5 mm marker noise (config/rider.yaml), and not at all once moving.
+SIGN_SPEED_MPS = 2e-3
+
+
+def smooth_sign(u, speed: float = SIGN_SPEED_MPS):
+    """``tanh(u / speed)``: sign(u) away from rest (|u| > 20 speed: +-1 to double precision),
+    differentiable through u = 0 (:data:`SIGN_SPEED_MPS`)."""
+    return np.tanh(np.asarray(u, dtype=float) / speed)
+
 
 @dataclass(frozen=True)
 class Effect:
@@ -46,13 +68,15 @@ class ViscousRolling(Effect):
 
 @dataclass(frozen=True)
 class CoulombRolling(Effect):
-    """Coulomb rolling resistance of constant magnitude ``f_c`` at each wheel."""
+    """Coulomb rolling resistance of constant magnitude ``f_c`` at each wheel, against the
+    travel: ``sign(u)`` as :func:`smooth_sign` (turning through rest over
+    :data:`SIGN_SPEED_MPS`)."""
 
     kind: ClassVar[str] = 'rolling_resistance_coulomb'
     f_c: float = field(metadata=spec('N', 'nonnegative'))
 
     def generalized_force(self, kin):
-        return -self.f_c * np.sign(kin.u) * (1.0 / np.abs(np.cos(kin.alpha1))
+        return -self.f_c * smooth_sign(kin.u) * (1.0 / np.abs(np.cos(kin.alpha1))
                                             + 1.0 / np.abs(np.cos(kin.alpha2)))
 
 
@@ -223,11 +247,12 @@ class CorneringCompliance(Effect):
     Each wheel's contact point creeps across its rolling direction at ``|s_i| beta_i`` while it
     carries the lateral force ``N_i`` (:func:`lateral_wheel_forces`); the force then does the
     work ``-|s_i| N_i^2 / C_alpha`` per second, so
-    ``Q = -(|s_1| N_1^2 + |s_2| N_2^2) / (C_alpha u)``. The toe markers' velocity directions
-    are the slipping wheels' ones (what ``observe`` reads as alpha_i), so the kinematics stay
-    consistent and the effect shows only in the power balance. It needs ``du``, ``da``, ``db``,
-    ``force`` and ``torque`` on the kinematics (the residual analysis and
-    :class:`skate_ros.core.board.inertial.InertialCasterBoard` pass them).
+    ``Q = -(|s_1| N_1^2 + |s_2| N_2^2) / (C_alpha u)
+    = -sign(u) sum N_i^2 / (C_alpha |cos a_i|)``, sign(u) as :func:`smooth_sign`. The toe
+    markers' velocity directions are the slipping wheels' ones (what ``observe`` reads as
+    alpha_i), so the kinematics stay consistent and the effect shows only in the power balance.
+    It needs ``du``, ``da``, ``db``, ``force`` and ``torque`` on the kinematics (the residual
+    analysis and :class:`skate_ros.core.board.inertial.InertialCasterBoard` pass them).
     """
 
     kind: ClassVar[str] = 'cornering_compliance'
@@ -241,10 +266,11 @@ class CorneringCompliance(Effect):
         return s1 * n1 ** 2 + s2 * n2 ** 2
 
     def generalized_force(self, kin):
-        power = -self.slip_power_per_compliance(kin) / self.C_alpha_N_per_rad
-        u = np.asarray(kin.u, dtype=float)
-        safe = np.where(np.abs(u) > 0.0, u, 1.0)
-        return np.where(np.abs(u) > 0.0, power / safe, 0.0)
+        # |s_i| / u = sign(u) / |cos a_i|, with sign(u) as smooth_sign (through rest)
+        n1, n2 = kinematics_wheel_forces(kin, 'cornering_compliance')
+        per_compliance = (n1 ** 2 / np.abs(np.cos(kin.alpha1))
+                          + n2 ** 2 / np.abs(np.cos(kin.alpha2)))
+        return -smooth_sign(kin.u) * per_compliance / self.C_alpha_N_per_rad
 
 
 EFFECT_TYPES[CorneringCompliance.kind] = CorneringCompliance

@@ -206,7 +206,8 @@ class WholeSession:
 
     def __call__(self, kinds, start: lk.OutputFit | None = None) -> lk.OutputFit:
         """The fit of ``kinds``. Seeds: ``start`` (a smaller model's optimum) with the added
-        effects' parameters from the local regression, and the sinusoid fit with the local
+        effects' parameters from the local regression (and T_A moved by the change they make
+        to the local regression's T_A), and the sinusoid fit with the local
         regression's T_A and effects (first when ``start`` is the model without effects, whose
         inputs absorbed what the effect does); the second seed runs only if the first ends
         below ``start``, and the better fit is kept."""
@@ -218,6 +219,12 @@ class WholeSession:
             if start is not None:
                 near = dict(fresh)
                 near.update(start.values)
+                # T_A's mean propulsion is collinear with a constant force along the travel (a
+                # Coulomb resistance, a slope along it), so the smaller model's T_A has taken
+                # up what the added effect does: it is moved by the change that fitting the
+                # effect jointly makes to the local regression's T_A
+                near['T_A_Nm'] += (local.values['T_A_Nm']
+                                   - self.local_fit(start.kinds).values['T_A_Nm'])
                 seeds = [fresh, near] if not start.kinds else [near, fresh]
             fit = None
             for x0 in seeds:

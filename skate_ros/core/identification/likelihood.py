@@ -30,7 +30,7 @@ import numpy as np
 from scipy import stats
 
 from skate_ros.core.board.caster import BoardParams
-from skate_ros.core.board.effects import GRAVITY_MPS2, lagged_coefficients
+from skate_ros.core.board.effects import GRAVITY_MPS2, SIGN_SPEED_MPS, lagged_coefficients
 from skate_ros.core.errors import DataError
 from skate_ros.core.identification.identify import (LINEAR_PARAMETERS, NONLINEAR_PARAMETERS,
                                                     NONNEGATIVE, parameter_names)
@@ -47,6 +47,11 @@ STEP = {'f_hz': 1e-7, 'A1_rad': 1e-6, 'phi1_rad': 1e-6, 'A2_rad': 1e-6, 'phi2_ra
         'c_v': 1e-5, 'f_c': 1e-5, 'c_d': 1e-6, 'g_x_N': 1e-5, 'g_y_N': 1e-5, 'c_yaw': 1e-6,
         'm_w_kg': 1e-6, 'dt_s': 1e-7, 'offset_x_m': 1e-6, 'offset_y_m': 1e-6,
         'compliance_rad_per_N': 1e-9, 'k_creep_m_per_Ns': 1e-9, 'tau_s': 1e-7}
+
+
+# smooth_sign(u) = tanh(u / SIGN_SPEED_MPS) is +-1 to double precision beyond this many
+# SIGN_SPEED_MPS (1 - tanh(20) = 8.5e-18, below half the spacing of doubles at 1)
+SATURATED = 20.0
 
 
 def effect_names(kinds) -> list[str]:
@@ -162,6 +167,7 @@ def simulate_batch(data: SessionData, names: list[str], cols: np.ndarray):
              - get('m_w_kg')[None, :] * (t1 * sec1 * da1 + t2 * sec2 * da2))
     inv_mass = 1.0 / (m_eff + get('m_w_kg')[None, :] * (sec1 + sec2))
     # du/dt = drive + lin_u u - coulomb sign(u) - aero |u| u + slope(theta) + slip, over the mass
+    # (sign(u) as effects.smooth_sign)
     drive_m = (a * force + b * torque) * inv_mass
     lin_m = lin_u * inv_mass
     coulomb = get('f_c')[None, :] * (1.0 / np.abs(c1) + 1.0 / np.abs(c2)) * inv_mass
@@ -177,13 +183,15 @@ def simulate_batch(data: SessionData, names: list[str], cols: np.ndarray):
     with np.errstate(all='ignore'):  # a diverging trial step is rejected by its cost
         stages = None
         if not (slope or slip or use_aero):
-            # du/dt = drive + lin u (- coulomb sign(u), constant while u keeps its sign):
-            # affine in u, so the RK4 step is u' = alpha u + beta with both known in advance
+            # du/dt = drive + lin u (- coulomb smooth_sign(u), constant while |u| stays above
+            # SATURATED speeds of one sign): affine in u, so the RK4 step is u' = alpha u + beta
+            # with both known in advance
             sign = np.sign(p['u0_mps'])
             stages = _integrate_affine(drive_m - coulomb * sign[None, :], lin_m, n, h,
                                        p['u0_mps'])
-            if use_coulomb and np.any(np.sign(stages) != sign[None, None, :]):
-                stages = None     # the speed changed sign: sign(u) is not constant
+            if use_coulomb and np.any(stages * sign[None, None, :]
+                                      < SATURATED * SIGN_SPEED_MPS):
+                stages = None     # u near or through rest: smooth_sign(u) is not constant
         if stages is None:
             # one memory layout for every array: one compiled signature
             grid = lambda x: np.ascontiguousarray(np.broadcast_to(x, a.shape), float)  # noqa
@@ -270,10 +278,10 @@ def _accel(j, col, u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, 
            torque, c1, c2, inv_mass, comp, creep, tau, M, inertia, d, umin, use_coulomb,
            use_aero, slope, slip):
     """du/dt = drive + lin u - coulomb sign(u) - aero |u| u + slope(theta) + slip, over the
-    mass, at time index ``j`` of column ``col``."""
+    mass, at time index ``j`` of column ``col`` (sign(u) as effects.smooth_sign)."""
     du = drive[j, col] + lin[j, col] * u
     if use_coulomb:
-        du -= coulomb[j, col] * np.sign(u)
+        du -= coulomb[j, col] * math.tanh(u / SIGN_SPEED_MPS)   # effects.smooth_sign
     if use_aero:
         du -= aero[j, col] * abs(u) * u
     if slope:
@@ -297,7 +305,8 @@ def _accel(j, col, u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, 
         yaw = (inertia * (bj * du + u * db[j, col]) - torque[j, col]) / d
         n1 = 0.5 * (lat + yaw) / cc1
         n2 = 0.5 * (lat - yaw) / cc2
-        q = -comp[col] * np.sign(u) * (n1 * n1 / abs(cc1) + n2 * n2 / abs(cc2))
+        q = -comp[col] * math.tanh(u / SIGN_SPEED_MPS) * (n1 * n1 / abs(cc1)
+                                                         + n2 * n2 / abs(cc2))
         scale = max(abs(u), umin)
         q -= creep[col] * (n1 * n1 + n2 * n2) * u / (scale * scale)
         q -= tau[col] * (n1 * (bj * u + da1[j, col]) / cc1 + n2 * (bj * u + da2[j, col]) / cc2)

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from skate_ros.core.board.caster import BoardParams, Kinematics, no_slip_coefficients
-from skate_ros.core.board.effects import (AeroDrag, CoulombRolling, GroundSlope, ViscousRolling,
-                                    YawDamping, effect_from_dict)
+from skate_ros.core.board.effects import (SIGN_SPEED_MPS, AeroDrag, CoulombRolling, GroundSlope,
+                                          ViscousRolling, YawDamping, effect_from_dict,
+                                          smooth_sign)
 from skate_ros.core.errors import ParameterError
 
 BOARD = BoardParams.from_config()
@@ -31,7 +32,29 @@ OMEGA = b * U
     (YawDamping(c_yaw=0.5), -0.5 * OMEGA ** 2),
 ])
 def test_generalized_force_is_power_over_speed(effect, power):
-    assert np.allclose(effect.generalized_force(KIN) * U, power, rtol=1e-12, atol=1e-12)
+    # away from rest (|u| > 20 SIGN_SPEED_MPS), where a dry force's smooth sign is sign(u) to
+    # double precision (test_dry_friction_turns_smoothly_through_rest)
+    moving = np.abs(U) > 20.0 * SIGN_SPEED_MPS
+    assert np.allclose((effect.generalized_force(KIN) * U)[moving], power[moving], rtol=1e-12,
+                       atol=1e-12)
+
+
+def test_dry_friction_turns_smoothly_through_rest():
+    """Coulomb friction's sign(u) is tanh(u / SIGN_SPEED_MPS): sign(u) exactly (to double
+    precision) beyond 20 SIGN_SPEED_MPS, zero at rest, and differentiable there: its slope
+    at 0 is 1 / SIGN_SPEED_MPS, the same from both sides (central differences at 1e-3 of the
+    scale: truncation error ~1e-7 of the slope)."""
+    far = 20.0 * SIGN_SPEED_MPS * np.array([1.0, 1.5, 10.0, 1e3])
+    assert np.all(smooth_sign(far) == 1.0) and np.all(smooth_sign(-far) == -1.0)
+    assert smooth_sign(0.0) == 0.0
+    h = 1e-3 * SIGN_SPEED_MPS
+    for at in (-h, 0.0, h):
+        slope = (smooth_sign(at + h) - smooth_sign(at - h)) / (2.0 * h)
+        assert slope == pytest.approx(1.0 / SIGN_SPEED_MPS, rel=1e-5)
+    kin = Kinematics(u=np.array([-h, 0.0, h]), theta=np.zeros(3), alpha1=np.full(3, 0.2),
+                     alpha2=np.full(3, -0.3), a=np.zeros(3), b=np.zeros(3), board=BOARD)
+    q = CoulombRolling(f_c=1.0).generalized_force(kin)
+    assert q[1] == 0.0 and q[0] == pytest.approx(-q[2], rel=1e-12) and q[2] < 0.0
 
 
 def test_slope_force_does_the_work_of_gravity():

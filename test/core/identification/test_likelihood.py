@@ -17,7 +17,7 @@ from skate_ros.core.board.rider import RiderParams, simulate_session
 from skate_ros.core.estimation.sinefit import explained_power
 from skate_ros.core.identification import likelihood as lk
 from skate_ros.core.identification.analysis import SelectionParams, WholeSession
-from skate_ros.core.identification.identify import Identifier
+from skate_ros.core.identification.identify import CANDIDATE_KINDS, Identifier
 
 EFFECTS = [{'kind': 'ground_slope', 'parameters': {'angle_rad': 0.03, 'direction_rad': 1.0}},
            {'kind': 'rolling_resistance_viscous', 'parameters': {'c_v': 1.0}},
@@ -170,3 +170,35 @@ def test_a_diverging_trial_step_gives_non_finite_speeds_not_an_exception():
     lk._integrate_speed(stages, *([zeros] * 17), *([col] * 5), 0.01, 1.0, 1.0, 0.1, 0.1,
                         True, True, True, True)
     assert not np.all(np.isfinite(stages))
+
+
+# 0.5 N per wheel of Coulomb rolling resistance on a board the simulated rider starts from rest
+# (config/ito_board.yaml: u0 = 0); trial 1 and trial 2, 4 s, seed 1 (measured with sign(u) in
+# the model: LR 0 on both, score 149 and 56)
+@pytest.mark.parametrize('trial', [1, 2])
+def test_coulomb_resistance_from_rest_reaches_the_likelihood_its_score_predicts(trial):
+    """The one-round whole-session fit of the Coulomb model on a session from rest (the loop's
+    first fit of the candidate, 15 iterations): its likelihood ratio is what Rao's score test
+    at the model without it predicts (asymptotically equal: within 20 % plus the chi2's own
+    unit, as for the viscous case above), significant at the loop's first-round level, and f_c
+    within 3 sigma of the truth (the generator is the fit's own model: noise alone). Two
+    defects made it 0: sign(u) at the start (u0 ~ 0) made the trajectory non-differentiable in
+    f_c and u0 (effects.smooth_sign), and the seed kept the model without the effect's T_A,
+    which had taken up the friction's mean (WholeSession)."""
+    f_c = 0.5
+    eff = {'kind': 'rolling_resistance_coulomb', 'parameters': {'f_c': f_c}}
+    params = RiderParams.from_config(trial=trial, duration_s=4.0, seed=1,
+                                     effects=[json.dumps(eff)])
+    sim = simulate_session(params)
+    assert sim.truth.u[0] == 0.0   # from rest
+    idf = Identifier(sim.session)
+    sel = SelectionParams.from_config()
+    ws = WholeSession(idf, sel, lambda _m: None)
+    null = ws.polish(ws(()))
+    score = lk.score_tests(null, ['rolling_resistance_coulomb']).statistic
+    alt = ws(('rolling_resistance_coulomb',), null)
+    lr = lk.likelihood_ratio(null, alt)
+    level = sel.significance_level / len(CANDIDATE_KINDS)   # the first round's share
+    assert lr > stats.chi2.isf(level, 1)
+    assert abs(score['rolling_resistance_coulomb'] - lr) < 0.2 * lr + 1.0
+    assert abs(alt.values['f_c'] - f_c) < 3.0 * alt.sigma['f_c']
