@@ -397,10 +397,19 @@ def test_mujoco_short_session_finds_the_contact_lag():
 
 @pytest.mark.slow
 def test_mujoco_long_session_finds_the_contact_lag_not_drag():
-    """10 s of trial 5 without the coast-down (speed 0 -> 3.6 m/s): contact_lag, no drag."""
+    """10 s of trial 5 without the coast-down (speed 0 -> 3.6 m/s, from rest): contact_lag, no
+    drag, and the axle's dry friction as rolling_resistance_coulomb within 3 sigma plus the
+    wheels' share of the mass (as on the coast-down; measured 0.172 +- 0.043 N against 0.1226).
+    Without a coast-down a constant force against the travel is nearly a slope along it, so
+    the two may be reported as not distinguishable, never the slope alone."""
     out = mujoco_result('trial5_10s').to_json()
     kinds = [e['kind'] for e in out['effects']]
     assert kinds[0] == 'contact_lag' and 'aero_drag' not in kinds
+    assert 'rolling_resistance_coulomb' in kinds and 'ground_slope' not in kinds
+    coulomb = next(e for e in out['effects'] if e['kind'] == 'rolling_resistance_coulomb')
+    f_c, sigma = coulomb['parameters']['f_c'], coulomb['uncertainty']['f_c']
+    truth = mujoco_axle_friction('trial5_10s')
+    assert abs(f_c - truth) <= 3.0 * sigma + COULOMB_MASS_REL * truth, (f_c, sigma, truth)
     for key in ('travel_rms_m', 'position_rms_m', 'yaw_rms_rad'):
         assert out['error_after'][key] <= 0.2 * out['error_before'][key], key
 
