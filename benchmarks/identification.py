@@ -14,6 +14,7 @@ Sections (docs/ANALYSIS.md quotes the recorded figures):
 - held-out: sessions from :func:`held_out_session`, a generator written here and not used to
   tune anything (scipy's adaptive DOP853 on the model's equations, its own marker and noise
   code, random start pose and speed), through the whole selection loop.
+- from rest: the same generator with the board started at u0 = 0, Coulomb resistance or none.
 - runtime: CPU time of `analyze_session` on a 10 s session (one thread).
 """
 from __future__ import annotations
@@ -58,16 +59,20 @@ def rider_session(trial: int, duration: float, seed: int, effects=()) -> Session
 
 
 def held_out_session(trial: int, duration: float, seed: int, effects=(), noise_m: float = 5e-4,
-                     noise_f: float = 1.0, rate_hz: float = 120.0) -> Session:
+                     noise_f: float = 1.0, rate_hz: float = 120.0,
+                     start_speed_mps: float | None = None) -> Session:
     """A session from an independent generator: DOP853 (rtol 1e-10) on InertialCasterBoard's
-    equations, random start pose and speed, markers at the joints (plus a marker_offset effect's
-    offset), the force delayed by a force_time_offset effect, Gaussian noise."""
+    equations, random start pose and speed (``start_speed_mps`` if given: 0 starts the board
+    from rest), markers at the joints (plus a marker_offset effect's offset), the force delayed
+    by a force_time_offset effect, Gaussian noise."""
     rng = np.random.default_rng(1000 + seed)
     board = BoardParams.from_config()
     objs = [effect_from_dict(e) for e in effects]
     model = InertialCasterBoard(board, objs, 0.3)
     inputs = SineInputs.from_trial(trial)
     start = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-0.5, 0.5), rng.uniform(0.5, 1.0))
+    if start_speed_mps is not None:
+        start = start[:3] + (start_speed_mps,)
     t = np.arange(int(round(duration * rate_hz)) + 1) / rate_hz
     sol = solve_ivp(lambda tt, s: model.derivative(s, inputs(tt)), (0.0, t[-1]), start,
                     method='DOP853', t_eval=t, rtol=1e-10, atol=1e-12)
@@ -235,6 +240,33 @@ def run_held_out(duration: float, lines: list[str]) -> None:
         print(lines[-1], flush=True)
 
 
+# Boards started from rest (u0 = 0), where dry friction's sign(u) is not differentiable
+# (effects.smooth_sign): Coulomb at the MuJoCo axle's size and above, and a clean session
+FROM_REST = [
+    (5, [{'kind': 'rolling_resistance_coulomb', 'parameters': {'f_c': 0.12}}]),
+    (5, [{'kind': 'rolling_resistance_coulomb', 'parameters': {'f_c': 0.3}}]),
+    (1, [{'kind': 'rolling_resistance_coulomb', 'parameters': {'f_c': 0.4}}]),
+    (4, [{'kind': 'rolling_resistance_coulomb', 'parameters': {'f_c': 0.3}}]),
+    (2, []),
+]
+
+
+def run_from_rest(duration: float, lines: list[str]) -> None:
+    from skate_ros.core.identification.analysis import detectable_effects
+    sel = SelectionParams.from_config(floor_replicates=0)
+    lines += ['| trial | truth | found | ambiguous | detectable f_c (50 %) |',
+              '|---|---|---|---|---|']
+    for i, (trial, effects) in enumerate(FROM_REST):
+        final, _, amb, _ = selection(held_out_session(trial, duration, 90 + i, effects,
+                                                      start_speed_mps=0.0))
+        truth = '; '.join(f'{e["kind"]} {e["parameters"]}' for e in effects) or 'none'
+        det = detectable_effects(final, sel)['rolling_resistance_coulomb']['f_c']
+        lines.append(f'| {trial} | {truth} | {describe(final)} | '
+                     f'{"; ".join(a["kinds"][0] + "/" + a["kinds"][1] for a in amb) or "-"} | '
+                     f'{det:.3g} N |')
+        print(lines[-1], flush=True)
+
+
 def run_runtime(lines: list[str], duration: float) -> None:
     session = rider_session(5, duration, 7)
     start = time.process_time()
@@ -252,7 +284,7 @@ def main(argv=None) -> int:
     ap.add_argument('--short', action='store_true', help='one clean session and the runtime')
     ap.add_argument('--seeds', type=int, default=20, help='seeds per threshold (full run)')
     ap.add_argument('--only', nargs='*', default=None,
-                    help='sections: clean thresholds wheel uphill held_out runtime')
+                    help='sections: clean thresholds wheel uphill held_out from_rest runtime')
     args = ap.parse_args(argv)
     lines: list[str] = []
     if args.short:
@@ -260,7 +292,8 @@ def main(argv=None) -> int:
         run_clean(4.0, 1, (3,), lines)
         run_runtime(lines, 4.0)
         return 0
-    sections = args.only or ['clean', 'thresholds', 'wheel', 'uphill', 'held_out', 'runtime']
+    sections = args.only or ['clean', 'thresholds', 'wheel', 'uphill', 'held_out', 'from_rest',
+                             'runtime']
     if 'clean' in sections:
         lines += ['## Clean sessions (simulated rider, 8 s, 0.5 mm, 1 N)', '']
         run_clean(8.0, 4, (1, 2, 3, 4, 5), lines)
@@ -277,6 +310,9 @@ def main(argv=None) -> int:
     if 'held_out' in sections:
         lines += ['', '## Held-out sessions (held-out generator, 8 s)', '']
         run_held_out(8.0, lines)
+    if 'from_rest' in sections:
+        lines += ['', '## From rest (held-out generator, 8 s, u0 = 0)', '']
+        run_from_rest(8.0, lines)
     if 'runtime' in sections:
         lines += ['', '## Runtime', '']
         run_runtime(lines, 10.0)
