@@ -28,8 +28,8 @@ GRAVITY_MPS2 = 9.81
 # Jacobian sees a different chatter at every step of f_c or u0. Bounds on the value:
 # - above the RK4 step's own speed resolution: the linearised friction du/dt = -F u / (m u_eps)
 #   must stay inside RK4's stability interval (h lambda < 2.78) at the 1/120 s frame step,
-#   F h / (m u_eps) < 2.78; with m_eff >= M = 5 kg and F ~ 2.1 f_c (two wheels, 1/|cos a_i| at
-#   Ito's <= 28 deg) that holds up to f_c = 1.6 N per wheel at 2 mm/s;
+#   F h / (m u_eps) < 2.78; with m_eff >= M = 5 kg and F <= 2.26 f_c (two wheels, 1/|cos a_i|
+#   <= 1.13 at Ito's amplitudes <= 27.8 deg) that holds up to f_c = 1.5 N per wheel at 2 mm/s;
 # - below what the markers can see: a board held by friction (drive D < F) creeps at
 #   u_eps artanh(D / F), under 1.5 u_eps for D < 0.9 F, i.e. 3 mm/s; before the drive first
 #   exceeds the friction (under half a stride, 0.2 s at Ito's 2.5-3.1 Hz) that moves it by
