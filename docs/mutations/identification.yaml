@@ -34,3 +34,18 @@
   replace: "    da_l = da - 0.5 * tu * db * s"
   why: the lagged coefficient's time derivative without the wheel angles' own change
   test: test/core/board/test_effects.py::test_lag_kinematics_derivatives_by_finite_differences
+- file: skate_ros/core/board/effects.py
+  find: "    return np.tanh(np.asarray(u, dtype=float) / speed)"
+  replace: "    return np.sign(np.asarray(u, dtype=float))"
+  why: dry friction turns through rest smoothly (differentiable at u = 0)
+  test: test/core/board/test_effects.py::test_dry_friction_turns_smoothly_through_rest
+- file: skate_ros/core/identification/likelihood.py
+  find: "        du -= coulomb[j, col] * math.tanh(u / SIGN_SPEED_MPS)   # effects.smooth_sign"
+  replace: "        du -= coulomb[j, col] * np.sign(u)"
+  why: the likelihood's Coulomb force turns through rest smoothly, so a fit from rest is differentiable in f_c and u0
+  test: test/core/identification/test_likelihood.py::test_coulomb_resistance_from_rest_reaches_the_likelihood_its_score_predicts[1]
+- file: skate_ros/core/identification/analysis.py
+  find: "                near['T_A_Nm'] += (local.values['T_A_Nm']"
+  replace: "                near['T_A_Nm'] += 0.0 * (local.values['T_A_Nm']"
+  why: a candidate's seed moves T_A by the share of the effect that the smaller model's T_A took up
+  test: test/core/identification/test_likelihood.py::test_coulomb_resistance_from_rest_reaches_the_likelihood_its_score_predicts[2]
