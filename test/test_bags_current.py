@@ -45,7 +45,8 @@ def test_graph_truth_regenerates_identically():
     sim = simulate_session(RiderParams.from_config(p['rider_config'], trial=p['trial'],
                                                    duration_s=make_bags.GRAPH_DURATION_S))
     committed = (BAGS / f'{make_bags.GRAPH}.truth.json').read_text()
-    assert json.dumps(sim.truth_dict()) == committed, REGENERATE
+    # the demo writes it (cli/jsonout: one line and a newline)
+    assert json.dumps(sim.truth_dict()) == committed.rstrip('\n'), REGENERATE
 
 
 @pytest.fixture(scope='module')
@@ -63,6 +64,10 @@ def graph_bag():
 def test_graph_bag_has_the_current_topics_types_and_schemas(graph_bag):
     names = graph_topics()
     expected = {names[key]: TOPIC_TYPES[key] for key in names if key != 'clock'}
+    # and the estimator's band-passed inputs (config/estimator_node.yaml, docs/TOPICS.md)
+    denoised = load_ros_parameters('estimator_node.yaml')['denoised_topics']
+    expected[denoised['wheel_angles']] = TOPIC_TYPES['wheel_angles']
+    expected[denoised['force']] = TOPIC_TYPES['force']
     recorded = {topic: schema.name for topic, (_, schema, _) in graph_bag.items()}
     assert recorded == expected, REGENERATE
     for topic, (channel, schema, _) in graph_bag.items():

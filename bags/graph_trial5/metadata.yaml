@@ -4,40 +4,18 @@ rosbag2_bagfile_information:
   relative_file_paths:
   - graph_trial5_0.mcap
   duration:
-    nanoseconds: 5383699532
+    nanoseconds: 8425038167
   starting_time:
-    nanoseconds_since_epoch: 1797188323702440710
-  message_count: 4911
+    nanoseconds_since_epoch: 1798156625359591587
+  message_count: 6127
   topics_with_message_count:
-  - topic_metadata:
-      name: /mocap/markers
-      type: sensor_msgs/msg/PointCloud2
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_9198cabf7da3796ae6fe19c4cb3bdd3525492988c70522628af5daa124bae2b5
-    message_count: 601
   - topic_metadata:
       name: /mocap/marker_labels
       type: std_msgs/msg/String
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
+      - history: unknown
+        depth: 0
         reliability: reliable
         durability: transient_local
         deadline:
@@ -54,12 +32,12 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
     message_count: 1
   - topic_metadata:
-      name: /mocap/board_pose
-      type: geometry_msgs/msg/PoseStamped
+      name: /diagnostics
+      type: diagnostic_msgs/msg/DiagnosticArray
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
+      - history: unknown
+        depth: 0
         reliability: reliable
         durability: volatile
         deadline:
@@ -73,15 +51,60 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 601
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+    message_count: 30
   - topic_metadata:
       name: /mocap/force
       type: geometry_msgs/msg/WrenchStamped
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
+      - history: unknown
+        depth: 0
         reliability: reliable
         durability: volatile
         deadline:
@@ -98,12 +121,56 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
     message_count: 601
   - topic_metadata:
+      name: /mocap/markers
+      type: sensor_msgs/msg/PointCloud2
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_9198cabf7da3796ae6fe19c4cb3bdd3525492988c70522628af5daa124bae2b5
+    message_count: 601
+  - topic_metadata:
+      name: /mocap/board_pose
+      type: geometry_msgs/msg/PoseStamped
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
+    message_count: 601
+  - topic_metadata:
       name: /board/wheel_angles
       type: sensor_msgs/msg/JointState
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
+      - history: unknown
+        depth: 0
         reliability: reliable
         durability: volatile
         deadline:
@@ -124,8 +191,8 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
+      - history: unknown
+        depth: 0
         reliability: reliable
         durability: volatile
         deadline:
@@ -146,8 +213,8 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/WrenchStamped
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
+      - history: unknown
+        depth: 0
         reliability: reliable
         durability: volatile
         deadline:
@@ -168,8 +235,8 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/Float64MultiArray
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
+      - history: unknown
+        depth: 0
         reliability: reliable
         durability: volatile
         deadline:
@@ -190,8 +257,8 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/Float64MultiArray
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
+      - history: unknown
+        depth: 0
         reliability: reliable
         durability: volatile
         deadline:
@@ -212,8 +279,8 @@ rosbag2_bagfile_information:
       type: diagnostic_msgs/msg/DiagnosticArray
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
+      - history: unknown
+        depth: 0
         reliability: reliable
         durability: volatile
         deadline:
@@ -228,14 +295,14 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 91
+    message_count: 95
   - topic_metadata:
-      name: /diagnostics
-      type: diagnostic_msgs/msg/DiagnosticArray
+      name: /board/denoised/force
+      type: geometry_msgs/msg/WrenchStamped
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 1000
+      - history: unknown
+        depth: 0
         reliability: reliable
         durability: volatile
         deadline:
@@ -249,17 +316,39 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 16
+      type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
+    message_count: 599
+  - topic_metadata:
+      name: /board/denoised/wheel_angles
+      type: sensor_msgs/msg/JointState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+    message_count: 599
   compression_format: ''
   compression_mode: ''
   files:
   - path: graph_trial5_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797188323702440710
+      nanoseconds_since_epoch: 1798156625359591587
     duration:
-      nanoseconds: 5383699532
-    message_count: 4911
+      nanoseconds: 8425038167
+    message_count: 6127
   custom_data:
     recorded_by: skate_ros recorder
   ros_distro: kilted
