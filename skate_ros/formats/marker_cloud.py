@@ -117,8 +117,7 @@ def _pack_small(rows: list, frame_number: int) -> tuple[bytes, int]:
     return b''.join(out), len(out)
 
 
-def _unpack_small(raw: bytes, width: int, n_labels: int
-                  ) -> tuple[np.ndarray, int | None, np.ndarray]:
+def _unpack_small(raw: bytes, n_labels: int) -> tuple[np.ndarray, int | None, np.ndarray]:
     """:func:`unpack_markers` of a few points (layout and size already checked); the work is
     per point, whatever the number of labels."""
     positions = np.full((n_labels, 3), np.nan)
@@ -194,7 +193,7 @@ def unpack_markers(data: bytes | memoryview | np.ndarray, width: int, point_step
         raise FormatError(f'marker cloud data is {len(data)} bytes, expected width {width} x '
                           f'{POINT_STEP}')
     if width <= SMALL_CLOUD:
-        return _unpack_small(data, width, int(n_labels))
+        return _unpack_small(data, int(n_labels))
     raw = np.frombuffer(data, dtype=np.uint8)
     pts = raw.view(POINT_DTYPE)
     positions = np.full((int(n_labels), 3), np.nan)

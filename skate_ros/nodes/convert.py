@@ -81,18 +81,20 @@ def finite(*values: float) -> bool:
         return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
 
 
-
-
 # --- mocap bridge ------------------------------------------------------------------------------
 
 def marker_cloud_msg(frame: MarkerFrame, stamp_s: float, world_frame: str) -> PointCloud2:
+    return fill_marker_cloud(_empty_cloud(world_frame), frame, stamp_s)
+
+
+def _empty_cloud(world_frame: str) -> PointCloud2:
+    """A cloud with the layout of docs/TOPICS.md and no points yet."""
     msg = PointCloud2()
     msg.header.frame_id = world_frame
     msg.fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=f.count)
                   for f in marker_cloud.FIELDS]
     msg.is_bigendian, msg.point_step, msg.height, msg.is_dense = (
         False, marker_cloud.POINT_STEP, 1, True)
-    fill_marker_cloud(msg, frame, stamp_s)
     return msg
 
 
@@ -112,8 +114,7 @@ class BridgeMessages:
 
     def __init__(self, world_frame: str, board_frame: str, roles=('board', 'front', 'rear')):
         self.roles = roles
-        self.cloud = marker_cloud_msg(MarkerFrame(0, 0.0, (), np.zeros((0, 3)), math.nan),
-                                      0.0, world_frame)
+        self.cloud = _empty_cloud(world_frame)
         self.force = WrenchStamped()
         self.force.header.frame_id = board_frame
         self.pose = PoseStamped()
@@ -123,8 +124,8 @@ class BridgeMessages:
         """(force or None, cloud, pose or None) for ``frame`` stamped ``stamp_s``: None where
         the force is missing or a marker the pose needs is occluded. Raises DataError or
         FormatError (nothing filled is then fit to publish)."""
-        t = to_time(stamp_s)
         cloud = fill_marker_cloud(self.cloud, frame, stamp_s)
+        t = cloud.header.stamp
         force = None
         if finite(frame.force_n):
             force = self.force
@@ -163,29 +164,6 @@ def marker_frame_from_cloud(msg: PointCloud2, labels: tuple[str, ...],
 def labels_msg(labels, force_label: str, world_frame: str) -> String:
     return String(data=json.dumps({'labels': list(labels), 'force_label': force_label,
                                    'world_frame': world_frame}))
-
-
-def board_pose_msg(frame: MarkerFrame, stamp_s: float, world_frame: str,
-                   roles=('board', 'front', 'rear')) -> PoseStamped | None:
-    """Centre from the board marker, heading from rear to front toe marker; None if occluded."""
-    yaw_pose = _pose_of(frame, roles)
-    if yaw_pose is None:
-        return None
-    (x, y, z), yaw = yaw_pose
-    msg = PoseStamped()
-    msg.header.stamp, msg.header.frame_id = to_time(stamp_s), world_frame
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
-    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-    return msg
-
-
-def force_msg(force_n: float, stamp_s: float, board_frame: str) -> WrenchStamped | None:
-    if not finite(force_n):
-        return None
-    msg = WrenchStamped()
-    msg.header.stamp, msg.header.frame_id = to_time(stamp_s), board_frame
-    msg.wrench.force.y = float(force_n)
-    return msg
 
 
 # --- estimator ---------------------------------------------------------------------------------
