@@ -175,7 +175,8 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
     def start_when_discovered(observer) -> None:
         # Discovery between processes takes up to ~2.7 s (more on a loaded machine): serve
         # frames only once the chain is matched (markers -> estimator, odometry -> monitor).
-        wait_for_discovery(observer, topics, 60.0, readers=1)
+        wait_for_discovery(observer, topics, 60.0, readers=1,
+                           connected=('estimator', 'wobble_monitor'))
         server.start()
 
     try:

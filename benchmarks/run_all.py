@@ -15,6 +15,7 @@ HERE = Path(__file__).resolve().parent
 BENCHMARKS = [
     ['natnet_decode.py'],
     ['estimator_cost.py'],
+    ['gc_pauses.py'],
     ['graph_latency.py'],
     ['graph_latency.py', '--processes'],
     ['accuracy.py'],

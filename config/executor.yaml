@@ -10,6 +10,10 @@
     # or an rtprio limit, else a warning and the normal scheduler).
     cpu_affinity: []
     fifo_priority: 0
+    # Once the nodes are built, collect and freeze the heap (gc.freeze, skate_ros/process.py):
+    # a full collection then walks only what the session allocated, not start-up's tens of
+    # thousands of objects, whose walk stopped callbacks mid-session (benchmarks/gc_pauses.py)
+    gc_freeze: true
 # The recorder's callbacks take the message info (receive and source stamps), which rclpy
 # 9.1.2's EventsExecutor cannot deliver (spin_once raises SystemError: null argument to
 # internal routine; test/nodes/test_executor.py). Recording is off the warning's path: the

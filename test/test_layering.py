@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'skate_ros'
-PLAIN_LAYERS = ['core', 'formats', 'natnet', 'qualisys', 'archive']
+PLAIN_LAYERS = ['core', 'formats', 'natnet', 'qualisys', 'archive', 'process.py']
 ROS_MODULES = ('rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'nav_msgs',
                'diagnostic_msgs', 'rosgraph_msgs', 'builtin_interfaces')
 
@@ -25,7 +25,8 @@ def _imports(path: Path) -> set[str]:
 
 @pytest.mark.parametrize('layer', PLAIN_LAYERS)
 def test_plain_layers_do_not_import_ros(layer):
-    files = sorted((PACKAGE / layer).rglob('*.py'))
+    path = PACKAGE / layer
+    files = sorted(path.rglob('*.py')) if path.is_dir() else [path]
     assert files, f'no modules found under {layer}/'
     offenders = {str(f.relative_to(PACKAGE)): sorted(_imports(f) & set(ROS_MODULES))
                  for f in files if _imports(f) & set(ROS_MODULES)}

@@ -81,7 +81,9 @@ def run(args: argparse.Namespace) -> int:
         # processes took 14-16 s on a loaded machine); the bridge also holds its first frame
         # until its three readers match. Nodes that never appear: no session at all.
         session['observer'] = observer
-        session['discovered'] = wait_for_discovery(observer, topics, discovery_timeout)
+        session['discovered'] = wait_for_discovery(
+            observer, topics, discovery_timeout,
+            connected=('estimator', 'wobble_monitor', 'recorder'))
         if session['discovered']:
             session['served_from'] = time.monotonic()
             server.start()

@@ -105,10 +105,13 @@ def serve(frames: Iterable[MarkerFrame], labels: Sequence[str] | None,
           args: argparse.Namespace) -> int:
     """Serve ``frames`` with the settings in ``args`` until they run out (or Ctrl-C)."""
     from ..natnet.server import FaultParams, NatNetServer, ServerParams
+    from ..process import freeze_heap
     server_over, fault_over = _overrides(args)
     params = ServerParams.load(args.config, **server_over)
     faults = FaultParams.load(args.config, **fault_over)
-    server = NatNetServer(frames, labels, params=params, faults=faults).start()
+    server = NatNetServer(frames, labels, params=params, faults=faults)
+    freeze_heap()   # no full collection walking start-up's heap between two frames
+    server.start()
     command, data = server.ports
     print(f'natnet-server: NatNet {params.natnet_major}.{params.natnet_minor} on '
           f'{params.host} command {command}, data {data}'

@@ -49,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.session:
         raise ParameterError('qtm-server: give --session PATH')
     from ..formats import read_session   # lazily: the formats layer is heavy
+    from ..process import freeze_heap
     from ..qualisys.server import QtmServer, QtmServerParams
     session = read_session(args.session)
     over = {'rate_hz': args.rate if args.rate is not None else float(session.rate_hz),
@@ -56,7 +57,9 @@ def run(args: argparse.Namespace) -> int:
             'length_unit': args.units}
     params = QtmServerParams.load(args.config, **{k: v for k, v in over.items()
                                                   if v is not None})
-    server = QtmServer(session.frames(), session.labels, params).start()
+    server = QtmServer(session.frames(), session.labels, params)
+    freeze_heap()   # no full collection walking start-up's heap between two frames
+    server.start()
     print(f'qtm-server: QTM RT on {params.host}:{server.port}, {params.rate_hz:g} Hz, '
           f'{params.up_axis}-up, {params.length_unit}, labels {", ".join(session.labels)}',
           file=sys.stderr)

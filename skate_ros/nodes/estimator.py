@@ -31,6 +31,7 @@ from skate_ros.core.estimation.pairing import ForcePairing
 from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
+from .runner import inputs_waiting
 
 
 class Estimator(Node):
@@ -54,8 +55,9 @@ class Estimator(Node):
             WrenchStamped, p['denoised_topics']['force'], depth)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.create_subscription(String, topics['marker_labels'], self.on_labels, latched)
-        self.create_subscription(WrenchStamped, topics['force'], self.on_force, depth)
-        self.create_subscription(PointCloud2, topics['markers'], self.on_markers, depth)
+        self.inputs = (  # the markers and F_N; the labels are latched, heard whenever
+            self.create_subscription(WrenchStamped, topics['force'], self.on_force, depth),
+            self.create_subscription(PointCloud2, topics['markers'], self.on_markers, depth))
         self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
         self.pairing = ForcePairing(float(p['force_absent_after_s']), int(p['force_buffer_frames']))
         self.cost = RunningStats()          # update_state() + odometry: the warning's path
@@ -179,6 +181,7 @@ class Estimator(Node):
         age = now - self.last_markers if self.last_markers is not None else None
         values.update({**self.counts, 'force_missing': self.pairing.force_missing,
                        'status': self.last_status,
+                       'inputs_waiting': inputs_waiting(self, self.inputs),
                        **({'input_age_s': age} if age is not None else {}),
                        **self.cost.summary('update_cost_ms', 1e3),
                        **self.fit_cost.summary('fit_stage_cost_ms', 1e3)})

@@ -25,7 +25,8 @@ from std_msgs.msg import Float64MultiArray
 from skate_ros.core.interfaces import SINE_FIT_KEYS
 from ..formats import marker_cloud
 from . import convert
-from .runner import SpinningGraph
+from ..process import frozen_heap
+from .runner import SpinningGraph, executor_defaults
 
 
 def overrides(values: dict[str, Any]) -> list[Parameter]:
@@ -114,20 +115,35 @@ class Observer(Node):
                 self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
 
 
+# The /diagnostics status of each node that reports ``inputs_waiting`` (runner.inputs_waiting)
+STATUS_NAMES = {'estimator': 'skate_ros: estimator', 'wobble_monitor': 'skate_ros: wobble_monitor',
+                'recorder': 'recorder'}
+
+
 def wait_for_discovery(observer: Node, topics: dict[str, str], timeout_s: float,
-                       readers: int = 3) -> bool:
+                       readers: int = 3, connected: tuple[str, ...] = ()) -> bool:
     """Wait until the chain's publishers exist and the markers and odometry have ``readers``
-    subscribers each (the demo: the next node, the recorder, this observer), and this observer's
-    own subscriptions are matched. Returns False on timeout (the run goes on). The graph view
-    runs ahead of the endpoint matching, which the other nodes' matching may still lag: settle."""
+    subscribers each (the demo: the next node, the recorder, this observer), this observer's
+    own subscriptions are matched, and each node named in ``connected`` (keys of STATUS_NAMES;
+    the observer must hear /diagnostics) says in its diagnostics that every input is matched
+    on its side too: the graph view runs ahead of the endpoint matching, and a frame sent to
+    a reader that has not matched its writer yet comes late. Returns False on timeout (the run
+    goes on)."""
     chain = ('markers', 'odometry', 'rider_warning')
     deadline = time.monotonic() + timeout_s
+
+    def inputs_connected() -> bool:
+        with observer.lock:
+            reports = [observer.diagnostics.get(STATUS_NAMES[n]) for n in connected]
+        return all(r is not None and r.get('inputs_waiting') == '' for r in reports)
+
     while time.monotonic() < deadline:
         if (all(observer.count_publishers(topics[k]) > 0 for k in chain)
                 and observer.count_subscribers(topics['markers']) >= readers
                 and observer.count_subscribers(topics['odometry']) >= readers
-                and (not isinstance(observer, Observer) or observer.matched(chain))):
-            time.sleep(0.5)
+                and (not isinstance(observer, Observer) or observer.matched(chain))
+                and inputs_connected()):
+            time.sleep(0.5)   # (the bridge's own readers: it waits for them itself)
             return True
         time.sleep(0.05)
     return False
@@ -159,16 +175,18 @@ def run_graph(context, node_specs: list[tuple[type, dict[str, Any]]], topics: di
         observer = graph.add(Observer(topics, observe, context=context))
         nodes = [graph.add(cls(context=context, parameter_overrides=overrides(params)))
                  for cls, params in node_specs]
-        if started is not None:
-            started(observer)
-        running = time.monotonic()
-        next_report = start + 1.0
-        while time.monotonic() - running < timeout_s and not done(nodes):
-            time.sleep(0.05)
-            if progress and time.monotonic() >= next_report:
-                progress(time.monotonic() - start)
-                next_report += 1.0
-        time.sleep(settle_s)  # let the last messages land
+        # this process also serves or observes the frames: its start-up heap is frozen too
+        with frozen_heap(executor_defaults()['gc_freeze']):
+            if started is not None:
+                started(observer)
+            running = time.monotonic()
+            next_report = start + 1.0
+            while time.monotonic() - running < timeout_s and not done(nodes):
+                time.sleep(0.05)
+                if progress and time.monotonic() >= next_report:
+                    progress(time.monotonic() - start)
+                    next_report += 1.0
+            time.sleep(settle_s)  # let the last messages land
         bag = next((str(n.bag_path) for n in nodes if hasattr(n, 'bag_path')), None)
         for n in nodes:
             if hasattr(n, 'close'):

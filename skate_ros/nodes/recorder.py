@@ -33,6 +33,7 @@ from skate_ros.core.errors import SkateError
 from ..formats import BagWriter, qos_profile_yaml
 from . import convert
 from .node_params import declare_from_config
+from .runner import inputs_waiting
 
 IGNORED = ('/parameter_events', '/rosout')
 OK, ERROR = 0, 2
@@ -84,6 +85,7 @@ class Recorder(Node):
         self.writer = BagWriter(self.bag_path, custom_data={'recorded_by': 'skate_ros recorder'})
         self._lock = threading.Lock()
         self.subscribed: dict[str, str] = {}
+        self.subscriptions_by_topic: dict[str, object] = {}   # topic -> its subscription
         self.counts: dict[str, int] = {}
         self.dropped = 0          # messages not written after a write error
         self.error: str | None = None
@@ -140,7 +142,8 @@ class Recorder(Node):
                     return
             self._write(topic, data, int(receive), int(source))
 
-        self.create_subscription(cls, topic, on_message, qos, raw=True)
+        self.subscriptions_by_topic[topic] = self.create_subscription(cls, topic, on_message,
+                                                                      qos, raw=True)
         self.subscribed[topic] = msg_type
 
     def _on_clock(self, msg: Clock, info) -> None:
@@ -214,7 +217,9 @@ class Recorder(Node):
     def publish_diagnostics(self) -> None:
         total = sum(self.counts.values())
         values = {'bag': str(self.bag_path), 'messages': total, 'topics': len(self.counts),
-                  'dropped': self.dropped}
+                  'dropped': self.dropped,  # topics whose publishers are not all matched yet:
+                  'inputs_waiting': inputs_waiting(  # their messages may come late or not
+                      self, self.subscriptions_by_topic.values(), need_publisher=False)}
         if self.error is not None:
             values['error'] = self.error
             status = (ERROR, 'recorder', 'skate_ros', 'recording stopped: write error', values)

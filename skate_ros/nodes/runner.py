@@ -3,7 +3,9 @@
 The executor is rclpy's EventsExecutor by default (``config/executor.yaml``: ``executor``;
 ``single_threaded`` falls back to the SingleThreadedExecutor). A process may also pin itself to
 CPUs and ask for a real-time priority (``cpu_affinity``, ``fifo_priority``), e.g.
-``--ros-args -p cpu_affinity:=[1] -p fifo_priority:=10``.
+``--ros-args -p cpu_affinity:=[1] -p fifo_priority:=10``. Once its nodes are built, a process
+freezes its heap (``gc_freeze``, skate_ros/process.py), so that a full garbage collection in the
+middle of a session does not stop its callbacks for tens of milliseconds.
 """
 from __future__ import annotations
 
@@ -20,13 +22,14 @@ from rclpy.parameter import Parameter
 
 from skate_ros.core.errors import ParameterError, SkateError
 from skate_ros.core.params import load_ros_parameters
+from skate_ros.process import apply_scheduling, freeze_heap
 
 EXECUTOR_CONFIG = 'executor.yaml'
 EXECUTORS = ('events', 'single_threaded')
 
 
 def executor_defaults(node_name: str | None = None) -> dict:
-    """``config/executor.yaml`` for a node: executor, cpu_affinity, fifo_priority (the
+    """``config/executor.yaml`` for a node: executor, cpu_affinity, fifo_priority, gc_freeze (the
     section ``/**``, then the node's own section on top)."""
     values = dict(load_ros_parameters(EXECUTOR_CONFIG, '/**'))
     try:
@@ -73,25 +76,6 @@ def _events_executor(context):
     return executor
 
 
-def apply_scheduling(cpus, fifo_priority: int, log=print) -> dict:
-    """Pin this process to ``cpus`` and set SCHED_FIFO at ``fifo_priority`` (0: leave the
-    scheduler alone). What could not be applied is logged, not raised (an unprivileged
-    process may not raise its priority). Returns what is in effect."""
-    cpus = [int(c) for c in cpus]
-    if cpus:
-        try:
-            os.sched_setaffinity(0, cpus)
-        except (OSError, ValueError) as exc:
-            log(f'cpu_affinity {cpus} not applied: {exc}')
-    if fifo_priority:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(fifo_priority)))
-        except (OSError, ValueError) as exc:
-            log(f'fifo_priority {fifo_priority} not applied ({exc}): normal scheduler')
-    return {'cpus': sorted(os.sched_getaffinity(0)),
-            'fifo': os.sched_getscheduler(0) == os.SCHED_FIFO}
-
-
 def _process_settings(node) -> dict:
     """The executor parameters of this process, declared on its first node (defaults from
     config/executor.yaml, overridden by ``--ros-args -p``)."""
@@ -108,6 +92,21 @@ def _process_settings(node) -> dict:
             value = None
         values[name] = default if value is None else value
     return values
+
+
+def inputs_waiting(node, subscriptions, need_publisher: bool = True) -> str:
+    """The topics of ``subscriptions`` not yet connected, comma-separated ('' once all are):
+    matched to fewer publishers than ``node``'s graph view shows, or (``need_publisher``) to
+    none. The graph view runs ahead of the matching, and a message sent before its reader has
+    matched the writer arrives late, by reliable repair (frames 140 ms late at the start of a
+    demo whose estimator matched the bridge 65 ms after the first frame); so a session waits
+    for this, not for the graph view, in /diagnostics ``inputs_waiting``."""
+    waiting = []
+    for sub in subscriptions:
+        matched = sub.get_publisher_count()
+        if (need_publisher and matched == 0) or matched < node.count_publishers(sub.topic_name):
+            waiting.append(sub.topic_name)
+    return ','.join(waiting)
 
 
 def where(exc: BaseException) -> str:
@@ -165,6 +164,8 @@ def run_nodes(args, node_classes, until=None) -> None:
         apply_scheduling(settings['cpu_affinity'], settings['fifo_priority'], log.warning)
         for node in nodes:
             executor.add_node(node)
+        if settings['gc_freeze']:   # start-up is over: a full collection walks the session only
+            freeze_heap()
         while rclpy.ok() and not (until and until(nodes)):
             try:
                 executor.spin_once(timeout_sec=0.1)

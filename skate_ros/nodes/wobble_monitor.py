@@ -23,6 +23,7 @@ from skate_ros.core.wobble.evaluate import MonitorModels
 from skate_ros.core.wobble.warning import WarningParams, WarningPolicy
 from . import convert
 from .node_params import declare_from_config
+from .runner import inputs_waiting
 
 WARNING_NAME = 'skate_ros: rider warning'
 
@@ -48,7 +49,8 @@ class WobbleMonitor(Node):
         self.pub_margins = self.create_publisher(Float64MultiArray, topics['wobble_margins'], depth)
         self.pub_warning = self.create_publisher(DiagnosticArray, topics['rider_warning'], depth)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
-        self.create_subscription(Odometry, topics['odometry'], self.on_odometry, depth)
+        self.inputs = (self.create_subscription(Odometry, topics['odometry'], self.on_odometry,
+                                                depth),)
         self.warning = convert.StatusMessage(WARNING_NAME, 'wearable')   # refilled per frame
         self.margins = convert.margins_msg(dict.fromkeys(convert.MARGIN_KEYS, float('nan')))
         self.latency = RunningStats()
@@ -118,6 +120,7 @@ class WobbleMonitor(Node):
 
     def publish_diagnostics(self) -> None:
         values = {'frames': self.frames, **{f'warnings_{k}': v for k, v in self.counts.items()},
+                  'inputs_waiting': inputs_waiting(self, self.inputs),
                   **self.latency.summary('frame_to_warning_ms', 1e3),
                   'model1_critical_speed_mps': self.analyzer.model1_critical_speed_mps,
                   'model2_critical_wobble_speed_mps':

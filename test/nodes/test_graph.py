@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rosbags.highlevel import AnyReader
+
 from skate_ros.cli.main import main
 from skate_ros.formats import BagReader, read_session
 from skate_ros.nodes.estimator import Estimator
@@ -89,7 +91,6 @@ def test_recorded_graph_bag_reads_everywhere_and_replays(tmp_path, capsys):
                 '/board/wrench_estimate', '/board/sine_fit', '/wobble/margins',
                 '/rider/warning', '/diagnostics'}
     assert expected <= set(reader.topics)
-    from rosbags.highlevel import AnyReader
     with AnyReader([bag]) as any_reader:
         counts = {}
         for conn, _, raw in any_reader.messages():
@@ -131,7 +132,15 @@ def test_the_demo_command_runs_the_graph_and_leaves_a_bag(tmp_path, capsys):
     for name in ('phi1_deg', 'phi2_deg', 'phiF_deg'):
         z = (fit[name]['estimate'] - fit[name]['truth']) / fit[name]['sigma']
         assert abs(z) < 2.5, (name, fit[name])
-    assert BagReader(out).topics['/rider/warning'].message_count > 0
+    # the session starts once the recorder has matched every publisher: the bag holds every
+    # warning that answered a frame, as the observer heard them (STALE ones after the last
+    # frame may outlive the recording)
+    with AnyReader([out]) as reader:   # (rosbags, a reader this package did not write)
+        warnings = [c for c in reader.connections if c.topic == '/rider/warning']
+        bag_levels = [int(reader.deserialize(raw, conn.msgtype).status[0].level)
+                      for conn, _, raw in reader.messages(warnings)]
+    answered = {k: v for k, v in summary['warnings']['count'].items() if k != 'STALE'}
+    assert sum(1 for level in bag_levels if level != 3) == sum(answered.values()) > 0
     assert (tmp_path / 'demo.truth.json').is_file()
     lat = summary['latency']['mocap_frame_to_warning']
     assert lat['n'] > 0 and math.isfinite(lat['p99_ms'])
