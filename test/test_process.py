@@ -29,11 +29,8 @@ def test_frozen_heap_off_leaves_the_collector_alone():
 
 
 def test_freeze_heap_collects_first_so_garbage_is_not_frozen():
-    garbage = [_Cycle() for _ in range(100)]
-    del garbage
-    try:
-        count = freeze_heap()
-        assert count > 0
-        assert gc.collect() == 0     # nothing left over: the cycles went before the freeze
-    finally:
-        gc.unfreeze()
+    garbage = [_Cycle() for _ in range(1000)]
+    del garbage      # 1000 unreachable cycles (2000 objects with their dicts)
+    count = freeze_heap()
+    gc.unfreeze()    # what was frozen goes back to the collector: the cycles, had they been
+    assert count > 0 and gc.collect() < 1000   # frozen, would be found now

@@ -13,6 +13,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64
 
@@ -38,6 +39,13 @@ def test_inputs_waiting_names_an_input_until_its_publisher_is_matched(ros):
         writer.create_publisher(Float64, topic, 10)
         assert wait_for(lambda: inputs_waiting(reader, [sub]) == '', DISCOVERY_S)
         assert sub.get_publisher_count() == 1
+        # a second publisher the reader can never match (best effort offered to a reliable
+        # reader): in the graph view, not matched, so the input stays waiting and says so
+        stray = graph.add(Node('connection_stray', context=ros))
+        stray.create_publisher(Float64, topic, QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        assert wait_for(lambda: reader.count_publishers(topic) == 2, DISCOVERY_S)
+        assert inputs_waiting(reader, [sub]) == topic and sub.get_publisher_count() == 1
 
 
 def test_the_monitor_reports_its_odometry_input_in_diagnostics(ros):
