@@ -60,7 +60,7 @@ from skate_ros.process import freeze_heap
 frozen = freeze_heap()
 after = full_ms(REPEATS)
 print(json.dumps({'tracked': tracked, 'frozen': frozen, 'before_ms': before,
-                  'after_ms': after, 'after_tracked': len(gc.get_objects(generation=2))}))
+                  'after_ms': after}))
 '''
 
 

@@ -143,7 +143,7 @@ def wait_for_discovery(observer: Node, topics: dict[str, str], timeout_s: float,
                 and observer.count_subscribers(topics['odometry']) >= readers
                 and (not isinstance(observer, Observer) or observer.matched(chain))
                 and inputs_connected()):
-            time.sleep(0.5)   # (the bridge's own readers: it waits for them itself)
+            time.sleep(0.5)   # settle
             return True
         time.sleep(0.05)
     return False

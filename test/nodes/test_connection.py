@@ -7,7 +7,6 @@ and the benchmark's start (graph.wait_for_discovery) waits for it.
 """
 from __future__ import annotations
 
-import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -77,7 +76,6 @@ class _Chain(Node):
         for key, msg_type in (('markers', PointCloud2), ('odometry', Odometry)):
             self.create_subscription(msg_type, topics[key], lambda msg: None, 10)
         self.waiting = topics['markers']
-        self.lock = threading.Lock()
         diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.create_timer(0.1, lambda: diag.publish(convert.diagnostic_array(
             time.time(), [(0, 'skate_ros: estimator', 'estimator', 'ok',
