@@ -1,7 +1,7 @@
 # Mutations of a session's start (frozen heap, inputs matched); each test must FAIL under its mutation.
 - file: skate_ros/nodes/graph.py
-  find: "        return all(r is not None and r.get('inputs_waiting') == '' for r in reports)"
-  replace: "        return True"
+  find: "        return all(r is not None and r.get('inputs_waiting') == ''"
+  replace: "        return all(r is not None"
   why: a session starts only once every node's inputs are matched on the reader's side
   test: test/nodes/test_connection.py::test_the_session_waits_for_the_estimators_inputs_not_the_graph_view
 - file: skate_ros/nodes/runner.py
@@ -19,3 +19,8 @@
   replace: "        pass"
   why: a graph run inside a longer process gives its frozen heap back to the collector
   test: test/test_process.py::test_a_frozen_heap_is_not_walked_and_is_given_back_afterwards
+- file: skate_ros/nodes/graph.py
+  find: "                   and all(matched >= observer.count_publishers(topic)   # by this view too"
+  replace: "                   and all(True"
+  why: a node whose graph view lags reports nothing waiting; its matched counts are held against the session's view
+  test: test/nodes/test_connection.py::test_the_session_waits_until_a_node_has_matched_every_publisher_this_view_shows

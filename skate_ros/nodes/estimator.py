@@ -31,7 +31,7 @@ from skate_ros.core.estimation.pairing import ForcePairing
 from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
-from .runner import inputs_waiting
+from .runner import inputs_waiting, matched_publishers
 
 
 class Estimator(Node):
@@ -182,6 +182,7 @@ class Estimator(Node):
         values.update({**self.counts, 'force_missing': self.pairing.force_missing,
                        'status': self.last_status,
                        'inputs_waiting': inputs_waiting(self, self.inputs),
+                  'matched_publishers': matched_publishers(self.inputs),
                        **({'input_age_s': age} if age is not None else {}),
                        **self.cost.summary('update_cost_ms', 1e3),
                        **self.fit_cost.summary('fit_stage_cost_ms', 1e3)})

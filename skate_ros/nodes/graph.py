@@ -120,14 +120,21 @@ STATUS_NAMES = {'estimator': 'skate_ros: estimator', 'wobble_monitor': 'skate_ro
                 'recorder': 'recorder'}
 
 
+def _matched(report: str) -> list[tuple[str, int]]:
+    """(topic, publishers matched) from a ``matched_publishers`` value (runner.matched_publishers)."""
+    pairs = [item.rpartition('=') for item in report.split(',') if item]
+    return [(topic, int(n)) for topic, _, n in pairs]
+
+
 def wait_for_discovery(observer: Node, topics: dict[str, str], timeout_s: float,
                        readers: int = 3, connected: tuple[str, ...] = ()) -> bool:
     """Wait until the chain's publishers exist and the markers and odometry have ``readers``
     subscribers each (the demo: the next node, the recorder, this observer), this observer's
     own subscriptions are matched, and each node named in ``connected`` (keys of STATUS_NAMES;
     the observer must hear /diagnostics) says in its diagnostics that every input is matched
-    on its side too: the graph view runs ahead of the endpoint matching, and a frame sent to
-    a reader that has not matched its writer yet comes late. Returns False on timeout (the run
+    on its side too, to as many publishers as this observer sees on it: the graph view runs
+    ahead of the endpoint matching, and a frame sent to a reader that has not matched its
+    writer yet comes late, or, to a recorder, not at all. Returns False on timeout (the run
     goes on)."""
     chain = ('markers', 'odometry', 'rider_warning')
     deadline = time.monotonic() + timeout_s
@@ -135,7 +142,10 @@ def wait_for_discovery(observer: Node, topics: dict[str, str], timeout_s: float,
     def inputs_connected() -> bool:
         with observer.lock:
             reports = [observer.diagnostics.get(STATUS_NAMES[n]) for n in connected]
-        return all(r is not None and r.get('inputs_waiting') == '' for r in reports)
+        return all(r is not None and r.get('inputs_waiting') == ''
+                   and all(matched >= observer.count_publishers(topic)   # by this view too
+                           for topic, matched in _matched(r.get('matched_publishers', '')))
+                   for r in reports)
 
     while time.monotonic() < deadline:
         if (all(observer.count_publishers(topics[k]) > 0 for k in chain)

@@ -33,7 +33,7 @@ from skate_ros.core.errors import SkateError
 from ..formats import BagWriter, qos_profile_yaml
 from . import convert
 from .node_params import declare_from_config
-from .runner import inputs_waiting
+from .runner import inputs_waiting, matched_publishers
 
 IGNORED = ('/parameter_events', '/rosout')
 OK, ERROR = 0, 2
@@ -219,7 +219,8 @@ class Recorder(Node):
         values = {'bag': str(self.bag_path), 'messages': total, 'topics': len(self.counts),
                   'dropped': self.dropped,  # topics whose publishers are not all matched yet:
                   'inputs_waiting': inputs_waiting(  # their messages may come late or not
-                      self, self.subscriptions_by_topic.values(), need_publisher=False)}
+                      self, self.subscriptions_by_topic.values(), need_publisher=False),
+                  'matched_publishers': matched_publishers(self.subscriptions_by_topic.values())}
         if self.error is not None:
             values['error'] = self.error
             status = (ERROR, 'recorder', 'skate_ros', 'recording stopped: write error', values)

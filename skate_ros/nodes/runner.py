@@ -109,6 +109,14 @@ def inputs_waiting(node, subscriptions, need_publisher: bool = True) -> str:
     return ','.join(waiting)
 
 
+def matched_publishers(subscriptions) -> str:
+    """'topic=n,...': the publishers each of ``subscriptions`` has matched. Beside
+    ``inputs_waiting``, which judges by the node's own graph view, this lets a session's start
+    judge by its own view too: a node whose view has not yet shown a publisher reports nothing
+    waiting for it (a recorder's inputs need no publisher), and its first messages are lost."""
+    return ','.join(f'{sub.topic_name}={sub.get_publisher_count()}' for sub in subscriptions)
+
+
 def where(exc: BaseException) -> str:
     """'file.py:123' of the line that raised ``exc`` (for a report)."""
     frames = traceback.extract_tb(exc.__traceback__)

@@ -23,7 +23,7 @@ from skate_ros.core.wobble.evaluate import MonitorModels
 from skate_ros.core.wobble.warning import WarningParams, WarningPolicy
 from . import convert
 from .node_params import declare_from_config
-from .runner import inputs_waiting
+from .runner import inputs_waiting, matched_publishers
 
 WARNING_NAME = 'skate_ros: rider warning'
 
@@ -121,6 +121,7 @@ class WobbleMonitor(Node):
     def publish_diagnostics(self) -> None:
         values = {'frames': self.frames, **{f'warnings_{k}': v for k, v in self.counts.items()},
                   'inputs_waiting': inputs_waiting(self, self.inputs),
+                  'matched_publishers': matched_publishers(self.inputs),
                   **self.latency.summary('frame_to_warning_ms', 1e3),
                   'model1_critical_speed_mps': self.analyzer.model1_critical_speed_mps,
                   'model2_critical_wobble_speed_mps':

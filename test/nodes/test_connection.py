@@ -76,10 +76,12 @@ class _Chain(Node):
         for key, msg_type in (('markers', PointCloud2), ('odometry', Odometry)):
             self.create_subscription(msg_type, topics[key], lambda msg: None, 10)
         self.waiting = topics['markers']
+        self.matched = ''      # matched_publishers: none reported
         diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.create_timer(0.1, lambda: diag.publish(convert.diagnostic_array(
             time.time(), [(0, 'skate_ros: estimator', 'estimator', 'ok',
-                           {'inputs_waiting': self.waiting})])))
+                           {'inputs_waiting': self.waiting,
+                            'matched_publishers': self.matched})])))
 
 
 def test_the_session_waits_for_the_estimators_inputs_not_the_graph_view(ros):
@@ -98,3 +100,21 @@ def test_the_session_waits_for_the_estimators_inputs_not_the_graph_view(ros):
                                   connected=('estimator',))
         with observer.lock:
             assert observer.diagnostics['skate_ros: estimator']['inputs_waiting'] == ''
+
+
+def test_the_session_waits_until_a_node_has_matched_every_publisher_this_view_shows(ros):
+    """A node whose own graph view has not shown a publisher yet says nothing is waiting (a
+    recorder's inputs need none) while its first messages would be lost: its matched counts
+    are held against the session's own view."""
+    topics = graph_topics()
+    with SpinningGraph(ros) as graph:
+        observer = graph.add(Observer(topics, ('rider_warning', 'diagnostics'), context=ros))
+        chain = graph.add(_Chain(ros, topics))
+        chain.waiting, chain.matched = '', f"{topics['rider_warning']}=0"
+        assert wait_for(lambda: observer.count_publishers(topics['rider_warning']) == 1
+                        and observer.matched(('rider_warning',)), DISCOVERY_S)
+        assert not wait_for_discovery(observer, topics, 2.0, readers=1,
+                                      connected=('estimator',))
+        chain.matched = f"{topics['rider_warning']}=1,{topics['markers']}=1"
+        assert wait_for_discovery(observer, topics, DISCOVERY_S, readers=1,
+                                  connected=('estimator',))
