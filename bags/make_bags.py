@@ -3,7 +3,9 @@
 - session_trial5/: a simulated session (trial 5, 6 s, seed 5) as the bridge publishes it
   (markers, labels, F_N), with its ground truth in session_trial5.truth.json; the replay tests
   feed it through the estimator and monitor over real DDS and compare with the truth. It is
-  deterministic: test/test_bags_current.py regenerates it and compares the bytes.
+  deterministic: test/test_bags_current.py regenerates it and compares its structure (topics,
+  types, schemas, counts, stamps) exactly and its floats to 1e-9 of each series' scale (the
+  last bits of a double depend on the CPU's SIMD kernels).
 - graph_trial5/: what `./skate demo --duration 5` records: every topic of the live graph, with
   graph_trial5.truth.json (deterministic, compared the same way). A live run: the test checks
   its topics, types and schemas against the current graph, and that no frame was lost (record
