@@ -40,7 +40,7 @@ def test_pip_install_then_skate_ros_wobble(tmp_path):
     assert run.returncode == 0, run.stderr
     doc = json.loads(run.stdout)
     # Rosatello's Table 1 rider: Model 1's critical speed (docs/MODEL.md), no Model 2 wobble
-    assert round(doc['model1']['critical_speed_mps'], 4) == 1.2841
+    assert doc['model1']['critical_speed_mps'] == pytest.approx(1.2841, abs=5e-5)  # 4 decimals
     assert doc['model2']['critical_speed_mps'] is None
     freeze = subprocess.run([str(venv / 'bin' / 'python'), '-m', 'pip', 'freeze'],
                             capture_output=True, text=True, check=True).stdout.lower()

@@ -31,7 +31,9 @@ def _decimals(text: str) -> int:
 
 
 def _same_as_printed(value: float, printed: str) -> bool:
-    return f'{value:.{_decimals(printed)}f}' == printed
+    # within half a unit of the last printed digit: a bound, not the formatted text, which a
+    # value on a rounding edge could change with the last bits another CPU's kernels give
+    return abs(value - float(printed)) <= 0.5 * 10.0 ** -_decimals(printed)
 
 
 @pytest.fixture(scope='module')

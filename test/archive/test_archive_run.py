@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from archive.sessions import BAD, DURATION_S, RATE_HZ, SESSIONS, VISCOUS
+from numeric_trees import assert_trees_close
 from skate_ros.archive import ResultsTable, code_version
 from skate_ros.archive.report import consensus, effect_estimates, _names
 from skate_ros.cli.main import main
@@ -110,10 +111,16 @@ def test_results_equal_the_jobs_called_directly(first_run, archive_dir):
     session = read_session(archive_dir / 'rider_a/s3.mcap')
     direct = json.loads(json.dumps(fit_online(session, 'estimator.yaml'), default=float))
     stored = json.loads(by['rider_a/s3.mcap', 'fit']['fit.json'])
-    assert stored['row'] == direct['row'] and stored['sigma'] == direct['sigma']
-    assert by['rider_a/s3.mcap', 'fit']['fit.TA_Nm'] == direct['TA_Nm']
+    # The same computation in a Dask worker (one BLAS thread: distributed's nanny sets
+    # OMP_NUM_THREADS=1) and here (one per core) may round differently in the last bits;
+    # stored as float32 or rounded text it would be off by 1e-7 or more, which 1e-12 catches.
+    rel = 1e-12
+    assert_trees_close(stored['row'], direct['row'], rel)
+    assert_trees_close(stored['sigma'], direct['sigma'], rel)
+    assert_trees_close(by['rider_a/s3.mcap', 'fit']['fit.TA_Nm'], direct['TA_Nm'], rel)
     analysis = json.loads(json.dumps(analyze_session(session).to_json()))
-    assert json.loads(by['rider_a/s3.mcap', 'analyze']['analyze.json']) == analysis
+    assert_trees_close(json.loads(by['rider_a/s3.mcap', 'analyze']['analyze.json']), analysis,
+                       rel)
     assert by['rider_a/s3.mcap', 'analyze']['analyze.unexplained'] == analysis['unexplained']
 
 

@@ -95,9 +95,13 @@ def test_released_inputs_fade_out_with_consistent_rates():
     inp = inputs(t)
     plain = SineInputs.from_trial(5)(t)
     before, after = t < 1.0, t > 1.3
-    assert np.array_equal(inp.alpha1[before], plain.alpha1[before])
-    for x in (inp.alpha1, inp.alpha2, inp.dalpha1, inp.force, inp.torque):
-        assert np.all(x[after] == 0.0)
+    # the envelope is 0.5 (1 + cos(pi x)) at x = 0 before the release and x = 1 after the ramp:
+    # 1 and 0 to the last bits of numpy's cos, whose kernel is picked by CPU (1e-15 relative)
+    np.testing.assert_allclose(inp.alpha1[before], plain.alpha1[before], rtol=1e-15, atol=0.0)
+    for x, full in ((inp.alpha1, plain.alpha1), (inp.alpha2, plain.alpha2),
+                    (inp.dalpha1, plain.dalpha1), (inp.force, plain.force),
+                    (inp.torque, plain.torque)):
+        assert np.abs(x[after]).max() <= 1e-15 * np.abs(full).max()
     # central differences at h = 0.1 ms: ~1e-5 rad/s on the smooth parts; at the ramp's ends
     # the envelope's curvature jumps by pi^2 / (2 ramp^2) = 55 /s^2, times A ~ 0.4 rad, which
     # a central difference turns into ~h * 22 / 4 = 5e-4 rad/s (2e-4 measured). 1e-3 bounds it

@@ -45,7 +45,11 @@ def test_dry_friction_turns_smoothly_through_rest():
     at 0 is 1 / SIGN_SPEED_MPS, the same from both sides (central differences at 1e-3 of the
     scale: truncation error ~1e-7 of the slope)."""
     far = 20.0 * SIGN_SPEED_MPS * np.array([1.0, 1.5, 10.0, 1e3])
-    assert np.all(smooth_sign(far) == 1.0) and np.all(smooth_sign(-far) == -1.0)
+    # to double precision: within 4 ulp below 1 (numpy's tanh kernel is picked by CPU, AVX-512
+    # SVML or libm, and neither is promised correctly rounded); tanh(+-0) is +-0 (C99 F.9.5)
+    ulp4 = 4 * np.finfo(float).epsneg
+    assert np.all(np.abs(smooth_sign(far) - 1.0) <= ulp4)
+    assert np.all(np.abs(smooth_sign(-far) + 1.0) <= ulp4)
     assert smooth_sign(0.0) == 0.0
     h = 1e-3 * SIGN_SPEED_MPS
     for at in (-h, 0.0, h):

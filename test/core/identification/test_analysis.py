@@ -426,4 +426,6 @@ def test_readme_worked_example_is_case_b_as_printed():
     assert [e['kind'] for e in effects] == [kind.group(1)]
     for key, printed in (('parameters', kind.group(2)), ('uncertainty', kind.group(3))):
         decimals = len(printed.split('.')[1])
-        assert f"{effects[0][key]['c_v']:.{decimals}f}" == printed
+        # within half a unit of the last printed digit (a bound, not the formatted text: the
+        # fit's last bits depend on the CPU's kernels)
+        assert abs(effects[0][key]['c_v'] - float(printed)) <= 0.5 * 10.0 ** -decimals, printed

@@ -361,7 +361,7 @@ def test_analyzer_state(prm):
 def test_cli_json(capsys):
     assert cli_main(['wobble', '--json']) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert round(doc['model1']['critical_speed_mps'], 3) == 1.284
+    assert doc['model1']['critical_speed_mps'] == pytest.approx(1.284, abs=5e-4)  # 3 decimals
     assert doc['model2']['critical_speed_mps'] is None
     assert len(doc['model1']['poles']) == 2 and len(doc['model2']['poles']) == 4
     assert all(len(pair) == 2 for pair in doc['model2']['poles'])

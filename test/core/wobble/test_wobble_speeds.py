@@ -66,7 +66,7 @@ def test_critical_wobble_speed_by_a_second_method(derived_numeric, w_s):
     # both are roots of the same real part to ~1e-9 m/s (Brent's xtol there, 60 halvings
     # here); the derivation and the closed forms agree to round-off, so 1e-6 m/s is loose
     assert code == pytest.approx(independent, abs=1e-6)
-    assert round(independent, 2) == PRINTED[w_s]
+    assert independent == pytest.approx(PRINTED[w_s], abs=5e-3)   # as printed, 2 decimals
 
 
 def test_no_wobble_above_the_somatosensory_threshold(derived_numeric):
