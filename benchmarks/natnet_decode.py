@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from skate_ros.core.interfaces import MarkerFrame
-from skate_ros.natnet import codec
+from skate_ros.natnet import decoder, encoder
 from skate_ros.natnet.client import ClientParams, ClientProtocol
 from skate_ros.natnet.server import NatNetServer
 
@@ -36,14 +36,14 @@ def _case(n_markers: int, version: str, repeats: int) -> dict[str, float]:
         records = [server.frame_record(f) for f in frames]
         ver = server.version
         t0 = time.perf_counter()
-        packets = [codec.encode_frame(r, ver) for r in records]
+        packets = [encoder.encode_frame(r, ver) for r in records]
         t1 = time.perf_counter()
         for p in packets:
-            codec.decode(p, ver)
+            decoder.decode(p, ver)
         t2 = time.perf_counter()
         proto = ClientProtocol(ClientParams.load())
-        proto.feed(codec.encode_server_info(server.server_info()))
-        proto.feed(codec.encode_modeldef(server.model(), ver))
+        proto.feed(encoder.encode_server_info(server.server_info()))
+        proto.feed(encoder.encode_modeldef(server.model(), ver))
         t3 = time.perf_counter()
         for p in packets:
             proto.feed(p)

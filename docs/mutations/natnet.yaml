@@ -9,7 +9,7 @@
   replace: "        bind_host = local_host or '127.0.0.1'"
   why: the default local_host binds every interface, so a server on another address is reached
   test: test/natnet/test_netns.py::test_unicast_to_a_server_on_another_address[]
-- file: skate_ros/natnet/codec.py
+- file: skate_ros/natnet/decoder.py
   find: "                  and not data[end:].strip(b'\\0'))"
   replace: "                  and False)"
   why: the SDK Python sample sends requests as n_bytes 0 followed by one NUL byte
@@ -19,9 +19,9 @@
   replace: "RB_DESC_ORIENTATION_SINCE: Version = (4, 1)"
   why: the rigid-body description quaternion exists from 4.2 only (SDK 4.3 NatNetClient.py)
   test: test/natnet/test_codec.py::test_42_rigid_body_description_is_16_bytes_longer_by_its_quaternion
-- file: skate_ros/natnet/codec.py
-  find: "_PLATE_GEOMETRY = struct.Struct('<2f3f144f12f')"
-  replace: "_PLATE_GEOMETRY = struct.Struct('<2f3f144f9f')"
+- file: skate_ros/natnet/wire.py
+  find: "PLATE_GEOMETRY = struct.Struct('<2f3f144f12f')"
+  replace: "PLATE_GEOMETRY = struct.Struct('<2f3f144f9f')"
   why: a force-plate description has four corners (PacketClient.cpp 4.0, NatNetClient.py 4.3)
   test: test/natnet/test_pypi_natnet.py::test_pypi_natnet_reads_three_force_plate_corners
 - file: skate_ros/natnet/client.py

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 from .client import (ClientParams, ClientProtocol, ClientStats, NatNetVersionError, State,
                      from_world, to_world)
-from .codec import decode, encode_frame, encode_modeldef, encode_server_info
+from .decoder import decode
+from .encoder import encode_frame, encode_modeldef, encode_server_info
 from .packets import FrameOfData, MessageId, ModelDef, ServerInfo
 from .receiver import NatNetReceiver
 from .server import FaultParams, NatNetServer, ServerParams, ServerStats

@@ -19,7 +19,7 @@ import numpy as np
 from skate_ros.core.errors import DataError, ParameterError, ProtocolError, SkateError
 from skate_ros.core.interfaces import MarkerFrame
 from skate_ros.core.params import from_mapping, load_ros_parameters, spec
-from . import codec
+from . import decoder, encoder
 from .packets import (SUPPORTED_TEXT, FrameOfData, MessageId, ModelDef, ServerInfo, Version,
                       labeled_marker_id, version_supported, version_text)
 
@@ -197,19 +197,19 @@ class ClientProtocol:
     # -- requests
     def connect_request(self) -> bytes:
         """CONNECT asking for the configured bitstream version; SERVERINFO's answer decides."""
-        return codec.encode_connect((*self.params.version, 0, 0))
+        return encoder.encode_connect((*self.params.version, 0, 0))
 
     @staticmethod
     def modeldef_request() -> bytes:
-        return codec.encode_request_modeldef()
+        return encoder.encode_request_modeldef()
 
     @staticmethod
     def keepalive_request() -> bytes:
-        return codec.encode_keepalive()
+        return encoder.encode_keepalive()
 
     @staticmethod
     def disconnect_request() -> bytes:
-        return codec.encode_disconnect()
+        return encoder.encode_disconnect()
 
     @property
     def version(self) -> Version | None:
@@ -231,11 +231,11 @@ class ClientProtocol:
                 (counted in ``stats.model_errors``; the model is asked for again).
         """
         try:
-            message_id, _ = codec.split_header(packet)
+            message_id, _ = decoder.split_header(packet)
             if message_id == MessageId.FRAMEOFDATA and self.state is not State.READY:
                 self.stats.before_model += 1
                 return []
-            record = codec.decode(packet, self.version)
+            record = decoder.decode(packet, self.version)
         except ProtocolError as exc:
             self.stats.malformed += 1
             self.stats.last_error = str(exc)

@@ -27,7 +27,7 @@ import numpy as np
 from skate_ros.core.errors import DataError, ParameterError, ProtocolError, SkateError
 from skate_ros.core.interfaces import MarkerFrame
 from skate_ros.core.params import from_mapping, spec, with_overrides
-from . import codec
+from . import decoder, encoder
 from .pacing import FramePacer
 from .client import check_axes, check_version, from_world, natnet_parameters
 from .packets import (ASSETS_SINCE, HEADER, MARKER_HAS_MODEL, MARKER_MODEL_SOLVED,
@@ -373,7 +373,7 @@ class NatNetServer:
             self.stats.dropped += 1
             return None
         record = self.frame_record(frame)
-        packets = {v: codec.encode_frame(record, v) for v in versions}
+        packets = {v: encoder.encode_frame(record, v) for v in versions}
         damaged = number in self._truncate or number in self._bad_count or number in self._garbage
         if not damaged:
             self._last_record = record
@@ -448,7 +448,7 @@ class NatNetServer:
                 return
             self.stats.requests += 1
             try:
-                request = codec.decode(data)
+                request = decoder.decode(data)
             except ProtocolError:
                 self.stats.bad_requests += 1
                 continue
@@ -466,7 +466,7 @@ class NatNetServer:
         (int32 0 if changed, -1 if that version is not served)."""
         _, _, wanted = text.partition(',')
         if not wanted:
-            return codec.encode_response(f'{BITSTREAM_COMMAND},{version_text(client.version)}'
+            return encoder.encode_response(f'{BITSTREAM_COMMAND},{version_text(client.version)}'
                                          .encode() + b'\0')
         try:
             version = tuple(int(v) for v in wanted.split('.')[:2])
@@ -475,7 +475,7 @@ class NatNetServer:
         ok = len(version) == 2 and version_supported(version) and not self.params.multicast
         if ok:
             client.version = version
-        return codec.encode_response((0 if ok else -1).to_bytes(4, 'little', signed=True))
+        return encoder.encode_response((0 if ok else -1).to_bytes(4, 'little', signed=True))
 
     def _answer(self, request, addr) -> None:
         p = self.params
@@ -488,21 +488,21 @@ class NatNetServer:
             key = version_text(asked) if asked else 'none'
             self.stats.versions_asked[key] = self.stats.versions_asked.get(key, 0) + 1
             client.version = self._client_version(asked)
-            reply = codec.encode_server_info(self.server_info(client.version))
+            reply = encoder.encode_server_info(self.server_info(client.version))
             self._streaming |= p.start_trigger == 'connect'
         elif mid == MessageId.REQUEST_MODELDEF:
-            reply = codec.encode_modeldef(self.model(client.version), client.version)
+            reply = encoder.encode_modeldef(self.model(client.version), client.version)
             self._streaming |= p.start_trigger != 'immediate'
         elif mid == MessageId.REQUEST_FRAMEOFDATA:
             if self._last_record is not None:
-                reply = codec.encode_frame(self._last_record, client.version)
+                reply = encoder.encode_frame(self._last_record, client.version)
         elif mid == MessageId.REQUEST and request.text.split(',')[0] == BITSTREAM_COMMAND:
             reply = self._bitstream(request.text, client)
         elif mid == MessageId.DISCONNECT:
             self._clients.pop(addr, None)
             return
         elif mid != MessageId.KEEPALIVE:
-            reply = codec.encode_response(b'', MessageId.UNRECOGNIZED_REQUEST)
+            reply = encoder.encode_response(b'', MessageId.UNRECOGNIZED_REQUEST)
         self._clients[addr] = client
         if reply is not None:
             try:

@@ -12,7 +12,7 @@ rclpy = pytest.importorskip('rclpy')
 from rclpy.parameter import Parameter  # noqa: E402
 
 from skate_ros.core.board.rider import RiderParams, simulate_session  # noqa: E402
-from skate_ros.natnet import codec  # noqa: E402
+from skate_ros.natnet import encoder  # noqa: E402
 from skate_ros.natnet.server import NatNetServer  # noqa: E402
 from skate_ros.nodes.mocap_bridge import MocapBridge  # noqa: E402
 from skate_ros.nodes.runner import SpinningGraph  # noqa: E402
@@ -44,7 +44,7 @@ def test_mutated_packets_never_stop_a_streaming_bridge(ros):
                 Parameter('natnet.command_port', value=server.ports[0]),
                 Parameter('diagnostics_period_s', value=0.2)]))
             assert wait_for(lambda: bridge.published > 10, 15.0)
-            base = codec.encode_frame(server.frame_record(frames[5]), server.version)
+            base = encoder.encode_frame(server.frame_record(frames[5]), server.version)
 
             @settings(max_examples=100, deadline=None,
                       suppress_health_check=[HealthCheck.too_slow,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from skate_ros.core.errors import DataError, ParameterError, ProtocolError
-from skate_ros.natnet import codec
+from skate_ros.natnet import decoder, encoder
 from skate_ros.natnet.client import (ClientParams, ClientProtocol, NatNetVersionError, State,
                                      from_world, to_world, world_row)
 from skate_ros.natnet.packets import (AnalogData, DeviceDescription, FrameOfData, LabeledMarker,
@@ -19,7 +19,7 @@ MODEL = ModelDef((MarkerSetDescription('skateboard', ('board', 'front', 'rear'))
 
 
 def _info(version=(4, 1)):
-    return codec.encode_server_info(ServerInfo('Motive', (3, 1, 0, 0), (*version, 0, 0), FREQ,
+    return encoder.encode_server_info(ServerInfo('Motive', (3, 1, 0, 0), (*version, 0, 0), FREQ,
                                                1511, False))
 
 
@@ -31,26 +31,26 @@ def _frame(number, xyz=((1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (7.0, 8.0, 9.0)), flag
                          devices=(AnalogData(4, (force,)),),
                          stamp_mid_exposure=FREQ * number if ticks is None else ticks,
                          timestamp=0.25, params=params)
-    return codec.encode_frame(record, version)
+    return encoder.encode_frame(record, version)
 
 
 def _ready(labels=None, version=(4, 1), **overrides):
     proto = ClientProtocol(ClientParams.load(**overrides), labels)
     proto.feed(_info(version))
-    proto.feed(codec.encode_modeldef(MODEL, version))
+    proto.feed(encoder.encode_modeldef(MODEL, version))
     return proto
 
 
 def test_states_and_frames_before_the_model_are_counted():
     proto = ClientProtocol(ClientParams.load())
     assert proto.state is State.IDLE and proto.needs_modeldef
-    assert proto.connect_request() == codec.encode_connect()
+    assert proto.connect_request() == encoder.encode_connect()
     assert proto.feed(_frame(1)) == [] and proto.stats.before_model == 1
     proto.feed(_info())
     assert proto.state is State.CONNECTED and proto.version == (4, 1)
     assert proto.clock_frequency_hz == FREQ
     assert proto.feed(_frame(2)) == [] and proto.stats.before_model == 2
-    proto.feed(codec.encode_modeldef(MODEL, (4, 1)))
+    proto.feed(encoder.encode_modeldef(MODEL, (4, 1)))
     assert proto.state is State.READY and not proto.needs_modeldef
     assert proto.labels == ('board', 'front', 'rear')
 
@@ -108,9 +108,9 @@ def test_missing_stamp_falls_back_and_missing_force_is_nan():
 
 def test_no_ticks_and_a_nan_timestamp_is_a_counted_per_frame_error():
     proto = _ready()
-    record = codec.decode(_frame(1, ticks=0), (4, 1))
+    record = decoder.decode(_frame(1, ticks=0), (4, 1))
     for stamp in (math.nan, math.inf):
-        bad = codec.encode_frame(FrameOfData(**{**{f: getattr(record, f) for f in
+        bad = encoder.encode_frame(FrameOfData(**{**{f: getattr(record, f) for f in
                                                    record.__dataclass_fields__},
                                                 'frame_number': 2, 'timestamp': stamp}), (4, 1))
         assert proto.feed(bad) == []
@@ -121,10 +121,10 @@ def test_no_ticks_and_a_nan_timestamp_is_a_counted_per_frame_error():
 
 def test_connect_asks_for_the_configured_version_and_serverinfo_decides():
     proto = ClientProtocol(ClientParams.load(natnet_major=3, natnet_minor=1))
-    assert codec.decode(proto.connect_request()).version == (3, 1, 0, 0)
+    assert decoder.decode(proto.connect_request()).version == (3, 1, 0, 0)
     proto.feed(_info((4, 2)))            # the server answers 4.2: frames decode as 4.2
     assert proto.version == (4, 2) and proto.stats.server_version == '4.2'
-    proto.feed(codec.encode_modeldef(MODEL, (4, 2)))
+    proto.feed(encoder.encode_modeldef(MODEL, (4, 2)))
     assert [f.frame_number for f in proto.feed(_frame(5, version=(4, 2)))] == [5]
 
 
@@ -145,12 +145,12 @@ def test_unsupported_server_version_says_which_and_what_to_set_in_motive():
 def test_a_model_without_the_marker_set_is_counted_and_asked_for_again():
     proto = _ready()
     with pytest.raises(DataError):
-        proto.feed(codec.encode_modeldef(ModelDef((MarkerSetDescription('renamed', ('a',)),)),
+        proto.feed(encoder.encode_modeldef(ModelDef((MarkerSetDescription('renamed', ('a',)),)),
                                          (4, 1)))
     assert proto.stats.model_errors == 1 and "no marker set 'skateboard'" in \
         proto.stats.last_error
     assert proto.needs_modeldef                        # the receiver asks again
-    proto.feed(codec.encode_modeldef(MODEL, (4, 1)))   # the set is back: learnt again
+    proto.feed(encoder.encode_modeldef(MODEL, (4, 1)))   # the set is back: learnt again
     assert not proto.needs_modeldef and proto.feed(_frame(9))
 
 
@@ -167,7 +167,7 @@ def test_malformed_is_counted_then_raised():
         proto.feed(packet[:-3])
     assert proto.stats.malformed == 1 and 'n_bytes' in proto.stats.last_error
     one_marker = (MarkerSet('skateboard', ((1.0, 1.0, 1.0),)),)
-    bad_members = codec.encode_frame(FrameOfData(2, one_marker), (4, 1))
+    bad_members = encoder.encode_frame(FrameOfData(2, one_marker), (4, 1))
     with pytest.raises(ProtocolError, match='MODELDEF says 3'):
         proto.feed(bad_members)
     assert proto.stats.malformed == 2
@@ -177,11 +177,11 @@ def test_model_without_marker_set_or_label_names_what_is_missing():
     proto = ClientProtocol(ClientParams.load(), ('board', 'nose'))
     proto.feed(_info())
     with pytest.raises(DataError, match=r"no marker\(s\) \['nose'\]"):
-        proto.feed(codec.encode_modeldef(MODEL, (4, 1)))
+        proto.feed(encoder.encode_modeldef(MODEL, (4, 1)))
     proto = ClientProtocol(ClientParams.load(marker_set='deck'))
     proto.feed(_info())
     with pytest.raises(DataError, match="no marker set 'deck'"):
-        proto.feed(codec.encode_modeldef(MODEL, (4, 1)))
+        proto.feed(encoder.encode_modeldef(MODEL, (4, 1)))
 
 
 def test_bad_parameters_name_the_key():

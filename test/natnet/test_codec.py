@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from skate_ros.core.errors import ProtocolError
-from skate_ros.natnet import codec
+from skate_ros.natnet import decoder, encoder
 from skate_ros.natnet.packets import (AnalogData, Asset, AssetDescription, AssetMarker,
                                       CameraDescription, DeviceDescription,
                                       ForcePlateDescription, FrameOfData, LabeledMarker,
@@ -97,23 +97,23 @@ def _expected_model(version):
 
 @pytest.mark.parametrize('version', VERSIONS)
 def test_frame_round_trip(version):
-    packet = codec.encode_frame(FRAME, version)
-    assert codec.decode(packet, version) == _expected_frame(version)
+    packet = encoder.encode_frame(FRAME, version)
+    assert decoder.decode(packet, version) == _expected_frame(version)
 
 
 def test_layouts_differ_by_the_41_additions():
     # 4.1 adds a byte count to each of the 7 older blocks, the asset block and the precision
     # stamp (2 x uint32)
-    n31 = len(codec.encode_frame(FRAME, (3, 1)))
-    n41 = len(codec.encode_frame(FRAME, (4, 1)))
+    n31 = len(encoder.encode_frame(FRAME, (3, 1)))
+    n41 = len(encoder.encode_frame(FRAME, (4, 1)))
     asset = 4 + 4 + 4 + 4 + 38 + 4 + 26   # count, n_bytes, id, n_rbs, rb, n_markers, marker
     assert n41 - n31 == 7 * 4 + asset + 8
 
 
 @pytest.mark.parametrize('version', VERSIONS)
 def test_modeldef_round_trip(version):
-    packet = codec.encode_modeldef(_model(version), version)
-    assert codec.decode(packet, version) == _expected_model(version)
+    packet = encoder.encode_modeldef(_model(version), version)
+    assert decoder.decode(packet, version) == _expected_model(version)
 
 
 @pytest.mark.parametrize('version', [(3, 0), (3, 1), (4, 0)])
@@ -121,12 +121,12 @@ def test_3x_modeldef_with_force_plates_and_devices_decodes_whole(version):
     # Before 4.1 descriptions carry no size: a force plate must be parsed to reach what follows
     # (the SDK samples parse it from 3.0: PacketClient.cpp 4.0, NatNetClient.py 4.3).
     model = ModelDef((PLATE, MODEL.descriptions[0], PLATE, MODEL.descriptions[4]))
-    assert codec.decode(codec.encode_modeldef(model, version), version) == model
+    assert decoder.decode(encoder.encode_modeldef(model, version), version) == model
 
 
 def test_42_rigid_body_description_is_16_bytes_longer_by_its_quaternion():
     one = ModelDef((BOARD,))
-    b41, b42 = codec.encode_modeldef(one, (4, 1)), codec.encode_modeldef(one, (4, 2))
+    b41, b42 = encoder.encode_modeldef(one, (4, 1)), encoder.encode_modeldef(one, (4, 2))
     assert len(b42) - len(b41) == 16
     # name, id, parent, offset, then qx qy qz qw (NatNetClient.py 4.3, 4_2_to_current)
     at = 4 + 4 + 8 + len(b'board\0') + 4 + 4 + 12
@@ -136,35 +136,35 @@ def test_42_rigid_body_description_is_16_bytes_longer_by_its_quaternion():
 def test_unknown_description_is_skipped_in_41_and_refused_in_31():
     body = b'\x01\x00\x00\x00' + struct.pack('<ii', 99, 5) + b'abcde'
     packet = struct.pack('<HH', MessageId.MODELDEF, len(body)) + body
-    model = codec.decode(packet, (4, 1))
+    model = decoder.decode(packet, (4, 1))
     assert model.descriptions == () and model.skipped == ((99, 5),)
     body31 = b'\x01\x00\x00\x00' + struct.pack('<i', 99) + b'abcde'
     with pytest.raises(ProtocolError, match='type 99 is unknown in NatNet 3.1') as info:
-        codec.decode(struct.pack('<HH', 5, len(body31)) + body31, (3, 1))
+        decoder.decode(struct.pack('<HH', 5, len(body31)) + body31, (3, 1))
     assert info.value.field == 'descriptions.type' and info.value.offset == 8
 
 
 def test_server_info_and_commands_round_trip():
     info = ServerInfo('Motive', (3, 1, 0, 0), (4, 1, 0, 0), 10_000_000, 1511, True,
                       '239.255.42.99')
-    assert codec.decode(codec.encode_server_info(info)) == info
-    assert codec.decode(codec.encode_connect()) == Request(MessageId.CONNECT, 'Ping',
+    assert decoder.decode(encoder.encode_server_info(info)) == info
+    assert decoder.decode(encoder.encode_connect()) == Request(MessageId.CONNECT, 'Ping',
                                                             (4, 2, 0, 0))
-    assert codec.decode(codec.encode_connect((3, 1))) == Request(MessageId.CONNECT, 'Ping',
+    assert decoder.decode(encoder.encode_connect((3, 1))) == Request(MessageId.CONNECT, 'Ping',
                                                                   (3, 1, 0, 0))
-    assert codec.decode(codec.encode_connect(None)).version is None
-    assert codec.decode(codec.encode_keepalive()) == Request(MessageId.KEEPALIVE, '')
-    assert codec.decode(codec.encode_message_string('hello')) == MessageString('hello')
-    assert codec.decode(codec.encode_response(b'\x00\x00\x00\x00')) == Response(
+    assert decoder.decode(encoder.encode_connect(None)).version is None
+    assert decoder.decode(encoder.encode_keepalive()) == Request(MessageId.KEEPALIVE, '')
+    assert decoder.decode(encoder.encode_message_string('hello')) == MessageString('hello')
+    assert decoder.decode(encoder.encode_response(b'\x00\x00\x00\x00')) == Response(
         MessageId.RESPONSE, b'\x00\x00\x00\x00')
 
 
 def test_server_info_of_any_version_decodes_and_a_pre_30_one_has_no_connection_info():
     # the version is judged by the client, which then says what to set (test_client.py)
     info = ServerInfo('Motive', (9, 0, 0, 0), (5, 0, 0, 0), 1, 1511, False)
-    assert codec.decode(codec.encode_server_info(info)) == info
+    assert decoder.decode(encoder.encode_server_info(info)) == info
     sender = b'Old'.ljust(256, b'\0') + bytes((2, 0, 0, 0, 2, 9, 0, 0))  # sSender only
-    old = codec.decode(struct.pack('<HH', MessageId.SERVERINFO, len(sender)) + sender)
+    old = decoder.decode(struct.pack('<HH', MessageId.SERVERINFO, len(sender)) + sender)
     assert old.version == (2, 9) and old.clock_frequency_hz == 0
 
 
@@ -179,44 +179,44 @@ def _sdk_connect(version):
 
 
 def test_requests_in_every_form_the_sdk_clients_send():
-    assert codec.decode(_sdk_connect((4, 2, 0, 0))) == Request(MessageId.CONNECT, 'Ping',
+    assert decoder.decode(_sdk_connect((4, 2, 0, 0))) == Request(MessageId.CONNECT, 'Ping',
                                                                (4, 2, 0, 0))
-    assert codec.decode(_sdk_connect((0, 0, 0, 0))).version is None
-    assert codec.decode(struct.pack('<HH', 0, 0)) == Request(MessageId.CONNECT, '')
+    assert decoder.decode(_sdk_connect((0, 0, 0, 0))).version is None
+    assert decoder.decode(struct.pack('<HH', 0, 0)) == Request(MessageId.CONNECT, '')
     for mid in (MessageId.REQUEST_MODELDEF, MessageId.REQUEST_FRAMEOFDATA, MessageId.KEEPALIVE):
         bare = struct.pack('<HH', mid, 0)                 # PacketClient.cpp: header only
         python = bare + b'\0'                             # NatNetClient.py: n_bytes 0 + NUL
-        assert codec.decode(bare) == codec.decode(python) == Request(mid, '')
+        assert decoder.decode(bare) == decoder.decode(python) == Request(mid, '')
     with pytest.raises(ProtocolError, match='header says 0 payload bytes, packet has 1'):
-        codec.decode(struct.pack('<HH', MessageId.KEEPALIVE, 0) + b'x')  # not padding
+        decoder.decode(struct.pack('<HH', MessageId.KEEPALIVE, 0) + b'x')  # not padding
     with pytest.raises(ProtocolError, match='header says'):  # only requests may be padded
-        codec.decode(struct.pack('<HH', MessageId.SERVERINFO, 0) + b'\0')
+        decoder.decode(struct.pack('<HH', MessageId.SERVERINFO, 0) + b'\0')
 
 
 @pytest.mark.parametrize('version', VERSIONS)
 def test_truncation_at_every_offset_raises_protocol_error(version):
-    packet = codec.encode_frame(FRAME, version)
+    packet = encoder.encode_frame(FRAME, version)
     for cut in range(len(packet)):
         # header left as is (says more than there is), and header fixed up to the cut
         for data in (packet[:cut],
                      struct.pack('<HH', 7, max(cut - 4, 0)) + packet[4:cut] if cut >= 4
                      else packet[:cut]):
             with pytest.raises(ProtocolError) as info:
-                codec.decode(data, version)
+                decoder.decode(data, version)
             assert info.value.field and info.value.offset is not None, (cut, str(info.value))
             assert 0 <= info.value.offset <= len(data)
 
 
 @pytest.mark.parametrize('version', VERSIONS)
 def test_truncated_modeldef_and_server_info_raise(version):
-    for packet in (codec.encode_modeldef(_model(version), version), codec.encode_server_info(
+    for packet in (encoder.encode_modeldef(_model(version), version), encoder.encode_server_info(
             ServerInfo('M', (1, 0, 0, 0), (*version, 0, 0), 1000, 1511, False))):
         for cut in range(4, len(packet)):
             if packet[0] == MessageId.SERVERINFO and cut == 4 + 256 + 8:
                 continue  # name and versions only: a whole pre-3.0 SERVERINFO
             data = struct.pack('<HH', packet[0], cut - 4) + packet[4:cut]
             with pytest.raises(ProtocolError) as info:
-                codec.decode(data, version)
+                decoder.decode(data, version)
             assert info.value.field is not None and info.value.offset is not None
 
 
@@ -226,59 +226,59 @@ def _patch_i32(packet: bytes, offset: int, value: int) -> bytes:
 
 @pytest.mark.parametrize('version', VERSIONS)
 def test_counts_larger_than_the_packet(version):
-    packet = codec.encode_frame(FRAME, version)
+    packet = encoder.encode_frame(FRAME, version)
     for value in (2**31 - 1, 1000, -1):
         with pytest.raises(ProtocolError, match='count') as info:
-            codec.decode(_patch_i32(packet, 8, value), version)
+            decoder.decode(_patch_i32(packet, 8, value), version)
         assert info.value.field == 'marker_sets.count' and info.value.offset == 8
 
 
 def test_41_byte_count_must_match_its_block():
-    packet = codec.encode_frame(FRAME, (4, 1))
+    packet = encoder.encode_frame(FRAME, (4, 1))
     (n_bytes,) = struct.unpack_from('<i', packet, 12)
     for value in (n_bytes - 1, n_bytes + 1, 2**31 - 1, -5):
         with pytest.raises(ProtocolError, match='byte count') as info:
-            codec.decode(_patch_i32(packet, 12, value), (4, 1))
+            decoder.decode(_patch_i32(packet, 12, value), (4, 1))
         assert info.value.field == 'marker_sets.n_bytes'
 
 
 def test_end_of_data_trailing_bytes_and_header_mismatch():
-    packet = codec.encode_frame(FRAME, (3, 1))
+    packet = encoder.encode_frame(FRAME, (3, 1))
     with pytest.raises(ProtocolError, match='end-of-data tag is 7'):
-        codec.decode(_patch_i32(packet, len(packet) - 4, 7), (3, 1))
+        decoder.decode(_patch_i32(packet, len(packet) - 4, 7), (3, 1))
     longer = struct.pack('<HH', 7, len(packet) - 4 + 2) + packet[4:] + b'\0\0'
     with pytest.raises(ProtocolError, match='2 bytes after the end of data'):
-        codec.decode(longer, (3, 1))
+        decoder.decode(longer, (3, 1))
     with pytest.raises(ProtocolError, match='header says') as info:
-        codec.decode(packet + b'\0', (3, 1))
+        decoder.decode(packet + b'\0', (3, 1))
     assert info.value.field == 'n_bytes' and info.value.offset == 2
 
 
 def test_strings_must_end_and_be_utf8():
     body = struct.pack('<ii', 1, 0) + b'abc'   # one marker set whose name never ends
     with pytest.raises(ProtocolError, match='not NUL-terminated') as info:
-        codec.decode(struct.pack('<HH', 5, len(body)) + body, (3, 1))
+        decoder.decode(struct.pack('<HH', 5, len(body)) + body, (3, 1))
     assert info.value.field.endswith('.name') and info.value.offset == 12
-    packet = codec.encode_modeldef(ModelDef((MarkerSetDescription('ab', ()),)), (3, 1))
+    packet = encoder.encode_modeldef(ModelDef((MarkerSetDescription('ab', ()),)), (3, 1))
     bad = packet.replace(b'ab\0', b'\xff\xfe\0')
     with pytest.raises(ProtocolError, match='not UTF-8'):
-        codec.decode(bad, (3, 1))
+        decoder.decode(bad, (3, 1))
 
 
 def test_unknown_id_short_packet_and_missing_version():
     with pytest.raises(ProtocolError, match='unknown message id 77') as info:
-        codec.decode(struct.pack('<HH', 77, 0))
+        decoder.decode(struct.pack('<HH', 77, 0))
     assert info.value.field == 'message_id'
     with pytest.raises(ProtocolError, match='shorter than the 4-byte header'):
-        codec.decode(b'\x07\x00')
+        decoder.decode(b'\x07\x00')
     with pytest.raises(ProtocolError, match='feed SERVERINFO first'):
-        codec.decode(codec.encode_frame(FRAME, (3, 1)))
+        decoder.decode(encoder.encode_frame(FRAME, (3, 1)))
 
 
 @pytest.mark.parametrize('version', VERSIONS)
 def test_random_garbage_never_escapes_as_another_exception(version):
     rng = np.random.default_rng(1)
-    real = codec.encode_frame(FRAME, version)
+    real = encoder.encode_frame(FRAME, version)
     decoded = 0
     for _ in range(2000):
         n = int(rng.integers(0, len(real)))
@@ -289,7 +289,7 @@ def test_random_garbage_never_escapes_as_another_exception(version):
                 body[i] = int(rng.integers(0, 256))
             body = bytes(body)
         try:
-            codec.decode(struct.pack('<HH', 7, len(body)) + body, version)
+            decoder.decode(struct.pack('<HH', 7, len(body)) + body, version)
             decoded += 1
         except ProtocolError as exc:
             assert exc.field is not None and exc.offset is not None
@@ -298,6 +298,6 @@ def test_random_garbage_never_escapes_as_another_exception(version):
 
 def test_encoder_refuses_what_does_not_fit():
     with pytest.raises(ProtocolError, match='does not fit one packet'):
-        codec.encode_frame(FrameOfData(1, unlabeled_markers=((0.0, 0.0, 0.0),) * 6000), (3, 1))
+        encoder.encode_frame(FrameOfData(1, unlabeled_markers=((0.0, 0.0, 0.0),) * 6000), (3, 1))
     with pytest.raises(ProtocolError, match='NUL'):
-        codec.encode_modeldef(ModelDef((MarkerSetDescription('a\0b', ()),)), (3, 1))
+        encoder.encode_modeldef(ModelDef((MarkerSetDescription('a\0b', ()),)), (3, 1))

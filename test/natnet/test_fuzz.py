@@ -8,7 +8,7 @@ import struct
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from skate_ros.core.errors import DataError, ProtocolError
-from skate_ros.natnet import codec
+from skate_ros.natnet import decoder, encoder
 from skate_ros.natnet.client import ClientParams, ClientProtocol, NatNetVersionError
 from skate_ros.natnet.packets import (MessageId,
                                       DeviceDescription, FrameOfData, MarkerSet,
@@ -29,7 +29,7 @@ REQUESTS = [MessageId.CONNECT, MessageId.REQUEST, MessageId.REQUEST_MODELDEF,
 def test_any_request_bytes_decode_or_raise_protocol_error(mid, n_bytes, body):
     packet = struct.pack('<HH', mid, min(n_bytes, 0xFFFF)) + body
     try:
-        request = codec.decode(packet)
+        request = decoder.decode(packet)
     except ProtocolError:
         return
     assert request.message_id == mid
@@ -39,9 +39,9 @@ def test_any_request_bytes_decode_or_raise_protocol_error(mid, n_bytes, body):
 
 def _ready():
     proto = ClientProtocol(PARAMS)
-    proto.feed(codec.encode_server_info(ServerInfo('M', (3, 2, 0, 0), (4, 2, 0, 0), 10**7,
+    proto.feed(encoder.encode_server_info(ServerInfo('M', (3, 2, 0, 0), (4, 2, 0, 0), 10**7,
                                                    1511, False)))
-    proto.feed(codec.encode_modeldef(MODEL, (4, 2)))
+    proto.feed(encoder.encode_modeldef(MODEL, (4, 2)))
     return proto
 
 
@@ -51,7 +51,7 @@ def _ready():
 def test_any_frame_number_timestamp_and_ticks_never_escape_the_decoder(number, stamp, mid,
                                                                        transmit):
     proto = _ready()
-    frame = codec.encode_frame(FrameOfData(number, (MarkerSet('skateboard', ((1.0, 2.0, 3.0),
+    frame = encoder.encode_frame(FrameOfData(number, (MarkerSet('skateboard', ((1.0, 2.0, 3.0),
                                                                          (0.0, 0.0, 0.0),
                                                                          (4.0, 5.0, 6.0))),),
                                            timestamp=stamp, stamp_mid_exposure=mid,

@@ -23,7 +23,7 @@ import natnet
 import natnet.data_descriptions
 
 from skate_ros.core.interfaces import MarkerFrame
-from skate_ros.natnet import codec
+from skate_ros.natnet import decoder, encoder
 from skate_ros.natnet.packets import ForcePlateDescription, MessageId, ModelDef
 from skate_ros.natnet.server import NatNetServer
 
@@ -45,8 +45,8 @@ def _without_force_plates(packet: bytes, version) -> bytes:
     """natnet 0.3.0 reads 3 force-plate corners where the SDK samples read 4
     (test_pypi_natnet_reads_three_force_plate_corners), which garbles what follows: it gets
     the model without its force plates, everything else as served."""
-    model = codec.decode(packet, version)
-    return codec.encode_modeldef(ModelDef(tuple(
+    model = decoder.decode(packet, version)
+    return encoder.encode_modeldef(ModelDef(tuple(
         d for d in model.descriptions if not isinstance(d, ForcePlateDescription))), version)
 
 
@@ -56,8 +56,8 @@ def test_pypi_natnet_reads_three_force_plate_corners():
     plate = ForcePlateDescription(1, 'P', corners=((1.0, 2.0, 3.0), (4.0, 5.0, 6.0),
                                                    (7.0, 8.0, 9.0), (0.0, 0.0, 0.0)),
                                   plate_type=2, channel_data_type=1, channel_names=('Fz',))
-    packet = codec.encode_modeldef(ModelDef((plate,)), (3, 1))
-    assert codec.decode(packet, (3, 1)).descriptions == (plate,)
+    packet = encoder.encode_modeldef(ModelDef((plate,)), (3, 1))
+    assert decoder.decode(packet, (3, 1)).descriptions == (plate,)
     buffer = natnet.PacketBuffer(packet[4 + 4 + 4:])   # after header, count and type
     desc = natnet.data_descriptions.ForcePlateDescription.read_from_buffer(
         buffer, natnet.version.Version(3, 1))
@@ -83,8 +83,8 @@ def _exchange(version):
     sock.settimeout(0.05)
     try:
         target = ('127.0.0.1', server.ports[0])
-        sock.sendto(codec.encode_connect(None), target)   # no version asked: the server's
-        sock.sendto(codec.encode_request_modeldef(), target)
+        sock.sendto(encoder.encode_connect(None), target)   # no version asked: the server's
+        sock.sendto(encoder.encode_request_modeldef(), target)
         deadline = time.monotonic() + BUDGET_S
         while (not server.done.is_set() or len(frames) < 20) and time.monotonic() < deadline:
             try:

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from skate_ros.core.interfaces import MarkerFrame
-from skate_ros.natnet import codec
+from skate_ros.natnet import encoder
 from skate_ros.natnet.packets import MessageId
 from skate_ros.natnet.server import NatNetServer
 
@@ -119,8 +119,8 @@ def _sample_model(client, server, version):
         sock.bind(('127.0.0.1', 0))
         sock.settimeout(2.0)
         target = ('127.0.0.1', server.ports[0])
-        sock.sendto(codec.encode_connect(version), target)
-        sock.sendto(codec.encode_request_modeldef(), target)
+        sock.sendto(encoder.encode_connect(version), target)
+        sock.sendto(encoder.encode_request_modeldef(), target)
         while True:
             data = sock.recv(65535)
             if data[0] == MessageId.MODELDEF:

@@ -12,7 +12,7 @@ import pytest
 
 from skate_ros.core.errors import DataError, ParameterError
 from skate_ros.core.interfaces import MarkerFrame
-from skate_ros.natnet import codec
+from skate_ros.natnet import decoder, encoder
 from skate_ros.natnet.packets import MessageId, Response
 from skate_ros.natnet.receiver import NatNetReceiver
 from skate_ros.natnet.server import FaultParams, NatNetServer, ServerParams
@@ -134,7 +134,7 @@ def _reply(sock, message_id):
     while True:
         data = sock.recv(65535)
         if data[0] == message_id:
-            return codec.decode(data)
+            return decoder.decode(data)
 
 
 def test_requests_answered_over_udp():
@@ -145,11 +145,11 @@ def test_requests_answered_over_udp():
     sock.settimeout(2.0)
     try:
         target = ('127.0.0.1', server.ports[0])
-        sock.sendto(codec.encode_request(MessageId.REQUEST, 'TimelinePlay'), target)
+        sock.sendto(encoder.encode_request(MessageId.REQUEST, 'TimelinePlay'), target)
         reply = _reply(sock, MessageId.UNRECOGNIZED_REQUEST)
         assert reply == Response(MessageId.UNRECOGNIZED_REQUEST, b'')
         sock.sendto(b'\x00', target)                    # malformed: ignored, counted
-        sock.sendto(codec.encode_connect(), target)     # asks for 4.2: answered in 4.2
+        sock.sendto(encoder.encode_connect(), target)     # asks for 4.2: answered in 4.2
         info = _reply(sock, MessageId.SERVERINFO)
         assert info.version == (4, 2) and info.data_port == server.ports[1]
         assert server.stats.bad_requests == 1
@@ -172,7 +172,7 @@ def test_each_client_gets_the_version_it_asks_for_with_every_section():
     raw.bind(('127.0.0.1', 0))
     raw.settimeout(2.0)
     try:
-        raw.sendto(codec.encode_connect((4, 2)), ('127.0.0.1', server.ports[0]))
+        raw.sendto(encoder.encode_connect((4, 2)), ('127.0.0.1', server.ports[0]))
         assert _reply(raw, MessageId.SERVERINFO).version == (4, 2)
         for rx in receivers:
             rx.connect(2.0)
@@ -188,7 +188,7 @@ def test_each_client_gets_the_version_it_asks_for_with_every_section():
             assert len(numbers) > 50 and numbers[-1] == frames[-1].frame_number, v
             assert numbers == list(range(numbers[0], numbers[-1] + 1)), v
             assert rx.stats.malformed == 0 and rx.stats.drops == 0
-        frame = codec.decode(_reply_raw(raw, MessageId.FRAMEOFDATA), (4, 2))
+        frame = decoder.decode(_reply_raw(raw, MessageId.FRAMEOFDATA), (4, 2))
         assert frame.rigid_bodies[0].id == server.params.rigid_body_id
         assert frame.skeletons[0].rigid_bodies == frame.rigid_bodies
         assert frame.assets[0].rigid_bodies == frame.rigid_bodies
@@ -220,21 +220,21 @@ def test_every_request_form_of_the_sdk_clients_is_answered():
         assert _reply(sock, MessageId.SERVERINFO).version == (4, 1)
         for pad in (b'\0', b''):      # Python sample, then C++ sample
             sock.sendto(struct.pack('<HH', MessageId.REQUEST_MODELDEF, 0) + pad, target)
-            model = codec.decode(_reply_raw(sock, MessageId.MODELDEF), (4, 1))
+            model = decoder.decode(_reply_raw(sock, MessageId.MODELDEF), (4, 1))
             kinds = {type(d).__name__ for d in model.descriptions}
             assert kinds == {'MarkerSetDescription', 'RigidBodyDescription',
                              'SkeletonDescription', 'ForcePlateDescription',
                              'DeviceDescription', 'CameraDescription', 'AssetDescription'}
             sock.sendto(struct.pack('<HH', MessageId.REQUEST_FRAMEOFDATA, 0) + pad, target)
-            assert codec.decode(_reply_raw(sock, MessageId.FRAMEOFDATA), (4, 1)).frame_number
+            assert decoder.decode(_reply_raw(sock, MessageId.FRAMEOFDATA), (4, 1)).frame_number
             sock.sendto(struct.pack('<HH', MessageId.KEEPALIVE, 0) + pad, target)
-        sock.sendto(codec.encode_request(MessageId.REQUEST, 'Bitstream'), target)
+        sock.sendto(encoder.encode_request(MessageId.REQUEST, 'Bitstream'), target)
         assert _reply(sock, MessageId.RESPONSE).payload == b'Bitstream,4.1\0'
-        sock.sendto(codec.encode_request(MessageId.REQUEST, 'Bitstream,3.1'), target)
+        sock.sendto(encoder.encode_request(MessageId.REQUEST, 'Bitstream,3.1'), target)
         assert _reply(sock, MessageId.RESPONSE).payload == struct.pack('<i', 0)
-        sock.sendto(codec.encode_request(MessageId.REQUEST, 'Bitstream,2.9'), target)
+        sock.sendto(encoder.encode_request(MessageId.REQUEST, 'Bitstream,2.9'), target)
         assert _reply(sock, MessageId.RESPONSE).payload == struct.pack('<i', -1)
-        codec.decode(_reply_raw(sock, MessageId.FRAMEOFDATA), (3, 1))  # streamed in 3.1 now
+        decoder.decode(_reply_raw(sock, MessageId.FRAMEOFDATA), (3, 1))  # streamed in 3.1 now
         assert server.stats.bad_requests == 0 and server.stats.requests == 10
     finally:
         sock.close()
@@ -253,9 +253,9 @@ def test_only_the_server_is_heard_a_forged_serverinfo_and_injected_frames_are_co
     server = NatNetServer(frames, None, RATE_HZ, '127.0.0.1', 0, 0, version='4.1').start()
     rogue = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rogue.bind(('127.0.0.1', 0))                      # another local port
-    forged_info = codec.encode_server_info(dataclasses.replace(
+    forged_info = encoder.encode_server_info(dataclasses.replace(
         server.server_info((3, 1)), app_name='rogue'))
-    injected = codec.encode_frame(server.frame_record(make_frames(1, first=5000)[0]), (4, 1))
+    injected = encoder.encode_frame(server.frame_record(make_frames(1, first=5000)[0]), (4, 1))
     try:
         with NatNetReceiver('127.0.0.1', server.ports[0], **_asking('4.1')) as rx:
             rx.connect(2.0)
@@ -342,7 +342,7 @@ def test_a_server_of_an_unsupported_version_is_reported_with_what_to_set():
     fake = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     fake.bind(('127.0.0.1', 0))
     fake.settimeout(0.02)
-    info = codec.encode_server_info(ServerInfo('Motive', (9, 0, 0, 0), (5, 0, 0, 0), 10**7,
+    info = encoder.encode_server_info(ServerInfo('Motive', (9, 0, 0, 0), (5, 0, 0, 0), 10**7,
                                                1511, False))
     natnet = {'server_host': '127.0.0.1', 'command_port': fake.getsockname()[1],
               'up_axis': 'y', 'length_unit': 'm', 'multicast': False}
@@ -356,7 +356,7 @@ def test_a_server_of_an_unsupported_version_is_reported_with_what_to_set():
                 data, addr = fake.recvfrom(65535)
             except socket.timeout:
                 continue
-            if codec.decode(data).message_id == MessageId.CONNECT:
+            if decoder.decode(data).message_id == MessageId.CONNECT:
                 fake.sendto(info, addr)
                 answered += 1
         assert source.poll(0.2) == []
