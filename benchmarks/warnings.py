@@ -23,9 +23,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from record import record  # noqa: E402
 
-from skate_ros.cli.warn_eval import estimated_speeds, score_session  # noqa: E402
 from skate_ros.core.board.rider import RiderParams, simulate_session  # noqa: E402
-from skate_ros.core.wobble.evaluate import MonitorModels  # noqa: E402
+from skate_ros.core.wobble.evaluate import (MonitorModels, estimated_speeds,  # noqa: E402
+                                            score_session)
 
 W_S = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)
 SPEED_HEADROOM_MPS = 1.0      # ramp this far beyond the highest wobble speed

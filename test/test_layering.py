@@ -1,4 +1,6 @@
-"""The science layers must never import rclpy (they serve live, replay, batch and tests alike)."""
+"""The package's layers: the science never imports rclpy (it serves live, replay, batch and tests
+alike), nothing outside the commands (skate_ros/cli) imports them, no import cycle, and no module
+over 600 lines."""
 from __future__ import annotations
 
 import ast
@@ -31,3 +33,105 @@ def test_plain_layers_do_not_import_ros(layer):
     offenders = {str(f.relative_to(PACKAGE)): sorted(_imports(f) & set(ROS_MODULES))
                  for f in files if _imports(f) & set(ROS_MODULES)}
     assert not offenders, f'ROS imports in plain layers: {offenders}'
+
+
+# ------------------------------------------------------------------ the package's import graph
+# Every import of every module, also those inside functions and under TYPE_CHECKING: a cycle or
+# an upward import in the design is one whether or not Python meets it at run time.
+MODULES = {('.'.join(p.relative_to(PACKAGE.parent).with_suffix('').parts[:-1])
+            if p.name == '__init__.py' else
+            '.'.join(p.relative_to(PACKAGE.parent).with_suffix('').parts)): p
+           for p in sorted(PACKAGE.rglob('*.py'))}
+MAX_LINES = 600                     # modules stay small, one subject each
+CLI = 'skate_ros.cli'
+
+
+def _module_imports(name: str) -> set[str]:
+    """The skate_ros modules ``name`` imports: ``from pkg import sub`` names the submodule
+    ``pkg.sub`` where there is one, else ``pkg``; relative imports resolved."""
+    path = MODULES[name]
+    package = name if path.name == '__init__.py' else name.rpartition('.')[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            out.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split('.')[:len(package.split('.')) - node.level + 1]
+                source = '.'.join(base + ([node.module] if node.module else []))
+            else:
+                source = node.module
+            for alias in node.names:
+                sub = f'{source}.{alias.name}'
+                out.add(sub if sub in MODULES else source)
+    return {m for m in out if m in MODULES and m != name}
+
+
+GRAPH = {name: _module_imports(name) for name in MODULES}
+
+
+def _cycles() -> list[set[str]]:
+    """The strongly connected components of more than one module (scipy's csgraph)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    names = sorted(GRAPH)
+    index = {n: i for i, n in enumerate(names)}
+    rows = [index[a] for a in names for _ in GRAPH[a]]
+    cols = [index[b] for a in names for b in sorted(GRAPH[a])]
+    adjacency = csr_matrix(([1] * len(rows), (rows, cols)), shape=(len(names), len(names)))
+    _, labels = connected_components(adjacency, directed=True, connection='strong')
+    groups: dict[int, set[str]] = {}
+    for name, label in zip(names, labels):
+        groups.setdefault(int(label), set()).add(name)
+    return [g for g in groups.values() if len(g) > 1]
+
+
+CYCLES = _cycles()
+
+
+def _known(reasons: dict[str, str], names) -> list:
+    return [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=reasons[n]))
+            if n in reasons else n for n in names]
+
+
+def test_the_import_graph_sees_relative_function_level_and_submodule_imports():
+    # cli/warn_eval.py: `from ..formats import read_session` inside a function
+    assert 'skate_ros.formats' in GRAPH['skate_ros.cli.warn_eval']
+    # natnet/client.py: `from . import decoder, encoder` names the submodules
+    assert {'skate_ros.natnet.decoder', 'skate_ros.natnet.encoder'} <= \
+        GRAPH['skate_ros.natnet.client']
+    assert 'skate_ros.core.errors' in GRAPH['skate_ros.core.wobble.evaluate']
+
+
+CLI_IMPORT_REASONS = {'skate_ros.archive.jobs': 'archive/jobs.py imports fit_online from '
+                      'skate_ros.cli.fit (the fit job)'}
+
+
+@pytest.mark.parametrize('name', _known(CLI_IMPORT_REASONS, sorted(
+    n for n in MODULES if n != CLI and not n.startswith(CLI + '.'))))
+def test_no_module_outside_the_commands_imports_them(name):
+    """The commands (skate_ros/cli) sit on top: the library never climbs up to them."""
+    up = sorted(m for m in GRAPH[name] if m == CLI or m.startswith(CLI + '.'))
+    assert not up, f'{MODULES[name].relative_to(PACKAGE)} imports {up}'
+
+
+CYCLE_REASONS = {n: 'core/identification/identify.py and input_fit.py import each other'
+                 for n in ('skate_ros.core.identification.identify',
+                           'skate_ros.core.identification.input_fit')}
+
+
+@pytest.mark.parametrize('name', _known(CYCLE_REASONS, sorted(MODULES)))
+def test_no_module_is_in_an_import_cycle(name):
+    cycle = next((sorted(c) for c in CYCLES if name in c), None)
+    assert cycle is None, f'import cycle: {cycle}'
+
+
+LINES_REASONS = {'skate_ros.core.identification.likelihood':
+                 'core/identification/likelihood.py holds over 600 lines'}
+
+
+@pytest.mark.parametrize('name', _known(LINES_REASONS, sorted(MODULES)))
+def test_no_module_is_over_600_lines(name):
+    lines = len(MODULES[name].read_text().splitlines())
+    assert lines <= MAX_LINES, f'{MODULES[name].relative_to(PACKAGE)}: {lines} lines'

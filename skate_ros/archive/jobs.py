@@ -4,9 +4,9 @@ Each job calls the function behind its subcommand in-process and returns that su
 dict: ``analyze`` -> :func:`skate_ros.core.identification.analysis.analyze_session`'s
 ``to_json()`` (``skate-ros analyze --json``), ``fit`` -> :func:`skate_ros.cli.fit.fit_online`
 (``skate-ros fit --json``, without its 0.1 s history), ``warn-eval`` ->
-``skate_ros.cli.warn_eval.evaluate(path)`` (``skate-ros warn-eval SESSION --json``). An exception
-in a job becomes that job's row (status ``error``, its class and message); it never stops the
-session's other jobs or the run.
+:func:`skate_ros.core.wobble.evaluate.evaluate_session` (``skate-ros warn-eval SESSION --json``).
+An exception in a job becomes that job's row (status ``error``, its class and message); it never
+stops the session's other jobs or the run.
 """
 from __future__ import annotations
 
@@ -40,9 +40,8 @@ def _fit(session, path: str, params: ArchiveParams) -> dict:
 
 
 def _warn_eval(session, path: str, params: ArchiveParams) -> dict:
-    # Imported when run: a build without the module gives this job a ModuleNotFoundError row.
-    from skate_ros.cli.warn_eval import evaluate
-    return evaluate(path)
+    from skate_ros.core.wobble.evaluate import evaluate_session
+    return evaluate_session(session, path)
 
 
 JOBS: dict[str, Callable[[Any, str, ArchiveParams], dict]] = {

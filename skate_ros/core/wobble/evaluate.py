@@ -2,8 +2,9 @@
 
 The same pieces as the live monitor (skate_ros/nodes/wobble_monitor.py): Rosatello's models for
 the rider's W_s, tabulated (:class:`WobbleTable`), then :class:`WarningPolicy` frame by frame.
-``skate-ros warn-eval`` feeds it the online estimator's speeds; ``benchmarks/warnings.py``
-and the demo's check of the levels it should reach use it too.
+:func:`evaluate_session` feeds it the online estimator's speeds over a whole session, as
+``skate-ros warn-eval`` prints it and the archive's ``warn-eval`` job stores it;
+``benchmarks/warnings.py`` and the demo's check of the levels it should reach use it too.
 
 Scoring (docs/WOBBLE.md, "Scoring a warning"):
 
@@ -20,13 +21,16 @@ Scoring (docs/WOBBLE.md, "Scoring a warning"):
 """
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from skate_ros.core.errors import ParameterError
+from skate_ros.core.errors import DataError, ParameterError
+from skate_ros.core.interfaces import Session
 from skate_ros.core.params import from_mapping, load_ros_parameters
 from skate_ros.core.wobble.warning import (LEVEL_NAMES, STALE, WARN, Assessment,
                                            WarningParams, WarningPolicy)
@@ -34,6 +38,7 @@ from skate_ros.core.wobble.wobble import RosatelloParams, WobbleAnalyzer
 from skate_ros.core.wobble.wobble_table import WobbleTable
 
 MONITOR_CONFIG = 'wobble_monitor.yaml'
+SECONDS_PER_HOUR = 3600.0
 
 
 @dataclass
@@ -171,3 +176,91 @@ def score(assessments: list[Assessment], params: WarningParams, wobble_speed_mps
 def levels_reached(assessments: list[Assessment]) -> set[str]:
     """The levels OK/WARN/ERROR met (STALE aside: that is about the input, not the rider)."""
     return {a.level_name for a in assessments if a.level != STALE}
+
+
+def truth_beside(path: Path) -> tuple[dict | None, str]:
+    """``<stem>.truth.json`` next to a session file or bag directory, if there is one that
+    holds the true speed; and, where one is there but cannot be used, why (else '')."""
+    stem = path.name[:-len(path.suffix)] if path.suffix else path.name
+    candidate = path.with_name(stem + '.truth.json')
+    if not candidate.is_file():
+        return None, ''
+    try:
+        truth = json.loads(candidate.read_text(encoding='utf-8'))
+        traj = truth['trajectory']
+        if len(traj['t_s']) != len(traj['u_mps']) or not traj['t_s']:
+            raise ValueError('t_s and u_mps differ in length or are empty')
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+        # a truth file without the true speed scores nothing: the estimate is the reference
+        return None, (f'{candidate.name} not used (no true speed: '
+                      f'{type(exc).__name__}: {exc})')
+    return truth, ''
+
+
+def estimated_speeds(session: Session) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps, u) of every estimate the estimator node would publish (finite ones)."""
+    # imported here: the monitor node imports this module and runs no estimator
+    from skate_ros.core.estimation.estimator import OnlineEstimator
+    config = load_ros_parameters('estimator_node.yaml', 'estimator')['estimator_config']
+    est = OnlineEstimator.from_config(config)
+    stamps, speeds = [], []
+    for frame in session.frames():
+        # the window and marker fits' stage (advance_fits) never touches the EKF's state, so
+        # the speed is the same without it (to the bit: trial 2, 4 s), at 1/2.7 of the cost
+        out = est.update(frame, defer_fits=True)
+        if out is None:
+            continue
+        u = float(out.state[3])
+        if math.isfinite(u) and math.isfinite(out.stamp_s):
+            stamps.append(out.stamp_s)
+            speeds.append(u)
+    return np.asarray(stamps), np.asarray(speeds)
+
+
+def score_session(monitor: MonitorModels, stamps: np.ndarray, speeds: np.ndarray, t0: float,
+                  truth: dict | None, first_frame_number: int) -> dict:
+    """The policy over the estimated speeds, scored against the truth if given."""
+    assessments = monitor.run(stamps, speeds)
+    if truth is not None:
+        traj = truth['trajectory']
+        t_truth = np.asarray(traj['t_s'], float)
+        # the truth's t = 0 on the session's clock: its first frame's stamp, by frame number
+        origin = t0 - t_truth[min(first_frame_number, len(t_truth) - 1)]
+        ref_t, ref_u, reference = t_truth + origin, np.asarray(traj['u_mps'], float), 'truth'
+    else:
+        ref_t, ref_u, reference = stamps, speeds, 'estimate'
+    result = score(assessments, monitor.params, monitor.wobble_speed_mps, ref_t, ref_u,
+                   monitor.approach_horizon_s, t0)
+    hours = result['duration_s'] / SECONDS_PER_HOUR
+    if truth is None:   # false alarms need the true speed
+        result['false_alarms'] = result['false_alarm_times_s'] = None
+        result['false_alarms_per_hour'] = None
+    else:
+        result['false_alarms_per_hour'] = result['false_alarms'] / hours if hours > 0 else None
+    result['reference_speed'] = reference
+    return result
+
+
+def evaluate_session(session: Session, path: str | Path,
+                     somatosensory_weight: float | None = None) -> dict:
+    """Everything ``skate-ros warn-eval --json`` prints, for ``session`` read from ``path`` (a
+    session file or bag; a truth JSON beside it is the reference speed).
+
+    Raises:
+        DataError: no frame gives an estimate.
+    """
+    stamps, speeds = estimated_speeds(session)
+    if stamps.size == 0:
+        raise DataError(f'{path}: no frame with the board, front and rear markers all visible')
+    monitor = MonitorModels.from_config(somatosensory_weight)
+    truth, truth_note = truth_beside(Path(path))
+    t0 = float(session.t[0])
+    result = score_session(monitor, stamps, speeds, t0, truth, int(session.frame_numbers[0]))
+    an = monitor.analyzer
+    return {'session': str(path), 'frames': len(session), 'estimates': int(stamps.size),
+            'somatosensory_weight': an.params.W_s,
+            'self_stable_speed_mps': an.model2_self_stable_speed_mps,
+            'model1_critical_speed_mps': an.model1_critical_speed_mps,
+            'max_speed_mps': float(np.max(np.abs(speeds))),
+            'truth': truth is not None, **({'truth_note': truth_note} if truth_note else {}),
+            **result}
