@@ -102,7 +102,7 @@ def _bag_tree(directory: Path) -> dict[str, Any]:
     return tree
 
 
-def test_session_bag_and_truth_regenerate_identically(tmp_path):
+def test_session_bag_and_truth_regenerate_as_committed(tmp_path):
     out = make_bags.make_session(tmp_path)
     assert_trees_close(_bag_tree(out), _bag_tree(BAGS / make_bags.SESSION), REL, AT)
     name = f'{make_bags.SESSION}.truth.json'
@@ -113,7 +113,7 @@ def test_session_bag_and_truth_regenerate_identically(tmp_path):
     assert REL * position_scale < 1e-3 * committed['marker_noise_m']
 
 
-def test_graph_truth_regenerates_identically():
+def test_graph_truth_regenerates_as_committed():
     p = load_ros_parameters('demo.yaml', 'demo')
     sim = simulate_session(RiderParams.from_config(p['rider_config'], trial=p['trial'],
                                                    duration_s=make_bags.GRAPH_DURATION_S))
