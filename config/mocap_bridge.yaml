@@ -32,4 +32,9 @@ mocap_bridge:
     # No frame published for this long: /diagnostics says the stream stopped (WARN), not OK
     # (10 frame intervals of a 10 Hz stream; Motive streams at 100-360 Hz).
     stale_after_s: 1.0
+    # A label absent from every frame this long (capture time; its marker set renamed, or the
+    # marker occluded or unlabelled): /diagnostics says so at once (WARN, naming it), and OK
+    # again when it is back. A few frames' occlusion is normal; 60 frames at 120 Hz are not,
+    # and a renamed marker set is reported within a second.
+    missing_after_s: 0.5
     console_period_s: 10.0       # the console gets rate, drops and errors this often

@@ -173,11 +173,15 @@ class ClientProtocol:
     Attributes:
         state: IDLE -> CONNECTED (SERVERINFO) -> READY (MODELDEF).
         server_info: the last SERVERINFO, or None.
-        model: the last MODELDEF, or None.
+        model: the last MODELDEF learnt, or None.
+        offered: the last MODELDEF received (learnt or refused), or None.
+        marker_sets_seen: the names of the marker sets in the last frame (a set renamed in
+            Motive shows here under its new name before any MODELDEF says so).
         labels: output labels once READY.
         stats: :class:`ClientStats`.
         needs_modeldef: True until a MODELDEF arrives, and again when a frame says models
-            changed; the transport should then send :meth:`modeldef_request`.
+            changed or lacks the marker set; the transport should then send
+            :meth:`modeldef_request`.
     """
 
     def __init__(self, params: ClientParams, labels: Sequence[str] | None = None):
@@ -186,6 +190,8 @@ class ClientProtocol:
         self.state = State.IDLE
         self.server_info: ServerInfo | None = None
         self.model: ModelDef | None = None
+        self.offered: ModelDef | None = None
+        self.marker_sets_seen: tuple[str, ...] = ()
         self.labels: tuple[str, ...] = ()
         self.stats = ClientStats()
         self.needs_modeldef = True
@@ -256,6 +262,7 @@ class ClientProtocol:
             if self.state is State.IDLE:
                 self.state = State.CONNECTED
         elif isinstance(record, ModelDef):
+            self.offered = record
             try:
                 self._learn(record)
             except DataError as exc:
@@ -307,6 +314,9 @@ class ClientProtocol:
 
         k = len(self.labels)
         raw = None
+        names = tuple(ms.name for ms in frame.marker_sets)
+        if names != self.marker_sets_seen:
+            self.marker_sets_seen = names
         for ms in frame.marker_sets:
             if ms.name == p.marker_set:
                 if len(ms.positions) != self._n_members:
@@ -314,6 +324,8 @@ class ClientProtocol:
                                      f'MODELDEF says {self._n_members}', 'marker_sets')
                 raw = [ms.positions[i] for i in self._index.tolist()]
                 break
+        else:   # the set is gone from the frames (renamed in Motive): learn the model again
+            self.needs_modeldef = True
         flagged = {m.id for m in frame.labeled_markers if m.occluded}
         # row by row in Python: a board has a few markers, and numpy's cost per call (tens of
         # microseconds on a core idle since the last frame) would be most of the frame's

@@ -9,7 +9,10 @@ Nothing a source sends stops the stream: a frame that cannot be published (a non
 a frame number outside the stream's counter, a shape that does not fit the labels) is dropped,
 counted and named in /diagnostics (WARN, with the reason and file:line); an unexpected error in
 the source thread is reported (ERROR, file:line) and the thread carries on. /diagnostics says
-what the node actually publishes: WARN once no frame has gone out for ``stale_after_s``.
+what the node actually publishes: WARN once no frame has gone out for ``stale_after_s``, and
+WARN, published at once, when frames go out without some or all of the labels for
+``missing_after_s`` of capture time (naming them, the marker sets and labels the source sees,
+and what to set); OK again, at once, when they are back.
 """
 from __future__ import annotations
 
@@ -32,6 +35,7 @@ from skate_ros.core.estimation.clock import ClockMapper, ClockParams
 from skate_ros.core.estimation.frame_gate import DROP, RESTART, FrameGate
 from skate_ros.core.stats import RunningStats
 from . import convert
+from .label_watch import LabelWatch
 from .node_params import declare_from_config
 from .runner import where
 from .sources import make_source, source_parameter_defaults
@@ -63,6 +67,7 @@ class MocapBridge(Node):
                                                self.labels[:3])
         self.clock_map = ClockMapper(ClockParams.from_mapping(p['clock'], 'mocap_bridge.clock'))
         self.gate = FrameGate(int(p['restart_after_frames']))
+        self.watch = LabelWatch(self.labels, float(p['missing_after_s']))
         self.latency = RunningStats()
         self.published = 0
         self.bad_frames = 0            # frames dropped because their data cannot be published
@@ -144,6 +149,8 @@ class MocapBridge(Node):
             for frame in frames:
                 try:
                     self.process_frame(frame, self._now_s())
+                    if self.watch.changed:   # labels lost or back: said at once, not next tick
+                        self.publish_diagnostics(advance=False)
                 except FRAME_ERRORS as exc:
                     if self._stopping():
                         return
@@ -216,13 +223,18 @@ class MocapBridge(Node):
             self.pub_pose.publish(pose)
         self.published += 1
         self.last_publish = time.monotonic()
+        self.watch.add(frame.stamp_s, frame.positions)
 
     # -- what the node tells ------------------------------------------------------------------
-    def status(self) -> tuple[int, str, dict]:
+    def status(self, advance: bool = True) -> tuple[int, str, dict]:
+        """(level, message, values). ``advance``: a report of the period (the timer), whose
+        rate and new counts start the next period; False for one between (a change of the
+        labels), which leaves the period's marks where they are."""
         now = time.monotonic()
         t0, n0 = self._rate_mark
         rate = (self.published - n0) / max(now - t0, 1e-9)
-        self._rate_mark = (now, self.published)
+        if advance:
+            self._rate_mark = (now, self.published)
         source = self.source.stats()
         values = {'source': self.p['source'], 'rate_hz': rate, 'published': self.published,
                   'bad_frames': self.bad_frames, 'internal_errors': self.internal_errors,
@@ -236,7 +248,11 @@ class MocapBridge(Node):
                   'dropped': self.gate.stats.dropped_frames,
                   'malformed': int(source.get('malformed', 0))}
         new = {k: counts[k] - self._period_mark[k] for k in counts}
-        self._period_mark = counts
+        if advance:
+            self._period_mark = counts
+        values['labels_missing'] = ','.join(self.watch.missing)
+        values['labels_seen'] = ','.join(self.watch.visible)
+        values['labels_missing_for_s'] = self.watch.missing_for_s()
         stale = float(self.p['stale_after_s'])
         source_error = source.get('last_error', '')
         if new['internal']:
@@ -250,6 +266,8 @@ class MocapBridge(Node):
             level = WARN
             message = (f'stream stopped: no frame for {now - self.last_publish:.1f} s'
                        + (f': {source_error}' if source_error else ''))
+        elif self.watch.missing:
+            level, message = WARN, self._missing_message()
         elif new['bad']:
             level, message = WARN, f'{new["bad"]} bad frame(s) dropped: {self.last_error}'
         elif new['dropped'] or new['malformed']:
@@ -261,9 +279,21 @@ class MocapBridge(Node):
             level, message = OK, f'streaming, last frame {now - self.last_publish:.2f} s ago'
         return level, message, values
 
-    def publish_diagnostics(self) -> None:
-        with self._diag_lock:  # the timer, and the source thread at the end of a file
-            level, message, values = self.status()
+    def _missing_message(self) -> str:
+        """What the frames lack, for how long, and why (the source's reason, if it has one)."""
+        missing, seen = list(self.watch.missing), list(self.watch.visible)
+        what = (f'no marker of {missing} in the frames' if not seen else
+                f'label(s) {missing} missing from the frames (seen: {seen})')
+        reason = getattr(self.source, 'content_problem', lambda: '')()
+        return (f'{what} for {self.watch.missing_for_s():.1f} s: ' + (
+            reason or 'occluded, or not labelled in the mocap software? (marker_labels names '
+            'the labels the bridge expects)'))
+
+    def publish_diagnostics(self, advance: bool = True) -> None:
+        # the timer, the source thread at the end of a file and when the labels change
+        with self._diag_lock:
+            self.watch.reported()
+            level, message, values = self.status(advance)
             self.pub_diag.publish(convert.diagnostic_array(
                 self._now_s(), [(level, 'skate_ros: mocap_bridge', self.p['source'], message,
                                  values)]))

@@ -180,6 +180,7 @@ SPECS: dict[str, dict[str, Spec]] = {
         'poll_timeout_s': _f(1e-3, 1.0, 's'),
         'diagnostics_period_s': PERIOD,
         'stale_after_s': _f(1e-3, 3600.0, 's'),
+        'missing_after_s': _f(1e-3, 3600.0, 's'),   # capture time a label may be absent
         'console_period_s': PERIOD,
     },
     'estimator': {

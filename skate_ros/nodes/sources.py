@@ -96,9 +96,11 @@ class NatNetSource:
     Connection is attempted, and retried, from ``poll``, so start-up never blocks. A model
     that no longer holds the marker set or a label (renamed in Motive) is reported in
     ``last_error``; the model is asked for again until one fits (renamed back, or
-    :meth:`set_marker_set` with the new name), and the labels are then re-published. A
-    stream whose marker set has vanished from every frame for ``recheck_model_after_s`` asks
-    for the model again (Motive does not always flag a rename in the frames).
+    :meth:`set_marker_set` with the new name), and the labels are then re-published. Frames
+    that come meanwhile are handed on without markers (the stream goes on, carrying nothing),
+    and :meth:`content_problem` says why. A stream whose marker set has vanished from every
+    frame for ``recheck_model_after_s`` asks for the model again (Motive does not always flag
+    a rename in the frames).
     """
 
     finished = False
@@ -115,6 +117,7 @@ class NatNetSource:
         self.last_error = ''
         self.attempts = 0
         self.frames_without_model = 0
+        self._refused = 0              # MODELDEFs refused so far (the protocol's count)
         self.notes: list[str] = []
         self.labels_version = 0
         self._last_visible = time.monotonic()
@@ -146,7 +149,7 @@ class NatNetSource:
             try:
                 self.receiver.connect(timeout_s)
             except (SkateError, OSError) as exc:  # no server yet, or a bad model: retry
-                self.last_error = str(exc)
+                self.last_error = str(exc) + (MODEL_HINT if isinstance(exc, DataError) else '')
                 return []
             self.connected = self.model_ok = True
             self.last_error = ''
@@ -160,16 +163,15 @@ class NatNetSource:
             self._last_visible = time.monotonic()
         protocol = self.receiver.protocol
         was_ready = self.model_ok
-        try:
-            frames = self.receiver.poll(timeout_s)
-        except DataError as exc:  # the model changed under us: say so, keep asking
-            self.last_error = f'{exc}: renamed in Motive? rename it back, or set ' \
-                              f'natnet.marker_set to the new name'
-            if self.model_ok:
-                self.notes.append(self.last_error)
-            self.model_ok = False
-            protocol.needs_modeldef = True
-            return []
+        frames = self.receiver.poll(timeout_s)
+        refused = protocol.stats.model_errors
+        if refused != self._refused:   # a MODELDEF without the set or a label: the model
+            self._refused = refused    # changed under us; say so, keep asking
+            if protocol.needs_modeldef:   # (and no later one in the batch fitted)
+                self.last_error = f'{protocol.stats.last_error}{MODEL_HINT}'
+                if self.model_ok:
+                    self.notes.append(self.last_error)
+                self.model_ok = False
         if not was_ready and protocol.state is State.READY and not protocol.needs_modeldef:
             self.model_ok = True
             self.labels_version += 1
@@ -178,7 +180,10 @@ class NatNetSource:
             self.last_error = ''
         if not self.model_ok:  # frames under a model that no longer fits carry no markers
             self.frames_without_model += len(frames)
-            return []
+            for frame in frames:
+                frame.positions = np.full(np.shape(frame.positions), np.nan)
+                frame.force_n = math.nan
+            return frames
         now = time.monotonic()
         for frame in frames:
             if np.isfinite(frame.positions).any():
@@ -188,12 +193,33 @@ class NatNetSource:
             self._last_visible = now
         return frames
 
+    def content_problem(self) -> str:
+        """Why the frames carry none of the labels ('' when the source knows no reason): the
+        marker set is not in them (naming the sets and labels they hold, and what to set), or
+        the model no longer fits."""
+        protocol = self.receiver.protocol
+        seen = protocol.marker_sets_seen
+        if seen and self.marker_set not in seen:
+            offered = protocol.offered
+            held = [f'{name!r} {list(desc.marker_names)}' if desc is not None else repr(name)
+                    for name in seen
+                    for desc in [offered.marker_set(name) if offered is not None else None]]
+            others = [name for name in seen if name != 'all']   # Motive's set of every marker
+            to_set = (f'natnet.marker_set:={others[0]}' if len(others) == 1
+                      else 'natnet.marker_set to its new name')
+            return (f'the frames hold no marker set {self.marker_set!r} (they hold '
+                    f'{", ".join(held)}): renamed in Motive? rename it back, or set {to_set}')
+        if self.connected and not self.model_ok:
+            return self.last_error
+        return ''
+
     def stats(self) -> dict[str, Any]:
         s = self.receiver.stats
         out = {k: v for k, v in vars(s).items() if isinstance(v, (int, float, str))}
         out['connected'] = self.connected
         out['marker_set'] = self.marker_set
         out['frames_without_model'] = self.frames_without_model
+        out['marker_sets_seen'] = ','.join(self.receiver.protocol.marker_sets_seen)
         if self.last_error:
             out['last_error'] = self.last_error
         return out
@@ -239,6 +265,11 @@ class QualisysSource:
 
     def close(self) -> None:
         self.receiver.close()
+
+
+# What to do about a model that lacks the marker set or a label (after the reason).
+MODEL_HINT = (': renamed in Motive? rename it back, or set natnet.marker_set to the set that '
+              'holds the labels (marker_labels)')
 
 
 # Qualisys client settings a bridge takes as ``qualisys.<key>`` node parameters (defaults
