@@ -235,6 +235,93 @@ def test_marker_set_renamed_in_motive_is_reported_and_followed(ros):
     assert np.isfinite(frames[-1].positions).all()  # markers again, under the new name
 
 
+# --- frames that no longer carry the labels: said at once, and the return too ----------------
+# The bridge's diagnostics timer is set far beyond the test (TIMERLESS), so every status the
+# test sees was published the moment the bridge's frames lost or regained labels.
+TIMERLESS = Parameter('diagnostics_period_s', value=3600.0)
+MISSING_AFTER_S = 0.5   # config/mocap_bridge.yaml missing_after_s
+
+
+def _values(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+def _natnet_bridge(ros, graph, server):
+    sink = graph.add(Collector(ros, TOPICS, latched={'/mocap/marker_labels'}))
+    bridge = graph.add(MocapBridge(context=ros, parameter_overrides=[
+        Parameter('source', value='natnet'),
+        Parameter('natnet.command_port', value=server.ports[0]), TIMERLESS]))
+    return bridge, sink
+
+
+def test_a_marker_set_renamed_mid_stream_is_reported_within_a_second_and_its_return(ros):
+    sim = simulate_session(RiderParams.from_config(duration_s=20.0))
+    server = NatNetServer(sim.session.frames(), LABELS, rate_hz=120.0, host='127.0.0.1',
+                          command_port=0, data_port=0).start()
+    try:
+        with SpinningGraph(ros) as graph:
+            bridge, sink = _natnet_bridge(ros, graph, server)
+            assert wait_for(lambda: bridge.published > 20, 10.0)
+            assert statuses(sink) == []   # streaming with every label: nothing to say yet
+            server.params = dataclasses.replace(server.params, marker_set='skateboard_2')
+            assert wait_for(lambda: statuses(sink), 5.0)
+            warn = statuses(sink)[0]
+            values = _values(warn)
+            assert warn.level == b'\x01', warn.message
+            assert "no marker set 'skateboard'" in warn.message, warn.message
+            # the set the frames hold, with its labels (from the model asked for at once)
+            assert "'skateboard_2' ['board', 'front', 'rear']" in warn.message, warn.message
+            assert 'natnet.marker_set:=skateboard_2' in warn.message, warn.message
+            assert values['labels_missing'] == 'board,front,rear' and values['labels_seen'] == ''
+            # Said within a second of the rename, on the stream's own capture clock: the labels
+            # had been gone for the window and at most one 120 Hz frame more (and drops).
+            assert MISSING_AFTER_S < float(values['labels_missing_for_s']) <= 1.0, values
+            assert values['source_marker_sets_seen'] == 'skateboard_2'
+            # longer than stale_after_s (1 s) under the refused model: the frames go on, empty,
+            # and the bridge still says why, not that the stream stopped
+            assert wait_for(lambda: bridge.source.frames_without_model > 1.5 * 120, 5.0)
+            level, message, _ = bridge.status(advance=False)
+            assert level == 1 and message.startswith('no marker of'), message
+            server.params = dataclasses.replace(server.params, marker_set='skateboard')
+            assert wait_for(lambda: statuses(sink)[-1].level == b'\x00', 5.0), \
+                statuses(sink)[-1].message
+            back = statuses(sink)[-1]
+            assert back.message.startswith('streaming'), back.message
+            assert _values(back)['labels_missing'] == ''
+            assert _values(back)['labels_seen'] == 'board,front,rear'
+            published = bridge.published
+            assert wait_for(lambda: bridge.published > published + 20, 5.0)
+    finally:
+        server.stop()
+    frames = [convert.marker_frame_from_cloud(m, LABELS) for m in sink.messages['/mocap/markers']]
+    assert np.isfinite(frames[-1].positions).all()   # markers again, under the old name
+
+
+def test_labels_dropping_out_are_named_and_their_return_is_reported(ros):
+    # the front toe marker is hidden for 1.5 s from t = 1 s (three times the window); the
+    # others stay visible
+    sim = simulate_session(RiderParams.from_config(duration_s=4.0,
+                                                   occlusions=['front:1.0:1.5']))
+    server = NatNetServer(sim.session.frames(), LABELS, rate_hz=120.0, host='127.0.0.1',
+                          command_port=0, data_port=0).start()
+    try:
+        with SpinningGraph(ros) as graph:
+            bridge, sink = _natnet_bridge(ros, graph, server)
+            assert wait_for(lambda: len(statuses(sink)) >= 2, 15.0), \
+                [s.message for s in statuses(sink)]
+            warn, back = statuses(sink)[:2]
+    finally:
+        server.stop()
+    values = _values(warn)
+    assert warn.level == b'\x01', warn.message
+    assert "label(s) ['front'] missing" in warn.message, warn.message
+    assert "seen: ['board', 'rear']" in warn.message, warn.message
+    assert values['labels_missing'] == 'front' and values['labels_seen'] == 'board,rear'
+    assert MISSING_AFTER_S < float(values['labels_missing_for_s']) <= 1.0, values
+    assert back.level == b'\x00' and back.message.startswith('streaming'), back.message
+    assert _values(back)['labels_missing'] == ''
+
+
 def _start(module, *ros_args):
     return subprocess.Popen([sys.executable, '-m', module, '--ros-args', *ros_args],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
