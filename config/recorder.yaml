@@ -10,3 +10,5 @@ recorder:
     # disk: a crash loses at most this much, and the bag still says what it holds.
     metadata_period_s: 2.0
     diagnostics_period_s: 1.0  # /diagnostics: recording / recording stopped (write error)
+    # Nothing but /diagnostics written for this long (or yet): /diagnostics says so (WARN)
+    stale_after_s: 1.0

@@ -67,6 +67,7 @@ class Estimator(Node):
         self.last_status = 'waiting'
         self.last_error = ''
         self.last_markers: float | None = None   # monotonic arrival of the last cloud
+        self.last_odometry: float | None = None  # monotonic time of the last odometry sent
         self._errors_reported = 0
         self._last_level = None
         self.create_timer(float(p['console_period_s']), self.log_progress)
@@ -111,6 +112,7 @@ class Estimator(Node):
         odom = self.messages.fill_odometry(state) if state is not None else None
         if odom is not None:
             self.pub_odom.publish(odom)
+            self.last_odometry = time.monotonic()
         self.cost.add(time.perf_counter() - start)
         if state is None:
             self.last_status = self.estimator.status   # e.g. no_fix: nothing is published
@@ -199,6 +201,11 @@ class Estimator(Node):
             level, message = 1, 'no fix'
         else:
             level, message = (0 if self.last_status == 'ok' else 1), self.last_status
+            idle = now - (self.last_odometry or 0.0)
+            if level == 0 and idle > float(self.p['stale_after_s']):   # markers, no estimate
+                level = 1
+                message = (f'no odometry for {idle:.1f} s' if self.last_odometry else
+                           'no odometry yet') + (f': {self.last_error}' if self.last_error else '')
         self._errors_reported = errors
         if (level, message.split(':')[0]) != self._last_level:
             self._last_level = (level, message.split(':')[0])

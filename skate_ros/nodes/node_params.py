@@ -217,6 +217,7 @@ SPECS: dict[str, dict[str, Spec]] = {
         'output_dir': NAME, 'bag_name': TEXT, 'record_all': BOOL,
         'discovery_period_s': PERIOD,
         'queue_depth': _i(1, 10_000_000, 'messages'),
+        'stale_after_s': _f(1e-3, 3600.0, 's'),   # nothing written this long: WARN
     },
     'player': {
         'bag': TEXT,

@@ -36,7 +36,7 @@ from .node_params import declare_from_config
 from .runner import inputs_waiting, matched_publishers
 
 IGNORED = ('/parameter_events', '/rosout')
-OK, ERROR = 0, 2
+OK, WARN, ERROR = 0, 1, 2
 # rmw's "infinite" duration as rosbag2 writes it in QoS YAML
 _INFINITE = {'sec': 9223372036, 'nsec': 854775807}
 _INFINITE_NS = 2**63 - 1
@@ -88,6 +88,7 @@ class Recorder(Node):
         self.subscriptions_by_topic: dict[str, object] = {}   # topic -> its subscription
         self.counts: dict[str, int] = {}
         self.dropped = 0          # messages not written after a write error
+        self.last_data: float | None = None   # monotonic: last message written but diagnostics
         self.error: str | None = None
         self._pending: list[tuple] = []  # sim time: held until the first /clock
         self.pub_diag = self.create_publisher(DiagnosticArray, p['topics']['diagnostics'], 10)
@@ -185,6 +186,8 @@ class Recorder(Node):
             self._pending.clear()
             if self._guarded(self.writer.write, topic, data, log_ns, source_ns):
                 self.counts[topic] += 1
+                if topic != self.p['topics']['diagnostics']:   # (the nodes' own reports)
+                    self.last_data = time.monotonic()
 
     def _guarded(self, fn, *args) -> bool:
         """Run a writer call; a write error (ENOSPC...) stops the recording, the node lives."""
@@ -226,6 +229,13 @@ class Recorder(Node):
             status = (ERROR, 'recorder', 'skate_ros', 'recording stopped: write error', values)
         elif self.writer.closed:
             status = (OK, 'recorder', 'skate_ros', 'closed', values)
+        elif self.last_data is None:   # a bag of nothing but /diagnostics is not recording
+            status = (WARN, 'recorder', 'skate_ros', 'recording: nothing written yet', values)
+        elif time.monotonic() - self.last_data > float(self.p['stale_after_s']):
+            idle = time.monotonic() - self.last_data
+            values['idle_s'] = idle
+            status = (WARN, 'recorder', 'skate_ros',
+                      f'recording: nothing written for {idle:.1f} s', values)
         else:
             status = (OK, 'recorder', 'skate_ros', 'recording', values)
         self.pub_diag.publish(convert.diagnostic_array(
