@@ -35,6 +35,7 @@ mocap_bridge:
     # A label absent from every frame this long (capture time; its marker set renamed, or the
     # marker occluded or unlabelled): /diagnostics says so at once (WARN, naming it), and OK
     # again when it is back. A few frames' occlusion is normal; 60 frames at 120 Hz are not,
-    # and a renamed marker set is reported within a second.
+    # and a marker set renamed in Motive is reported within a second of capture time (at the
+    # first frame past this window).
     missing_after_s: 0.5
     console_period_s: 10.0       # the console gets rate, drops and errors this often
