@@ -153,6 +153,7 @@ class NatNetSource:
                 return []
             self.connected = self.model_ok = True
             self.last_error = ''
+            self._refused = self.receiver.protocol.stats.model_errors   # (before this model)
             self.labels_version += 1
             info = self.receiver.server_info
             host, port = self.server
