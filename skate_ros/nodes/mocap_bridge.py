@@ -150,7 +150,7 @@ class MocapBridge(Node):
                 try:
                     self.process_frame(frame, self._now_s())
                     if self.watch.changed:   # labels lost or back: said at once, not next tick
-                        self.publish_diagnostics(advance=False)
+                        self._publish_diagnostics(advance=False)
                 except FRAME_ERRORS as exc:
                     if self._stopping():
                         return
@@ -289,9 +289,13 @@ class MocapBridge(Node):
             reason or 'occluded, or not labelled in the mocap software? (marker_labels names '
             'the labels the bridge expects)'))
 
-    def publish_diagnostics(self, advance: bool = True) -> None:
-        # the timer, the source thread at the end of a file and when the labels change
-        with self._diag_lock:
+    def publish_diagnostics(self) -> None:
+        """The period's report (the timer; the source thread at the end of a file)."""
+        self._publish_diagnostics(advance=True)
+
+    def _publish_diagnostics(self, advance: bool) -> None:
+        # (no argument on the timer's callback: rclpy would pass it a TimerInfo)
+        with self._diag_lock:   # the timer, and the source thread
             self.watch.reported()
             level, message, values = self.status(advance)
             self.pub_diag.publish(convert.diagnostic_array(
