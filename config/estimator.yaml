@@ -169,6 +169,14 @@
       # settled after this many cycles since the start: a 2nd-order band-pass of relative
       # bandwidth 0.5 has Q = 2, an envelope time constant Q / (pi f) = 0.64 cycles; 5 of them
       settle_cycles: 3.2
+    row_summary:
+      # The reported row of a rider who is not a metronome (core/estimation/row_summary.py):
+      # the row sampled every sample_period_s over online.fit_window_s; while no fit is valid
+      # its mean, with the Newey-West variance of that mean over lags up to newey_west_lag_s
+      # (about 1.5 strides at 3 Hz: the rows' errors and the rider's own swings correlate over
+      # a stride or two)
+      sample_period_s: 0.025
+      newey_west_lag_s: 0.5
     paper:
       fft_pad_factor: 1                    # 1 = the plain periodogram of the session
       bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)

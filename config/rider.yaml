@@ -15,3 +15,5 @@
     occlusions: []
     # Effects the simulated world has, as JSON objects {"kind": ..., "parameters": {...}}
     effects: []
+    # How far from a metronome the rider pumps: a preset of config/rider_realism.yaml
+    rider: none

@@ -2,7 +2,7 @@
 
 Each job calls the function behind its subcommand in-process and returns that subcommand's JSON
 dict: ``analyze`` -> :func:`skate_ros.core.identification.analysis.analyze_session`'s
-``to_json()`` (``skate-ros analyze --json``), ``fit`` -> :func:`skate_ros.cli.fit.fit_online`
+``to_json()`` (``skate-ros analyze --json``), ``fit`` -> :func:`skate_ros.core.estimation.offline.fit_online`
 (``skate-ros fit --json``, without its 0.1 s history), ``warn-eval`` ->
 ``skate_ros.cli.warn_eval.evaluate(path)`` (``skate-ros warn-eval SESSION --json``). An exception
 in a job becomes that job's row (status ``error``, its class and message); it never stops the
@@ -35,7 +35,7 @@ def _analyze(session, path: str, params: ArchiveParams) -> dict:
 
 
 def _fit(session, path: str, params: ArchiveParams) -> dict:
-    from skate_ros.cli.fit import fit_online
+    from skate_ros.core.estimation.offline import fit_online
     return fit_online(session, params.estimator_config)
 
 

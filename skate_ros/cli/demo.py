@@ -18,6 +18,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--config', default='demo.yaml', help='demo parameters (config/demo.yaml)')
     p.add_argument('--trial', type=int, help='Table 1 trial (1-5)')
     p.add_argument('--duration', type=float, help='session length, s')
+    p.add_argument('--rider', help='a rider of config/rider_realism.yaml (none, mild, '
+                                   'realistic, strong); default none, the paper\'s sinusoids')
     p.add_argument('--out', help='bag directory (default bags/demo_<UTC time>)')
     p.add_argument('--layout', choices=['processes', 'one-process'],
                    help='nodes as separate processes (as deployed) or all in this one')
@@ -41,8 +43,9 @@ def run(args: argparse.Namespace) -> int:
     p = load_ros_parameters(args.config, 'demo')
     trial = args.trial or p['trial']
     duration = args.duration or p['duration_s']
+    rider = {'rider': args.rider} if args.rider else {}
     sim = simulate_session(RiderParams.from_config(p['rider_config'], trial=trial,
-                                                   duration_s=duration))
+                                                   duration_s=duration, **rider))
     out = Path(args.out) if args.out else Path(p['output_dir']) / datetime.now(
         timezone.utc).strftime('demo_%Y%m%dT%H%M%SZ')
     out.parent.mkdir(parents=True, exist_ok=True)

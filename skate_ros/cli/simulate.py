@@ -14,6 +14,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='output: .mcap, .c3d, .csv, or a directory name for a rosbag2 bag')
     p.add_argument('--config', default='rider.yaml', help='rider parameters (config/rider.yaml)')
     p.add_argument('--seed', type=int, help='noise seed')
+    p.add_argument('--rider', help='how far from a metronome the rider pumps: a preset of '
+                                   'config/rider_realism.yaml (none, mild, realistic, strong)')
     p.add_argument('--effect', action='append', default=[], metavar='JSON',
                    help='an effect the simulated world has, e.g. '
                         '\'{"kind": "aero_drag", "parameters": {"c_d": 0.4}}\' (repeatable)')
@@ -31,7 +33,8 @@ def run(args: argparse.Namespace) -> int:
     from ..formats import write_session
 
     overrides = {k: v for k, v in (('trial', args.trial), ('duration_s', args.duration),
-                                   ('seed', args.seed)) if v is not None}
+                                   ('seed', args.seed), ('rider', args.rider))
+                 if v is not None}
     if args.effect:
         overrides['effects'] = list(args.effect)
     sim = simulate_session(RiderParams.from_config(args.config, **overrides))

@@ -101,7 +101,7 @@ def test_every_session_has_one_row_per_job_with_its_metadata(first_run, archive_
 def test_results_equal_the_jobs_called_directly(first_run, archive_dir):
     import json
 
-    from skate_ros.cli.fit import fit_online
+    from skate_ros.core.estimation.offline import fit_online
     from skate_ros.core.identification.analysis import analyze_session
     from skate_ros.formats import read_session
 

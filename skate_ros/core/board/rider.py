@@ -8,6 +8,7 @@ input.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -18,6 +19,7 @@ import numpy as np
 
 from skate_ros.core.board.caster import BoardParams, CasterBoard, IntegrationParams, SineInputs, Trajectory
 from skate_ros.core.board.effects import Effect, effect_from_dict, find_effect
+from skate_ros.core.board.realism import RealismParams, RealisticInputs, dropout_mask
 from skate_ros.core.errors import ParameterError
 from skate_ros.core.interfaces import Session
 from skate_ros.core.params import from_mapping, load_ros_parameters, spec
@@ -60,6 +62,7 @@ class RiderParams:
     drop_probability: float = field(metadata=spec('', 'nonnegative'))
     occlusions: tuple = field(metadata=spec('', 'list'))
     effects: tuple = field(metadata=spec('', 'list'))
+    rider: str = field(default='none', metadata=spec('', 'any'))  # config/rider_realism.yaml
 
     def validate(self, where: str) -> None:
         if self.drop_probability >= 1.0:
@@ -76,6 +79,10 @@ class RiderParams:
     def from_config(cls, path: str = RIDER_CONFIG, **overrides: Any) -> 'RiderParams':
         raw = {**load_ros_parameters(path), **overrides}
         return from_mapping(cls, raw, f'{path}')
+
+    def realism(self) -> RealismParams:
+        """The rider preset (``config/rider_realism.yaml``) this session's rider pumps as."""
+        return RealismParams.preset(str(self.rider))
 
     def effect_objects(self) -> list[Effect]:
         """Effects given as JSON strings or mappings, validated."""
@@ -100,7 +107,7 @@ class SimulatedSession:
     def truth_dict(self) -> dict[str, Any]:
         """Ground truth for JSON: the states and inputs at every frame time, the Table 1 row
         (degrees, as printed), the effects and the rider parameters."""
-        return {'table1_row': self.inputs.table_row(),
+        out = {'table1_row': self.inputs.table_row(),
                 'effects': [e.as_dict() for e in self.effects],
                 'board': {'mass_kg': self.board.mass_kg, 'length_m': self.board.length_m,
                           'width_m': self.board.width_m,
@@ -109,6 +116,10 @@ class SimulatedSession:
                 'marker_noise_m': self.params.marker_noise_m,
                 'force_noise_n': self.params.force_noise_n,
                 'trajectory': self.truth.as_dict()}
+        if isinstance(self.inputs, RealisticInputs):   # not a metronome: who, and how
+            out['rider'] = {'preset': str(self.params.rider),
+                            **dataclasses.asdict(self.inputs.params)}
+        return out
 
     def write_truth(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.truth_dict()))
@@ -133,7 +144,11 @@ def simulate_session(params: RiderParams, board: BoardParams | None = None,
     divides the frame period, so every frame is an integration instant.
     """
     board = board or BoardParams.from_config()
-    inputs = inputs or SineInputs.from_trial(params.trial)
+    realism = params.realism()
+    if inputs is None:
+        inputs = SineInputs.from_trial(params.trial)
+        if not realism.is_metronome:
+            inputs = RealisticInputs(inputs, realism, params.duration_s, params.seed)
     integ = IntegrationParams.from_config()
     effects = params.effect_objects()
     frame_period = 1.0 / params.rate_hz
@@ -172,6 +187,8 @@ def simulate_session(params: RiderParams, board: BoardParams | None = None,
         gap = Occlusion.parse(text, LABELS, f'{RIDER_CONFIG}: occlusions[{i}]')
         hidden = (truth.t >= gap.start_s) & (truth.t < gap.start_s + gap.duration_s)
         markers[hidden, LABELS.index(gap.label), :] = np.nan
+
+    markers[dropout_mask(truth.t, len(LABELS), realism, params.seed)] = np.nan
 
     keep = rng.random(n) >= params.drop_probability
     keep[0] = True  # the session starts at its first frame
