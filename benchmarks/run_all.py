@@ -19,6 +19,7 @@ BENCHMARKS = [
     ['graph_latency.py'],
     ['graph_latency.py', '--processes'],
     ['accuracy.py'],
+    ['coverage.py'],
     ['warnings.py'],
     ['archive.py'],
     ['identification.py'],

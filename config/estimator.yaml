@@ -173,10 +173,10 @@
       # The reported row of a rider who is not a metronome (core/estimation/row_summary.py):
       # the row sampled every sample_period_s over online.fit_window_s; while no fit is valid
       # its mean, with the Newey-West variance of that mean over lags up to newey_west_lag_s
-      # (about 1.5 strides at 3 Hz: the rows' errors and the rider's own swings correlate over
-      # a stride or two)
+      # (about two strides at 3 Hz: the EKF's row errors correlate over a stride or two; 0.375
+      # s left T_A at 85 % within 2 sigma on the strong rider, 0.75 s at 90 %, measured)
       sample_period_s: 0.025
-      newey_west_lag_s: 0.5
+      newey_west_lag_s: 0.75
     paper:
       fft_pad_factor: 1                    # 1 = the plain periodogram of the session
       bandpass_relative_bandwidth: 0.5     # 2nd-order band-pass: -3 dB band = f (1 +- bw/2)

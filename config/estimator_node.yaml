@@ -10,6 +10,9 @@ estimator:
     queue_depth: 100              # frames held while a callback runs (0.8 s at 120 Hz); a
                                   #   longer backlog is dropped oldest first, as live a late
                                   #   frame is worth less than the next (replay raises it)
+    # Float64MultiArray: the reported row of a rider who is not a metronome, its relative
+    # phases and spread between windows (core/estimation/row_summary.py, docs/TOPICS.md)
+    summary_topic: /board/sine_fit_summary
     denoised_topics:              # the band-passed inputs (docs/TOPICS.md)
       wheel_angles: /board/denoised/wheel_angles   # sensor_msgs/JointState
       force: /board/denoised/force                 # geometry_msgs/WrenchStamped, force.y

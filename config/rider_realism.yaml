@@ -5,7 +5,7 @@
     presets:
       none:
         phase_wander_deg_per_sqrt_s: 0.0   # stride phase random walk, deg per sqrt(s)
-        wander_knot_s: 0.1                  # its increments' spacing (cubic spline between)
+        wander_knot_s: 0.35                 # its increments' spacing, about a stride (spline between)
         am_depth: 0.0                       # amplitude modulation depth (fraction)
         am_rate_hz: 0.0                     # ... and its rate
         stride_amplitude_sd: 0.0            # stride-to-stride amplitude sd (fraction)
@@ -17,7 +17,7 @@
         dropout_max_s: 0.0
       mild:
         phase_wander_deg_per_sqrt_s: 8.0
-        wander_knot_s: 0.1
+        wander_knot_s: 0.35
         am_depth: 0.06
         am_rate_hz: 0.25
         stride_amplitude_sd: 0.02
@@ -29,7 +29,7 @@
         dropout_max_s: 0.3
       realistic:
         phase_wander_deg_per_sqrt_s: 18.0
-        wander_knot_s: 0.1
+        wander_knot_s: 0.35
         am_depth: 0.12
         am_rate_hz: 0.3
         stride_amplitude_sd: 0.04
@@ -41,7 +41,7 @@
         dropout_max_s: 0.4
       strong:
         phase_wander_deg_per_sqrt_s: 30.0
-        wander_knot_s: 0.1
+        wander_knot_s: 0.35
         am_depth: 0.2
         am_rate_hz: 0.35
         stride_amplitude_sd: 0.06

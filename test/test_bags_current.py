@@ -68,6 +68,9 @@ def test_graph_bag_has_the_current_topics_types_and_schemas(graph_bag):
     denoised = load_ros_parameters('estimator_node.yaml')['denoised_topics']
     expected[denoised['wheel_angles']] = TOPIC_TYPES['wheel_angles']
     expected[denoised['force']] = TOPIC_TYPES['force']
+    # and the row summary beside /board/sine_fit (config/estimator_node.yaml, docs/TOPICS.md)
+    expected[load_ros_parameters('estimator_node.yaml')['summary_topic']] = \
+        TOPIC_TYPES['sine_fit']
     recorded = {topic: schema.name for topic, (_, schema, _) in graph_bag.items()}
     assert recorded == expected, REGENERATE
     for topic, (channel, schema, _) in graph_bag.items():

@@ -237,6 +237,12 @@ def print_summary(s: dict) -> None:
         print('\nTable 1 row at the end      estimate    1-sigma     truth')
         for k, v in est['fit'].items():
             print(f"  {k:10s} {v['estimate']:19.3f} {v['sigma']:10.3f} {v['truth']:9.3f}")
+    for k, v in est.get('relative_phases', {}).items():
+        print(f"  {k:19s} {v['estimate']:11.3f} {v['sigma']:10.3f} {v['truth']:9.3f}")
+    spreads = {k: v for k, v in est.get('variability', {}).items() if v is not None}
+    if spreads:
+        print('  variability between windows: ' + ', '.join(f'{k} {v:.3g}'
+                                                         for k, v in spreads.items()))
     for k in ('speed_rms_error_mps', 'torque_rms_error_nm', 'torque_rms_true_nm'):
         if k in est:
             print(f'  {k}: {est[k]:.4f}')

@@ -265,6 +265,31 @@ class EstimateMessages:
         return j, (w if math.isfinite(fn) else None)
 
 
+SUMMARY_COLUMNS = ('value', 'sigma', 'spread')
+NO_SPREAD = -1.0   # a spread not defined yet (before two whole windows): never NaN
+
+
+def summary_msg(summary, msg: Float64MultiArray | None = None) -> Float64MultiArray | None:
+    """/board/sine_fit_summary from a :class:`~skate_ros.core.estimation.row_summary.RowSummary`:
+    SUMMARY_KEYS rows x [value, sigma, spread] (docs/TOPICS.md), or None if a value or sigma
+    is not finite."""
+    from skate_ros.core.estimation.row_summary import SUMMARY_KEYS
+    row, sigma = summary.row, summary.sigma
+    values = np.concatenate([summary.relative, row[[0, 4, 5, 6, 7]]])
+    sigmas = np.concatenate([summary.relative_sigma, sigma[[0, 4, 5, 6, 7]]])
+    if not (np.isfinite(values).all() and np.isfinite(sigmas).all()):
+        return None
+    spread = summary.variability[[5, 6, 0, 1, 2, 3, 4]]   # VARIABILITY_KEYS -> SUMMARY_KEYS
+    spread = np.where(np.isfinite(spread), spread, NO_SPREAD)
+    if msg is None:
+        msg = Float64MultiArray()
+        n = len(SUMMARY_KEYS)
+        msg.layout.dim = [MultiArrayDimension(label=','.join(SUMMARY_KEYS), size=n, stride=3 * n),
+                          MultiArrayDimension(label=','.join(SUMMARY_COLUMNS), size=3, stride=3)]
+    msg.data = np.column_stack((values, sigmas, spread)).ravel().tolist()
+    return msg
+
+
 def speed_from_odometry(msg: Odometry) -> tuple[float, float]:
     """(stamp_s, u) from the estimator's odometry."""
     return to_seconds(msg.header.stamp), float(msg.twist.twist.linear.x)

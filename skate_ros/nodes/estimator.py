@@ -28,6 +28,7 @@ from std_msgs.msg import Float64MultiArray, String
 from skate_ros.core.errors import SkateError
 from skate_ros.core.estimation.estimator import OnlineEstimator
 from skate_ros.core.estimation.pairing import ForcePairing
+from skate_ros.core.estimation.row_summary import RowTracker
 from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
@@ -53,6 +54,10 @@ class Estimator(Node):
             JointState, p['denoised_topics']['wheel_angles'], depth)
         self.pub_denoised_force = self.create_publisher(
             WrenchStamped, p['denoised_topics']['force'], depth)
+        # the row with a sigma for a non-metronome rider, relative phases, spread (TOPICS.md)
+        self.row_tracker = RowTracker.from_config(p['estimator_config'])
+        self.pub_summary = self.create_publisher(Float64MultiArray, p['summary_topic'], depth)
+        self._summary_msg = None
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.create_subscription(String, topics['marker_labels'], self.on_labels, latched)
         self.inputs = (  # the markers and F_N; the labels are latched, heard whenever
@@ -156,6 +161,7 @@ class Estimator(Node):
         self.pub_joints.publish(joints)
         self.pub_wrench.publish(wrench)
         self.pub_fit.publish(fit)
+        self._publish_summary(est)
         denoised = self.messages.fill_denoised(est)
         if denoised is not None:
             self.pub_denoised_angles.publish(denoised[0])
@@ -164,6 +170,14 @@ class Estimator(Node):
         self.counts['estimates'] += 1
         self.last_status = est.status
         self.last_estimate = est
+
+    def _publish_summary(self, est) -> None:
+        """/board/sine_fit_summary, each time the tracker samples the row."""
+        if self.row_tracker.push(est, self.estimator.last_t):
+            msg = convert.summary_msg(self.row_tracker.summary(), self._summary_msg)
+            if msg is not None:
+                self._summary_msg = msg
+                self.pub_summary.publish(msg)
 
     def publish_diagnostics(self) -> None:
         # the latest estimate's diagnostics, the estimator's live counts over them (an

@@ -50,6 +50,7 @@ class Observer(Node):
         self.wheels: list[tuple[float, float, float]] = []    # (stamp, alpha1, alpha2)
         self.wrench: list[tuple[float, float, float]] = []    # (stamp, F_N, T)
         self.fit: list[tuple[float, list[float]]] = []
+        self.fit_summary: list[float] | None = None   # the last /board/sine_fit_summary
         self.warnings: list[dict] = []
         self.diagnostics: dict[str, dict[str, str]] = {}
         subscriptions = {
@@ -63,6 +64,11 @@ class Observer(Node):
         for key in only:  # a benchmark listens to the warning alone, not to load the machine
             msg_type, callback = subscriptions[key]
             self.subscribed[key] = self.create_subscription(msg_type, topics[key], callback, qos)
+        if 'sine_fit' in only:   # the estimator's row summary beside it (estimator_node.yaml)
+            from skate_ros.core.params import load_ros_parameters
+            self.create_subscription(
+                Float64MultiArray, load_ros_parameters('estimator_node.yaml')['summary_topic'],
+                self._fit_summary, qos)
 
     def matched(self, keys: tuple[str, ...]) -> bool:
         """Each of this observer's subscriptions among ``keys`` is matched to a publisher."""
@@ -97,6 +103,10 @@ class Observer(Node):
     def _fit(self, msg: Float64MultiArray) -> None:
         with self.lock:
             self.fit.append((self._now(), list(msg.data)))
+
+    def _fit_summary(self, msg: Float64MultiArray) -> None:
+        with self.lock:
+            self.fit_summary = list(msg.data)
 
     def _warning(self, msg: DiagnosticArray) -> None:
         now = self._now()
@@ -235,6 +245,7 @@ def compare_with_truth(obs: Observer, truth: dict) -> dict[str, Any]:
     with obs.lock:
         odom, wrench = np.array(obs.odometry), np.array(obs.wrench)
         fit = obs.fit[-1][1] if obs.fit else None
+        summary = obs.fit_summary
     settled = 2.0  # s: compare after the estimator's fit window has filled
     if odom.size:
         t = odom[:, 0] - t0
@@ -253,4 +264,25 @@ def compare_with_truth(obs: Observer, truth: dict) -> dict[str, Any]:
         row, sig = fit_row_degrees(fit)
         out['fit'] = {k: {'estimate': row[k], 'sigma': sig[k], 'truth': truth['table1_row'][k]}
                       for k in row}
+    if summary is not None:
+        out.update(summary_degrees(summary, truth['table1_row']))
     return out
+
+
+def summary_degrees(data: list[float], table_row: dict) -> dict[str, Any]:
+    """/board/sine_fit_summary data (7 x [value, sigma, spread], docs/TOPICS.md) -> the
+    relative phases (deg, with the trial's nominal ones) and the variability (None: undefined
+    yet)."""
+    from skate_ros.core.estimation.row_summary import SUMMARY_KEYS
+    rows = np.asarray(data, dtype=float).reshape(len(SUMMARY_KEYS), 3)
+    nominal = {'phi2_minus_phi1': table_row['phi2_deg'] - table_row['phi1_deg'],
+               'phiF_minus_phi1': table_row['phiF_deg'] - table_row['phi1_deg']}
+    rel, spread = {}, {}
+    for key, (value, sigma, sd) in zip(SUMMARY_KEYS, rows):
+        scale = 180.0 / math.pi if key.endswith('_rad') else 1.0
+        name = key.replace('_rad', '_deg')
+        spread[name] = None if sd < 0 else float(sd * scale)
+        if key.startswith('phi'):
+            rel[name] = {'estimate': float(value * scale), 'sigma': float(sigma * scale),
+                         'truth': nominal[key[:-4]]}
+    return {'relative_phases': rel, 'variability': spread}

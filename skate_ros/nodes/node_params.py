@@ -184,6 +184,7 @@ SPECS: dict[str, dict[str, Spec]] = {
     },
     'estimator': {
         'estimator_config': NAME,
+        'summary_topic': NAME,
         'force_absent_after_s': DURATION,
         'diagnostics_period_s': PERIOD,
         'stale_after_s': _f(1e-3, 3600.0, 's'),

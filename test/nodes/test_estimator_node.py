@@ -2,6 +2,8 @@
 (nothing published, /diagnostics says so), the denoised inputs are published."""
 from __future__ import annotations
 
+import math
+
 from rclpy.parameter import Parameter
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -52,3 +54,34 @@ def test_full_occlusion_gives_no_fix_in_diagnostics_and_no_estimates(ros, tmp_pa
     assert [t for t in seconds() if 1.5 + 1.0 + 0.05 < t < 4.0 - 0.05] == []
     assert sink.count('/board/denoised/wheel_angles') > 10
     assert sink.count('/board/denoised/force') > 10
+
+
+def test_the_row_summary_topic_has_its_documented_layout(ros, tmp_path):
+    from std_msgs.msg import Float64MultiArray
+
+    from skate_ros.core.estimation.row_summary import SUMMARY_KEYS
+    from skate_ros.core.params import load_ros_parameters
+    topic = load_ros_parameters('estimator_node.yaml')['summary_topic']
+    # 3 s of a wandering rider: past the 2-s fit window, so the rows are the window's
+    cfg = rider_config(tmp_path, duration_s=3.0, rider='strong')
+    with SpinningGraph(ros) as graph:
+        sink = graph.add(Collector(ros, {topic: Float64MultiArray}))
+        graph.add(Estimator(context=ros))
+        bridge = graph.add(MocapBridge(context=ros, parameter_overrides=[
+            Parameter('rider_config', value=cfg), Parameter('wait_for_subscribers', value=1),
+            Parameter('wait_for_subscribers_timeout_s', value=30.0)]))
+        assert wait_for(lambda: bridge.finished, 60.0)
+        assert wait_for(lambda: sink.count(topic) > 20, 20.0)
+    msgs = list(sink.messages[topic])
+    last = msgs[-1]
+    assert [d.label for d in last.layout.dim] == [','.join(SUMMARY_KEYS), 'value,sigma,spread']
+    assert [d.size for d in last.layout.dim] == [len(SUMMARY_KEYS), 3]
+    for m in msgs:
+        rows = [m.data[3 * i:3 * i + 3] for i in range(len(SUMMARY_KEYS))]
+        assert len(m.data) == 3 * len(SUMMARY_KEYS)
+        assert all(math.isfinite(v) for v in m.data)
+        assert all(sigma > 0 for _, sigma, _ in rows)
+        assert all(spread >= 0 or spread == convert.NO_SPREAD for _, _, spread in rows)
+    # the nominal relative phase of trial 5 (config/rider.yaml), within 3 of its own sigma
+    value, sigma, _ = last.data[0:3]
+    assert abs(math.degrees(value) - (19.0 + 15.2)) <= 3.0 * math.degrees(sigma) + 1e-9

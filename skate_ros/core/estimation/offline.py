@@ -54,7 +54,7 @@ def fit_online(session, config: str) -> dict:
         if out is None:
             continue
         last = out
-        tracker.push(out, out.stamp_s - t0)
+        tracker.push(out, est.last_t)   # session time, as the fits' centres
         if out.stamp_s >= next_t:
             next_t = out.stamp_s + HISTORY_PERIOD_S
             now = tracker.summary()

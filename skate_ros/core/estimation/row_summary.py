@@ -93,7 +93,8 @@ def relative_phases(row: np.ndarray, sigma: np.ndarray, t_ref: float):
     all three, so it cancels in a difference): it is taken out of each variance first.
     """
     share = (TWO_PI * t_ref * sigma[0]) ** 2
-    var = np.maximum(sigma[1:4] ** 2 - share, 0.0)
+    # (a linearised share can exceed what it is taken from: a tenth of the sigma is kept)
+    var = np.maximum(sigma[1:4] ** 2 - share, 0.01 * sigma[1:4] ** 2)
     rel = wrap(np.array([row[2] - row[1], row[3] - row[1]]))
     return rel, np.sqrt(var[0] + var[1:])
 
@@ -162,7 +163,7 @@ class RowTracker:
         elif source == 'window':
             t_ref = float(est.diagnostics.get('window_centre_s', t))
         self._last = (est, t, source, t_ref)
-        if est.status in ('restarted',):
+        if self._rows and t < self._rows[-1][0]:   # a new session: its clock starts again
             self.reset()
             self._last = (est, t, source, t_ref)
         if t < self._next_t:
@@ -172,7 +173,7 @@ class RowTracker:
             return True   # not yet a row of a whole window: not averaged
         values, sig = _entries(np.asarray(est.fit), np.asarray(est.fit_sigma), t_ref)
         self._rows.append((t, values, sig))
-        while self._rows and self._rows[0][0] <= t - self.window_s:
+        while self._rows and self._rows[0][0] <= t - 2.0 * self.window_s:
             self._rows.popleft()
         self._add_to_block(t, values, sig)
         return True
@@ -187,12 +188,18 @@ class RowTracker:
             self._block, self._block_end = [], t + self.window_s
         self._block.append((t, values, sig))
 
+    def _recent(self, t: float) -> list:
+        return [r for r in self._rows if r[0] > t - self.window_s]
+
     def _window_mean(self, rows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(mean, variance of the mean, the rows' own sigmas' share of it) of the entries of
         ``rows``."""
         values = np.array([r[1] for r in rows])
         sig2 = np.mean(np.array([r[2] for r in rows]) ** 2, axis=0)
         mean, dev = _mean(values)
+        # (the rider's own swings inside the window stay in the series: taking them out by a
+        # quadratic in time left T_A's slow errors, which look the same, uncovered: 55-70 %
+        # within 2 sigma on the strong rider against 90 % with them in, benchmarks/coverage.py)
         lrv, gamma0 = newey_west(dev, self.lags)
         n = len(values)
         # the rows' own sigma over the effective number of samples, n gamma0 / lrv
@@ -221,13 +228,15 @@ class RowTracker:
         status = est.status
         if status == 'ok' and source not in FIT_SOURCES:
             status = 'nonstationary'
-            if len(self._rows) > 2 * self.lags:
-                row, sigma, rel, rel_sigma = self._nonstationary_row(t)
+        if status != 'ok':   # no valid fit now: the window's rows, when it has them
+            recent = self._recent(t)
+            if len(recent) > 2 * self.lags:   # the rows of the window (the fit's own as well)
+                row, sigma, rel, rel_sigma = self._nonstationary_row(recent)
         return RowSummary(status, row, sigma, rel, rel_sigma, self.variability(),
                           len(self._rows))
 
-    def _nonstationary_row(self, t: float):
-        mean, var, _ = self._window_mean(self._rows)
+    def _nonstationary_row(self, rows):
+        mean, var, _ = self._window_mean(rows)
         sd = np.sqrt(var)
         f, a1, a2, fa, ta, phi1, d21, df1 = mean
         row = np.array([f, phi1, wrap(phi1 + d21), wrap(phi1 + df1), a1, a2, fa, ta])
