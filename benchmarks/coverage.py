@@ -9,7 +9,7 @@ straight line of least squares through the stride phase for f and the phases, th
 amplitude factor for the amplitudes; the trial's row itself for the metronome). Prints, per
 rider and entry: the share of sessions within 2 of their own sigma (coverage, target 90-98 %),
 the RMS error, the median sigma and the largest |error| / sigma; and the sessions' status.
-Usage: python benchmarks/coverage.py [--short] [--seeds N] [--duration S]
+Usage: python benchmarks/coverage.py [--short] [--seeds N] [--duration S] [--jobs N]
 """
 from __future__ import annotations
 
@@ -75,14 +75,26 @@ def session_errors(trial: int, rider: str, seed: int, duration: float, window_s:
     return z, err, {k: sig[k] for k in ENTRIES}, out['status']
 
 
-def run(trials, seeds, duration: float) -> dict:
+def _one(job):
+    return job, session_errors(*job)
+
+
+def run(trials, seeds, duration: float, jobs: int = 1) -> dict:
     window_s = float(load_ros_parameters('estimator.yaml')['online']['fit_window_s'])
+    todo = [(trial, rider, seed, duration, window_s) for rider in RIDERS for trial in trials
+            for seed in seeds]
+    if jobs > 1:
+        from multiprocessing import Pool
+        with Pool(jobs) as pool:
+            done = dict(pool.imap_unordered(_one, todo))
+    else:
+        done = dict(map(_one, todo))
     results = {}
     for rider in RIDERS:
         zs, errs, sigs, status = [], [], [], Counter()
-        for trial in trials:
-            for seed in seeds:
-                z, e, s, st = session_errors(trial, rider, seed, duration, window_s)
+        for job in todo:
+            if job[1] == rider:
+                z, e, s, st = done[job]
                 zs.append(z), errs.append(e), sigs.append(s)
                 status[st] += 1
         results[rider] = (zs, errs, sigs, status)
@@ -118,11 +130,12 @@ def main(argv=None) -> int:
     ap.add_argument('--short', action='store_true', help='trial 5, one seed, 6 s')
     ap.add_argument('--seeds', type=int, default=12)
     ap.add_argument('--duration', type=float, default=10.0)
+    ap.add_argument('--jobs', type=int, default=1, help='sessions run in parallel processes')
     args = ap.parse_args(argv)
     trials = (5,) if args.short else (1, 2, 3, 4, 5)
     seeds = list(range(1, 2 if args.short else args.seeds + 1))
     duration = 6.0 if args.short else args.duration
-    body = report(run(trials, seeds, duration), trials, seeds, duration)
+    body = report(run(trials, seeds, duration, args.jobs), trials, seeds, duration)
     print(body)
     if not args.short:
         record('coverage', 'Coverage of the reported row\'s sigma, riders who are not '

@@ -34,3 +34,18 @@
   replace: "    executor: events"
   why: the recorder's message-info callbacks need the single-threaded executor
   test: test/nodes/test_executor.py::test_message_info_nodes_get_the_single_threaded_executor_in_a_graph
+- file: skate_ros/core/estimation/row_summary.py
+  find: "        if status == 'ok' and source not in FIT_SOURCES:"
+  replace: "        if False:"
+  why: a row no fit describes is reported as the online estimate of a non-stationary rider, not as ok
+  test: test/cli/test_fit.py::test_fit_json_of_a_wandering_rider_reports_relative_phases_and_variability
+- file: skate_ros/core/estimation/row_summary.py
+  find: "        lrv += 2.0 * (1.0 - k / (lags + 1.0)) * (dev[k:] * dev[:-k]).sum(axis=0) / n"
+  replace: "        lrv += 0.0 * (dev[k:] * dev[:-k]).sum(axis=0) / n"
+  why: the mean of autocorrelated rows has their long-run variance, not their variance, over n
+  test: test/core/estimation/test_row_summary.py::test_newey_west_gives_the_long_run_variance_of_an_ar1_series
+- file: skate_ros/core/estimation/row_summary.py
+  find: "    share = (TWO_PI * t_ref * sigma[0]) ** 2"
+  replace: "    share = 0.0"
+  why: the frequency's share of the phases at t = 0 cancels in a relative phase
+  test: test/core/estimation/test_row_summary.py::test_relative_phases_drop_the_frequency_share_of_the_phases_at_t0

@@ -56,3 +56,22 @@ def test_the_three_formats_give_the_same_fit(sim, tmp_path, capsys):
         # the 0.5 mm marker noise), so the fits agree to a small fraction of their sigma
         spread = max(f[key] for f in fits) - min(f[key] for f in fits)
         assert spread <= 0.05 * fits[0]['sigma'][key], (key, [f[key] for f in fits])
+
+
+def test_fit_json_of_a_wandering_rider_reports_relative_phases_and_variability(capsys):
+    capsys.readouterr()
+    assert main(['fit', '--trial', '5', '--duration', '7', '--rider', 'strong', '--json']) == 0
+    out = json.loads(capsys.readouterr().out)
+    # no fit describes this rider's window: the row says so, and it is not called valid
+    assert out['status'] == 'nonstationary' and out['fit_valid'] is False
+    assert set(out['relative_phases']) == {'phi2_minus_phi1_deg', 'phiF_minus_phi1_deg'}
+    nominal = {'phi2_minus_phi1_deg': 19.0 + 15.2, 'phiF_minus_phi1_deg': -5.1 + 15.2}
+    for key, (value, sigma) in out['relative_phases'].items():
+        # the wander is common to the inputs: the trial's relative phases (config/ito_board.yaml),
+        # within 4 of their sigma; a sigma that says a few degrees at most
+        assert 0 < sigma < 5.0 and abs(value - nominal[key]) <= 4.0 * sigma, (key, value, sigma)
+    assert set(out['variability']) == {'f_hz', 'A1_deg', 'A2_deg', 'FA_N', 'TA_Nm',
+                                       'phi2_minus_phi1_deg', 'phiF_minus_phi1_deg'}
+    # 7 s hold three whole 2-s windows: every spread defined, none negative
+    assert all(v is not None and v >= 0 for v in out['variability'].values())
+    assert all(out['sigma'][k] > 0 for k in TABLE_KEYS)

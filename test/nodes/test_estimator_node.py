@@ -80,8 +80,10 @@ def test_the_row_summary_topic_has_its_documented_layout(ros, tmp_path):
         rows = [m.data[3 * i:3 * i + 3] for i in range(len(SUMMARY_KEYS))]
         assert len(m.data) == 3 * len(SUMMARY_KEYS)
         assert all(math.isfinite(v) for v in m.data)
-        assert all(sigma > 0 for _, sigma, _ in rows)
+        # (the first frames' amplitudes start at 0, where their sigma is 0 on /board/sine_fit too)
+        assert all(sigma >= 0 for _, sigma, _ in rows)
         assert all(spread >= 0 or spread == convert.NO_SPREAD for _, _, spread in rows)
+    assert all(last.data[3 * i + 1] > 0 for i in range(len(SUMMARY_KEYS)))
     # the nominal relative phase of trial 5 (config/rider.yaml), within 3 of its own sigma
     value, sigma, _ = last.data[0:3]
     assert abs(math.degrees(value) - (19.0 + 15.2)) <= 3.0 * math.degrees(sigma) + 1e-9
