@@ -150,7 +150,7 @@ class RowTracker:
         self._next_t = -math.inf
         self._block: list = []            # this session window's samples
         self._block_end = math.nan
-        self._blocks: list = []           # (mean (8,), variance of the mean (8,))
+        self._blocks: list = []           # (mean (8,), the rows' own share of its variance)
         self._last = None
 
     def push(self, est, t: float) -> bool:
@@ -198,8 +198,8 @@ class RowTracker:
         sig2 = np.mean(np.array([r[2] for r in rows]) ** 2, axis=0)
         mean, dev = _mean(values)
         # (the rider's own swings inside the window stay in the series: taking them out by a
-        # quadratic in time left T_A's slow errors, which look the same, uncovered: 55-70 %
-        # within 2 sigma on the strong rider against 90 % with them in, benchmarks/coverage.py)
+        # quadratic in time left T_A's slow errors, which look the same, uncovered: 55 % within
+        # 2 sigma on the strong rider against 90 % with them in, 40 sessions, docs/ESTIMATION.md)
         lrv, gamma0 = newey_west(dev, self.lags)
         n = len(values)
         # the rows' own sigma over the effective number of samples, n gamma0 / lrv
@@ -236,11 +236,22 @@ class RowTracker:
                           len(self._rows))
 
     def _nonstationary_row(self, rows):
-        mean, var, _ = self._window_mean(rows)
+        # phi_1 averaged where the window knows it, at its centre t_c (each row's phase at t = 0
+        # carried there by its own f), then referred to t = 0 with the mean f: its sigma then
+        # carries (2 pi t_c sigma_f)^2, which is most of it ten seconds in
+        t_c = float(np.mean([r[0] for r in rows]))
+        centred = []
+        for t, values, sig in rows:
+            v = values.copy()
+            v[5] = wrap(v[5] + TWO_PI * v[0] * t_c)
+            centred.append((t, v, sig))
+        mean, var, _ = self._window_mean(centred)
         sd = np.sqrt(var)
-        f, a1, a2, fa, ta, phi1, d21, df1 = mean
+        f, a1, a2, fa, ta, phi_c, d21, df1 = mean
+        phi1 = wrap(phi_c - TWO_PI * f * t_c)
+        sd_phi1 = math.hypot(sd[5], TWO_PI * t_c * sd[0])
         row = np.array([f, phi1, wrap(phi1 + d21), wrap(phi1 + df1), a1, a2, fa, ta])
-        sigma = np.array([sd[0], sd[5], math.hypot(sd[5], sd[6]), math.hypot(sd[5], sd[7]),
+        sigma = np.array([sd[0], sd_phi1, math.hypot(sd_phi1, sd[6]), math.hypot(sd_phi1, sd[7]),
                           sd[1], sd[2], sd[3], sd[4]])
         return row, sigma, mean[6:8].copy(), sd[6:8].copy()
 
