@@ -237,6 +237,18 @@ def write_report(rows: list[dict[str, Any]], directory: str | Path,
         lines.append('| chi2 / dof (p) | | ' + ' | '.join(
             f'{c.chi2:.3g} / {c.dof} ({_fmt(c.p_value)})' if c else '-' for c in means) + ' |')
         lines.append('')
+        # what a rider who is not a metronome still has: the row's status (ok: a valid fit;
+        # nonstationary: the window's online estimate), the relative phases (deg, 1-sigma)
+        lines += ['| session | row status | phi2 - phi1 deg | phiF - phi1 deg |',
+                  '| --- | --- | --- | --- |']
+        for file, row in ordered:
+            res = _result(row)
+            rel = res.get('relative_phases') or {}
+            cells = [_fmt(*(rel.get(k) or [None, None])[:2])
+                     for k in ('phi2_minus_phi1_deg', 'phiF_minus_phi1_deg')]
+            lines.append(f'| {_md(names[file])} | {res.get("status", "-")} | '
+                         + ' | '.join(cells) + ' |')
+        lines.append('')
     else:
         lines += ['No session has a fit result.', '']
 

@@ -46,7 +46,10 @@ ROWS = [
      'error_message': 'fit: no frame with the board | front | rear markers all visible'},
     {'file': '/lab/day1/a.c3d', 'job': 'fit', 'status': 'ok', 'date': '2026-01-01T10:00:00',
      'finished_at': '2026-01-02T00:00:00', 'fit.json': json.dumps({
-         'row': {'f_hz': 3.1, 'TA_Nm': -3.8}, 'sigma': {'f_hz': 0.001, 'TA_Nm': 0.02}})},
+         'row': {'f_hz': 3.1, 'TA_Nm': -3.8}, 'sigma': {'f_hz': 0.001, 'TA_Nm': 0.02},
+         'status': 'nonstationary',
+         'relative_phases': {'phi2_minus_phi1_deg': [34.2, 0.9],
+                             'phiF_minus_phi1_deg': [10.1, 1.2]}})},
 ]
 
 
@@ -96,6 +99,8 @@ def test_report_figures_and_page(tmp_path):
     # one session: its own value is the mean, no degrees of freedom left for a scatter test
     assert '| **weighted mean** | | 3.1 ± 0.001 | - |' in table1
     assert '| chi2 / dof (p) | | 0 / 0 (-) | - |' in table1
+    # the row's status and the relative phases a wandering rider still has
+    assert '| day1/a.c3d | nonstationary | 34.2 ± 0.9 | 10.1 ± 1.2 |' in table1
 
 
 def test_an_empty_table_gives_a_page_that_says_so(tmp_path):

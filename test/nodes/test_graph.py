@@ -144,3 +144,22 @@ def test_the_demo_command_runs_the_graph_and_leaves_a_bag(tmp_path, capsys):
     assert (tmp_path / 'demo.truth.json').is_file()
     lat = summary['latency']['mocap_frame_to_warning']
     assert lat['n'] > 0 and math.isfinite(lat['p99_ms'])
+
+
+def test_the_demo_summary_reads_the_row_summary_topic_in_degrees():
+    from skate_ros.core.estimation.row_summary import SUMMARY_KEYS
+    from skate_ros.nodes.graph import summary_degrees
+    rows = {'phi2_minus_phi1_rad': (0.6, 0.01, -1.0), 'phiF_minus_phi1_rad': (0.2, 0.02, 0.005),
+            'f_hz': (3.0, 0.01, 0.03), 'A1_rad': (0.4, 0.01, 0.02), 'A2_rad': (0.5, 0.01, 0.0),
+            'FA_N': (30.0, 1.0, 2.0), 'TA_Nm': (3.0, 0.2, 0.1)}
+    data = [v for key in SUMMARY_KEYS for v in rows[key]]
+    table = {'phi1_deg': -15.2, 'phi2_deg': 19.0, 'phiF_deg': -5.1}
+    out = summary_degrees(data, table)
+    rel = out['relative_phases']
+    assert rel['phi2_minus_phi1_deg']['estimate'] == pytest.approx(math.degrees(0.6))
+    assert rel['phiF_minus_phi1_deg']['sigma'] == pytest.approx(math.degrees(0.02))
+    assert rel['phi2_minus_phi1_deg']['truth'] == pytest.approx(34.2)
+    # -1 on the topic: not defined yet
+    assert out['variability']['phi2_minus_phi1_deg'] is None
+    assert out['variability']['A1_deg'] == pytest.approx(math.degrees(0.02))
+    assert out['variability']['FA_N'] == pytest.approx(2.0)
