@@ -52,3 +52,21 @@ def test_a_bad_effect_is_an_error_that_names_it(tmp_path, capsys):
     code = main(['simulate', '--out', str(tmp_path / 'x.csv'), '--effect', '{"kind": "wind"}'])
     assert code == 2
     assert "unknown effect kind 'wind'" in capsys.readouterr().err
+
+
+def test_a_realistic_rider_is_written_with_its_parameters_in_the_truth(tmp_path):
+    out = tmp_path / 'rider.csv'
+    assert main(['simulate', '--trial', '4', '--duration', '3', '--rider', 'realistic',
+                 '--seed', '2', '--out', str(out)]) == 0
+    truth = _truth(tmp_path / 'rider.truth.json')
+    assert truth['rider']['preset'] == 'realistic'
+    assert truth['rider']['phase_wander_deg_per_sqrt_s'] > 0
+    from skate_ros.formats import read_session
+    session = read_session(out)
+    sim = simulate_session(RiderParams.from_config(trial=4, duration_s=3.0, rider='realistic',
+                                                   seed=2))
+    # the file holds the seeded session (CSV keeps positions to well under the 0.5 mm noise)
+    assert np.allclose(session.markers, sim.session.markers, atol=1e-5, equal_nan=True)
+    # and it is not the metronome's
+    plain = simulate_session(RiderParams.from_config(trial=4, duration_s=3.0, seed=2))
+    assert not np.allclose(sim.truth.inputs.alpha1, plain.truth.inputs.alpha1, atol=1e-3)
