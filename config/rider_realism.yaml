@@ -5,7 +5,7 @@
     presets:
       none:
         phase_wander_deg_per_sqrt_s: 0.0   # stride phase random walk, deg per sqrt(s)
-        wander_knot_s: 0.35                 # its increments' spacing, about a stride (spline between)
+        wander_knot_s: 0.35                 # its increments' spacing: about a stride
         am_depth: 0.0                       # amplitude modulation depth (fraction)
         am_rate_hz: 0.0                     # ... and its rate
         stride_amplitude_sd: 0.0            # stride-to-stride amplitude sd (fraction)

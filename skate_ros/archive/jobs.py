@@ -2,8 +2,9 @@
 
 Each job calls the function behind its subcommand in-process and returns that subcommand's JSON
 dict: ``analyze`` -> :func:`skate_ros.core.identification.analysis.analyze_session`'s
-``to_json()`` (``skate-ros analyze --json``), ``fit`` -> :func:`skate_ros.core.estimation.offline.fit_online`
-(``skate-ros fit --json``, without its 0.1 s history), ``warn-eval`` ->
+``to_json()`` (``skate-ros analyze --json``), ``fit`` ->
+:func:`skate_ros.core.estimation.offline.fit_online` (``skate-ros fit --json``, without its
+0.1 s history), ``warn-eval`` ->
 ``skate_ros.cli.warn_eval.evaluate(path)`` (``skate-ros warn-eval SESSION --json``). An exception
 in a job becomes that job's row (status ``error``, its class and message); it never stops the
 session's other jobs or the run.
