@@ -104,12 +104,8 @@ def test_the_import_graph_sees_relative_function_level_and_submodule_imports():
     assert 'skate_ros.core.errors' in GRAPH['skate_ros.core.wobble.evaluate']
 
 
-CLI_IMPORT_REASONS = {'skate_ros.archive.jobs': 'archive/jobs.py imports fit_online from '
-                      'skate_ros.cli.fit (the fit job)'}
-
-
-@pytest.mark.parametrize('name', _known(CLI_IMPORT_REASONS, sorted(
-    n for n in MODULES if n != CLI and not n.startswith(CLI + '.'))))
+@pytest.mark.parametrize('name', sorted(
+    n for n in MODULES if n != CLI and not n.startswith(CLI + '.')))
 def test_no_module_outside_the_commands_imports_them(name):
     """The commands (skate_ros/cli) sit on top: the library never climbs up to them."""
     up = sorted(m for m in GRAPH[name] if m == CLI or m.startswith(CLI + '.'))
