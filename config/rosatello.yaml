@@ -38,3 +38,5 @@
       wobble_f_min_hz: 1.0      # Hz, band of the wobble mode (Rosatello: 4-9 Hz at onset):
       wobble_f_max_hz: 12.0     #   a pole outside it, or a real pole, is never the wobble
       u_report: 5.0             # m/s, speed `skate-ros wobble` reports without --speed
+      u_valid_max: 45.0         # m/s, fastest speed evaluated: the downhill skateboard record
+                                #   is about 40 m/s; a faster estimate is bad input (refused)

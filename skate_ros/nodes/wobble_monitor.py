@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
 
-from skate_ros.core.errors import ParameterError
+from skate_ros.core.errors import DataError, ParameterError
 from skate_ros.core.params import from_mapping
 from skate_ros.core.stats import RunningStats
 from skate_ros.core.wobble.evaluate import MonitorModels
@@ -56,6 +56,8 @@ class WobbleMonitor(Node):
         self.latency = RunningStats()
         self.counts = {'OK': 0, 'WARN': 0, 'ERROR': 0, 'STALE': 0}
         self.frames = 0
+        self.rejected = 0             # odometry whose speed the models refuse (DataError)
+        self.last_rejection = ''
         self.last_received: float | None = None   # monotonic, for the stale check
         self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
         self.get_logger().info(
@@ -80,9 +82,14 @@ class WobbleMonitor(Node):
         stamp, speed = convert.speed_from_odometry(msg)
         if not convert.finite(stamp, speed):
             return
+        try:
+            m = self.table.at_speed(speed)
+        except DataError as e:          # e.g. an estimate far beyond any board's speed
+            self.rejected += 1
+            self.last_rejection = str(e)
+            return
         self.frames += 1
         self.last_received = self._monotonic()
-        m = self.table.at_speed(speed)
         a = self.policy.assess(stamp, m, received_s=self.last_received)
         if a.publish:
             self.publish_warning(a, stamp)
@@ -119,7 +126,9 @@ class WobbleMonitor(Node):
             self.latency.add(self.get_clock().now().nanoseconds * 1e-9 - stamp)
 
     def publish_diagnostics(self) -> None:
-        values = {'frames': self.frames, **{f'warnings_{k}': v for k, v in self.counts.items()},
+        values = {'frames': self.frames, 'rejected_speeds': self.rejected,
+                  'last_rejection': self.last_rejection,
+                  **{f'warnings_{k}': v for k, v in self.counts.items()},
                   'inputs_waiting': inputs_waiting(self, self.inputs),
                   'matched_publishers': matched_publishers(self.inputs),
                   **self.latency.summary('frame_to_warning_ms', 1e3),

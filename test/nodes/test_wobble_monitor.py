@@ -130,3 +130,34 @@ def test_a_bad_warning_parameter_is_refused_with_the_reason(ros):
         assert ok.successful and math.isclose(monitor.policy.p.hold_s, 0.2)
         fixed = monitor.set_parameters([Parameter('rosatello_config', value='x.yaml')])[0]
         assert not fixed.successful and 'read-only parameter: rosatello_config' in fixed.reason
+
+
+def test_a_speed_beyond_any_board_is_refused_with_the_reason_and_the_monitor_keeps_up(ros):
+    """An estimate of 1e8 m/s (a diverged filter, a corrupt bag) once took the monitor minutes
+    to follow Model 2's wobble mode up to it; it is refused at once and counted."""
+    limit = RosatelloParams.from_config().u_valid_max
+    with SpinningGraph(ros) as graph:
+        sink = graph.add(Collector(ros, {'/rider/warning': DiagnosticArray,
+                                         '/diagnostics': DiagnosticArray}))
+        monitor = graph.add(WobbleMonitor(context=ros, parameter_overrides=[
+            Parameter('diagnostics_period_s', value=0.1)]))
+        pub = monitor.create_publisher(Odometry, '/board/odometry', 100)
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 5.0)
+        pub.publish(odometry(300.0, 1e8))
+        pub.publish(odometry(300.0 + 1 / 120, 2 * limit))
+        for k in range(2, 30):   # then a board at 2 m/s: its warnings follow at once
+            pub.publish(odometry(300.0 + k / 120, 2.0))
+            time.sleep(1 / 120)
+
+        def rejections():
+            return [{kv.key: kv.value for kv in st.values}
+                    for m in sink.messages['/diagnostics'] for st in m.status
+                    if st.name == 'skate_ros: wobble_monitor']
+
+        # 10 s: discovery and the first diagnostics on a loaded 2-core machine, not the refusal
+        assert wait_for(lambda: any(v.get('rejected_speeds') == '2' for v in rejections()), 10.0)
+        assert wait_for(lambda: sink.count('/rider/warning') > 0, 5.0)
+    last = next(v for v in rejections() if v.get('rejected_speeds') == '2')
+    assert 'u_valid_max' in last['last_rejection'] and 'not a board speed' in last['last_rejection']
+    stamps = [convert.to_seconds(w.header.stamp) for w in sink.messages['/rider/warning']]
+    assert all(t > 300.0 + 1.5 / 120 for t in stamps)   # no warning from a refused speed

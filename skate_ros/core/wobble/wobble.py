@@ -81,6 +81,8 @@ class RosatelloParams:
         metadata=spec('Hz', 'positive', 'fastest oscillation counted as wobble'))
     u_report: float = dataclasses.field(
         metadata=spec('m/s', 'nonnegative', 'speed reported when none is asked for'))
+    u_valid_max: float = dataclasses.field(
+        metadata=spec('m/s', 'positive', 'fastest speed the models are evaluated at'))
 
     def validate(self, where: str = '') -> None:
         """Cross-field checks (called by :func:`skate_ros.core.params.from_mapping`)."""
@@ -404,6 +406,11 @@ def model2_wobble_pole(prm: RosatelloParams, u: float,
     u = _speed(u)
     speeds, track = wobble_track(prm)
     if u > speeds[-1]:                 # beyond the scan: follow on from its top
+        if u > prm.u_valid_max:        # the follow costs a step per u_step: bound it (a scan
+                                       # to a higher u_max still covers what it scanned)
+            raise DataError(f'speed {u:.6g} m/s is beyond the fastest the models are '
+                            f'evaluated at (u_valid_max {prm.u_valid_max:g} m/s): not a '
+                            f'board speed')
         s = track[-1]
         if not math.isfinite(s.real):
             return None
