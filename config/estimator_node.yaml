@@ -13,3 +13,7 @@ estimator:
     denoised_topics:              # the band-passed inputs (docs/TOPICS.md)
       wheel_angles: /board/denoised/wheel_angles   # sensor_msgs/JointState
       force: /board/denoised/force                 # geometry_msgs/WrenchStamped, force.y
+    board_markers:                # the board drawn for 3D panels (topics.board_markers)
+      period_s: 0.05              # one MarkerArray per 50 ms of stamps (20 Hz: smooth to the eye)
+      wheel_length_m: 0.07        # a caster wheel is drawn this long along its rolling direction
+      velocity_arrow_s: 0.2       # the velocity arrow spans the distance covered in this time

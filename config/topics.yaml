@@ -17,5 +17,6 @@
       sine_fit: /board/sine_fit           # std_msgs/Float64MultiArray, 8 x [value, sigma]
       wobble_margins: /wobble/margins     # std_msgs/Float64MultiArray
       rider_warning: /rider/warning       # diagnostic_msgs/DiagnosticArray (wearable contract)
+      board_markers: /board/markers       # visualization_msgs/MarkerArray (the board, 3D panels)
       diagnostics: /diagnostics           # diagnostic_msgs/DiagnosticArray
       clock: /clock                       # rosgraph_msgs/Clock (player)

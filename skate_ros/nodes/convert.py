@@ -29,7 +29,8 @@ TOPIC_TYPES = {
     'wrench_estimate': 'geometry_msgs/msg/WrenchStamped',
     'sine_fit': 'std_msgs/msg/Float64MultiArray', 'wobble_margins': 'std_msgs/msg/Float64MultiArray',
     'rider_warning': 'diagnostic_msgs/msg/DiagnosticArray',
-    'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray', 'clock': 'rosgraph_msgs/msg/Clock'}
+    'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray', 'clock': 'rosgraph_msgs/msg/Clock',
+    'board_markers': 'visualization_msgs/msg/MarkerArray'}
 # Order of /wobble/margins (documented in docs/TOPICS.md).
 MARGIN_KEYS = ('speed_mps', 'model1_margin_per_s', 'model2_margin_per_s',
                'model1_critical_speed_mps', 'model2_critical_speed_mps',

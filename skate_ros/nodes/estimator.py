@@ -24,12 +24,15 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
+from visualization_msgs.msg import MarkerArray
 
+from skate_ros.core.board.drawing import BoardShape, board_picture
 from skate_ros.core.errors import SkateError
 from skate_ros.core.estimation.estimator import OnlineEstimator
 from skate_ros.core.estimation.pairing import ForcePairing
 from skate_ros.core.stats import RunningStats
 from . import convert
+from .board_markers import BoardMarkers
 from .node_params import declare_from_config
 from .runner import inputs_waiting, matched_publishers
 
@@ -70,6 +73,32 @@ class Estimator(Node):
         self._errors_reported = 0
         self._last_level = None
         self.create_timer(float(p['console_period_s']), self.log_progress)
+        # the board for 3D panels (board_markers.py), every period_s of stamps, coloured by the
+        # rider warning's last level (at most warning.max_rate_hz messages: a small callback)
+        drawn = p['board_markers']
+        self.board_shape = BoardShape.from_config(drawn['wheel_length_m'],
+                                                  drawn['velocity_arrow_s'])
+        self.board_markers = BoardMarkers(p['world_frame'])
+        self.markers_period_s = float(drawn['period_s'])
+        self.markers_stamp: float | None = None
+        self.warning_level: int | None = None
+        self.pub_markers = self.create_publisher(MarkerArray, topics['board_markers'], depth)
+        self.create_subscription(DiagnosticArray, topics['rider_warning'], self.on_warning, depth)
+
+    def on_warning(self, msg: DiagnosticArray) -> None:
+        if msg.status:
+            self.warning_level = msg.status[0].level[0]
+
+    def _publish_board_markers(self, est) -> None:
+        if self.markers_stamp is not None and \
+                0.0 <= est.stamp_s - self.markers_stamp < self.markers_period_s:
+            return
+        self.markers_stamp = est.stamp_s
+        x, y, yaw, u, v, _ = est.state.tolist()
+        a1, a2 = est.wheel_angles.tolist()
+        picture = board_picture(self.board_shape, x, y, yaw, u, v, a1, a2)
+        self.pub_markers.publish(self.board_markers.fill(est.stamp_s, picture,
+                                                         self.warning_level))
 
     def on_labels(self, msg: String) -> None:
         try:
@@ -164,6 +193,7 @@ class Estimator(Node):
         self.counts['estimates'] += 1
         self.last_status = est.status
         self.last_estimate = est
+        self._publish_board_markers(est)
 
     def publish_diagnostics(self) -> None:
         # the latest estimate's diagnostics, the estimator's live counts over them (an

@@ -126,7 +126,8 @@ class WobbleMonitor(Node):
                   'model1_critical_speed_mps': self.analyzer.model1_critical_speed_mps,
                   'model2_critical_wobble_speed_mps':
                       self.analyzer.model2_critical_wobble_speed_mps,
-                  'model2_self_stable_speed_mps': self.analyzer.model2_self_stable_speed_mps}
+                  'model2_self_stable_speed_mps': self.analyzer.model2_self_stable_speed_mps,
+                  'somatosensory_weight': self.analyzer.params.W_s}   # the viewer's pole map
         if not self.frames:
             level, message = 1, 'no odometry yet'
         else:
