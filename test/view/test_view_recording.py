@@ -97,8 +97,14 @@ def test_every_warning_level_change_is_there_at_its_stamp(graph_rrd):
     assert len(logged) == len(changes)
     for (stamp, name), (got_stamp, text) in zip(changes, logged):
         assert got_stamp == stamp and text.startswith(f'rider warning {name}'), (text, name)
-    levels = read(graph_rrd, layout.WARNING_LEVEL)   # and the band: one point per message
-    assert levels.num_rows == len(_bag(TOPICS['rider_warning']))
+    # and the band: a point at every message's stamp (the dataframe has a row per stamp: the
+    # repeated STALE messages carry the last frame's stamp)
+    levels = read(graph_rrd, layout.WARNING_LEVEL)
+    expected = {cdr.stamp_ns(m.header.stamp): int(m.status[0].level)
+                for m in _bag(TOPICS['rider_warning'])}
+    got = dict(zip(stamps_of(levels), [v[0] for v in levels.column(
+        f'/{layout.WARNING_LEVEL}:Scalars:scalars').to_pylist()]))
+    assert got == {k: float(v) for k, v in expected.items()}   # small integers, exact
 
 
 def test_a_bag_of_markers_only_shows_them_and_names_what_is_missing(tmp_path):
