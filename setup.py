@@ -33,6 +33,8 @@ setup(
         'mujoco': ['mujoco'],
         # `skate-ros archive`: many sessions on a Dask cluster into one Parquet table
         'archive': ['distributed', 'pyarrow'],
+        # `skate-ros view`: Rerun (its pins, with the tests' reader, in requirements-view.txt)
+        'view': ['rerun-sdk'],
         'test': ['pytest', 'pytest-timeout', 'pytest-xdist', 'execnet', 'natnet',
                  'mcap-ros2-support', 'colcon-core', 'colcon-ros', 'hypothesis'],
     },

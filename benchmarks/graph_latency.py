@@ -16,6 +16,10 @@ receives it), i.e. two hops, as bridge -> estimator -> monitor is, paced at 120 
 rate run. The ratio graph p50 / floor p50 is the figure that survives a loaded machine; the
 load average is printed with it.
 
+`--viewer` runs each rate twice in the same run, without and then with `skate-ros view` (the
+live viewer, recording to a temporary .rrd) subscribed to the graph's topics in a process of
+its own: the warning's latency with a viewer attached beside the figure without.
+
 `--load` adds a CPU-bound process pinned to the last core; `--pin CPU` pins every node (and
 the echo) to that core, `--fifo PRIO` asks for SCHED_FIFO (config/executor.yaml).
 
@@ -140,7 +144,39 @@ def measure_floor(args, rate_hz: float, duration_s: float, warmup_s: float) -> d
 
 
 # ---- the graph ---------------------------------------------------------------------------------
-def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> dict:
+def start_viewer(rrd: Path) -> subprocess.Popen:
+    """`skate-ros view --save rrd` on the live graph, once it says it is subscribed."""
+    env = {k: v for k, v in os.environ.items() if k not in ('DISPLAY', 'WAYLAND_DISPLAY')}
+    proc = subprocess.Popen([sys.executable, '-m', 'skate_ros.cli.main', 'view', '--save',
+                             str(rrd)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, env=env)
+    for line in proc.stdout:
+        if line.startswith('viewing the live graph'):
+            threading.Thread(target=proc.stdout.read, daemon=True).start()   # drain
+            return proc
+    raise RuntimeError(f'the viewer did not start (exit {proc.wait()})')
+
+
+def stop_viewer(proc: subprocess.Popen) -> None:
+    import signal
+    proc.send_signal(signal.SIGINT)      # Ctrl-C: it closes its recording
+    try:
+        proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0,
+             viewer: bool = False) -> dict:
+    import tempfile
+    if viewer:
+        with tempfile.TemporaryDirectory() as tmp:
+            proc = start_viewer(Path(tmp) / 'view.rrd')
+            try:
+                return {**run_rate(args, rate_hz, duration_s, warmup_s), 'viewer': True}
+            finally:
+                stop_viewer(proc)
     import rclpy
 
     from skate_ros.core.board.rider import RiderParams, simulate_session
@@ -250,6 +286,8 @@ def main(argv=None) -> int:
     ap.add_argument('--warning-rate', type=float, metavar='HZ',
                     help='keep the rider warning\'s rate limit at HZ (as deployed; default: '
                          'lifted, one warning a frame)')
+    ap.add_argument('--viewer', action='store_true',
+                    help='each rate also with `skate-ros view` attached (the extra view)')
     ap.add_argument('--json', metavar='OUT', help='write the figures as JSON to OUT')
     ap.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     args, ros = ap.parse_known_args(argv)
@@ -281,10 +319,12 @@ def main(argv=None) -> int:
               f"{'lost':>5} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'rcv p99':>8} "
               f"{'p50/floor':>9} {'p99/floor':>9}")
         rows = []
-        for rate in rates:
-            r = run_rate(args, rate, duration)
+        for rate, viewer in [(r, v) for r in rates for v in ((False, True) if args.viewer
+                                                           else (False,))]:
+            r = {'viewer': False, **run_rate(args, rate, duration, viewer=viewer)}
             rows.append(r)
-            print(f"{rate:8.0f} {r['sent']:6d} {r['bridged']:8d} {r['estimated']:7d} "
+            label = f"{rate:.0f}{'+view' if viewer else ''}"
+            print(f"{label:>8} {r['sent']:6d} {r['bridged']:8d} {r['estimated']:7d} "
                   f"{r['warnings']:7d} {r['lost']:5d} {r['p50_ms']:7.2f} {r['p99_ms']:7.2f} "
                   f"{r['max_ms']:7.2f} {r['received_p99_ms']:8.2f} "
                   f"{r['p50_ms'] / floor['p50_ms']:9.2f} {r['p99_ms'] / floor['p99_ms']:9.2f}",
@@ -295,7 +335,8 @@ def main(argv=None) -> int:
             load.wait()
     after = load_average()
     print(f'load average at the end: {after}')
-    out = {'rates': [{k: r[k] for k in ('rate_hz', 'p50_ms', 'p99_ms', 'lost', 'sent')}
+    out = {'rates': [{k: r[k] for k in ('rate_hz', 'p50_ms', 'p99_ms', 'lost', 'sent',
+                                        'viewer')}
                      for r in rows],
            'floor': {'p50_ms': floor['p50_ms'], 'p99_ms': floor['p99_ms']},
            'executor': args.executor, 'processes': args.processes,
@@ -341,8 +382,9 @@ def _record(out: dict) -> None:
     by_rate = {x['rate_hz']: x for x in out['floor_by_rate']}
     for r in out['rates']:
         fr = by_rate[r['rate_hz']]
-        lines.append(f"| {r['rate_hz']:.0f} | {r['sent']} | {r['lost']} | {r['p50_ms']:.2f} | "
-                     f"{r['p99_ms']:.2f} | {r['p50_ms'] / f['p50_ms']:.2f} | "
+        viewed = ' with a viewer' if r['viewer'] else ''
+        lines.append(f"| {r['rate_hz']:.0f}{viewed} | {r['sent']} | {r['lost']} | "
+                     f"{r['p50_ms']:.2f} | {r['p99_ms']:.2f} | {r['p50_ms'] / f['p50_ms']:.2f} | "
                      f"{r['p99_ms'] / f['p99_ms']:.2f} | {fr['p50_ms']:.2f} / "
                      f"{fr['p99_ms']:.2f} |")
     tag = '_'.join(['processes' if out['processes'] else 'one_process', out['executor']]
@@ -350,6 +392,7 @@ def _record(out: dict) -> None:
                    + ([f'pin{out["pin"]}'] if out['pin'] is not None else [])
                    + ([f'fifo{out["fifo"]}'] if out['fifo'] else [])
                    + ([f'warn{out["warning_rate_hz"]:g}hz'] if out['warning_rate_hz'] else [])
+                   + (['viewer'] if any(r['viewer'] for r in out['rates']) else [])
                    + ([f'{out["duration_s"]:g}s'] if out['duration_s'] != 10.0 else []))
     # the deployed setup is the headline page; the others sit beside it
     name = 'graph_latency' if tag == 'processes_events' else f'graph_latency_{tag}'

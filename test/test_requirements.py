@@ -64,9 +64,12 @@ def test_runtime_pins_are_install_requires():
           if k.arg in ('install_requires', 'extras_require')}
     # optional features (extras such as 'mujoco') are runtime too; 'test' is the test pins
     runtime = kw['install_requires'] + [d for name, deps in kw['extras_require'].items()
-                                        if name != 'test' for d in deps]
+                                        if name not in ('test', 'view') for d in deps]
     assert {d.lower() for d in runtime} == set(pins('requirements.txt'))
     assert set(kw['extras_require']['test']) == set(pins('requirements-test.txt'))
+    # the viewer's extra is pinned apart (a large wheel the demo does not need)
+    assert set(kw['extras_require']['view']) <= set(pins('requirements-view.txt'))
+    assert not set(pins('requirements-view.txt')) & set(pins('requirements.txt'))
 
 
 def test_package_xml_declares_the_runtime():
@@ -76,7 +79,7 @@ def test_package_xml_declares_the_runtime():
     assert not undeclared, f'package.xml lacks (add the key to ROSDEP here too): {undeclared}'
     # the ROS packages the nodes import
     ros = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
-           'sensor_msgs', 'nav_msgs', 'diagnostic_msgs', 'rosgraph_msgs'}
+           'sensor_msgs', 'nav_msgs', 'diagnostic_msgs', 'rosgraph_msgs', 'visualization_msgs'}
     assert ros <= deps
     imported = set(re.findall(r'^from (\w+)\.msg import', _tree_text(), re.M))
     assert imported <= ros, imported - ros

@@ -10,6 +10,7 @@ is the project's blueprint (skate_ros/view/layout.py, docs/VIEW.md). Needs the e
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -148,6 +149,8 @@ def run(args: argparse.Namespace) -> int:
         print(f'serving the web viewer at {url} (Ctrl-C stops)', flush=True)
     feed = Feed(rec, topics, built['shape'], built['settings'], None, base,
                 args.somatosensory_weight)
-    spin_live(feed, args.duration)
+    spin_live(feed, args.duration, lambda: print(
+        f'viewing the live graph on ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID", "0")}'
+        + (f', recording to {out.save}' if out.save else ''), flush=True))
     _finish(rec, out, None, None, bag=False)
     return 0

@@ -43,12 +43,15 @@ def feed_topics(feed) -> dict[str, str]:
     return {k: n for k, n in graph_topics().items() if n in feed.handlers}
 
 
-def spin_live(feed, duration_s: float | None) -> None:
-    """Subscribe and draw until Ctrl-C (or ``duration_s``)."""
+def spin_live(feed, duration_s: float | None, subscribed=None) -> None:
+    """Subscribe and draw until Ctrl-C (or ``duration_s``); ``subscribed()`` once the
+    subscriptions exist."""
     rclpy.init(args=[])
     node = ViewerNode(feed)
     executor = make_executor()
     executor.add_node(node)
+    if subscribed is not None:
+        subscribed()
     end = time.monotonic() + duration_s if duration_s else None
     try:
         while rclpy.ok() and (end is None or time.monotonic() < end):

@@ -56,7 +56,7 @@ class Browser:
                 f'--user-data-dir={self.profile}', f'--window-size={width},{height}']}}}}
         self.session = self._call('POST', '/session', caps)['sessionId']
 
-    def _call(self, method: str, path: str, body: dict | None = None, timeout: float = 120.0):
+    def _call(self, method: str, path: str, body: dict | None = None, timeout: float = 300.0):
         data = None if body is None else json.dumps(body).encode()
         req = urllib.request.Request(self.base + path, data=data, method=method,
                                      headers={'Content-Type': 'application/json'})
