@@ -1,5 +1,5 @@
 # Mutations of the whole-session likelihood that a test must catch.
-- file: skate_ros/core/identification/likelihood.py
+- file: skate_ros/core/identification/trajectory.py
   find: "dth = sixth * (bj * u1 + 2.0 * (b2 * u2 + b3 * u3) + be * u4)"
   replace: "dth = sixth * (bj * u1 + (b2 * u2 + b3 * u3) + be * u4)"
   why: the heading must be integrated with the RK4 weights of the speed's stages
@@ -9,12 +9,12 @@
   replace: "if stats.ncx2.sf(crit, dof, mid) > power:"
   why: the detection bound's bisection must move towards the asked power
   test: test/core/identification/test_likelihood.py::test_detection_noncentrality_gives_the_power_asked
-- file: skate_ros/core/identification/likelihood.py
+- file: skate_ros/core/identification/trajectory.py
   find: "q -= tau[col] * (n1 * (bj * u + da1[j, col]) / cc1 + n2 * (bj * u + da2[j, col]) / cc2)"
   replace: "q -= tau[col] * (n1 * (bj * u + da1[j, col]) / cc1 + n2 * (bj * u + da1[j, col]) / cc2)"
   why: each wheel's slip follows its own turning rate
   test: test/core/identification/test_likelihood.py::test_batch_simulation_is_the_scalar_rk4_of_the_caster_board
-- file: skate_ros/core/identification/likelihood.py
+- file: skate_ros/core/identification/trajectory.py
   find: "beta = h / 6.0 * (d0 + 2.0 * (2.0 * dm + lm * (e2 + e3)) + de + le * e4)"
   replace: "beta = h / 6.0 * (d0 + 2.0 * (2.0 * dm + lm * (e2 + e3)) + de)"
   why: the affine RK4 step is the four-stage RK4, its last slope included
@@ -39,7 +39,7 @@
   replace: "    return np.sign(np.asarray(u, dtype=float))"
   why: dry friction turns through rest smoothly (differentiable at u = 0)
   test: test/core/board/test_effects.py::test_dry_friction_turns_smoothly_through_rest
-- file: skate_ros/core/identification/likelihood.py
+- file: skate_ros/core/identification/trajectory.py
   find: "        du -= coulomb[j, col] * math.tanh(u / SIGN_SPEED_MPS)   # effects.smooth_sign"
   replace: "        du -= coulomb[j, col] * np.sign(u)"
   why: the likelihood's Coulomb force turns through rest smoothly, so a fit from rest is differentiable in f_c and u0

@@ -29,12 +29,12 @@ from skate_ros.core.board.observe import (ObserveParams, Observation, derivative
                                           resample_to_grid)
 from skate_ros.core.errors import DataError, ParameterError
 from skate_ros.core.identification import residual as res
-from skate_ros.core.identification.input_fit import (ROLES, fit_sines, half_wheelbase,
+from skate_ros.core.identification.input_fit import (ANALYSIS_CONFIG, ROLES,  # noqa: F401
+                                                     IdentifyParams, fit_sines, half_wheelbase,
                                                      noise_levels)
 from skate_ros.core.interfaces import Session
 from skate_ros.core.params import from_mapping, load_ros_parameters, spec
 
-ANALYSIS_CONFIG = 'analysis.yaml'
 # Linear parameters of each dynamic candidate (ground_slope as the downhill force components).
 LINEAR_PARAMETERS = {'rolling_resistance_viscous': ('c_v',), 'rolling_resistance_coulomb': ('f_c',),
                      'aero_drag': ('c_d',), 'ground_slope': ('g_x_N', 'g_y_N'),
@@ -56,34 +56,6 @@ CANDIDATE_KINDS = tuple(EFFECT_TYPES)
 # Unit-parameter effects whose generalized force is one regressor column each.
 _UNIT_EFFECTS = {'c_v': ViscousRolling(1.0), 'f_c': CoulombRolling(1.0), 'c_d': AeroDrag(1.0),
                  'c_yaw': YawDamping(1.0)}
-
-
-@dataclass(frozen=True)
-class IdentifyParams:
-    min_frequency_hz: float = field(metadata=spec('Hz', 'positive'))
-    max_frequency_hz: float = field(metadata=spec('Hz', 'positive'))
-    frequency_grid_hz: float = field(metadata=spec('Hz', 'positive'))
-    max_marker_offset_m: float = field(metadata=spec('m', 'positive'))
-    max_time_offset_s: float = field(metadata=spec('s', 'positive'))
-    time_offset_grid_s: float = field(metadata=spec('s', 'positive'))
-    min_speed_mps: float = field(metadata=spec('m/s', 'nonnegative'))
-    noise_floor_m: float = field(metadata=spec('m', 'positive'))
-    noise_floor_n: float = field(metadata=spec('N', 'positive'))
-    max_cornering_compliance_rad_per_n: float = field(metadata=spec('rad/N', 'positive'))
-    max_lateral_creep_m_per_ns: float = field(metadata=spec('m/(N s)', 'positive'))
-    max_contact_lag_s: float = field(metadata=spec('s', 'positive'))
-    lateral_creep_min_speed_mps: float = field(metadata=spec('m/s', 'positive'))
-    release_activity_threshold: float = field(metadata=spec('', 'positive'))
-    max_release_ramp_s: float = field(metadata=spec('s', 'positive'))
-
-    def validate(self, where: str) -> None:
-        if self.min_frequency_hz >= self.max_frequency_hz:
-            raise ParameterError(f'{where}: min_frequency_hz must be below max_frequency_hz')
-
-    @classmethod
-    def from_config(cls, path: str = ANALYSIS_CONFIG, **overrides) -> 'IdentifyParams':
-        raw = {**load_ros_parameters(path)['identify'], **overrides}
-        return from_mapping(cls, raw, f'{path}: identify')
 
 
 @dataclass(frozen=True)

@@ -4,12 +4,14 @@ Ito's sinusoids (one shared frequency, optionally released).
 The frequency scan is :func:`skate_ros.core.estimation.sinefit.explained_power`; the sinusoids
 are then polished by ``scipy.optimize.least_squares`` with the release envelope's start and length
 when the inputs fade out before the end (:class:`~skate_ros.core.board.inputs.ReleasedSineInputs`).
+The parameters of both this and the local regression (:class:`IdentifyParams`, the ``identify``
+section of config/analysis.yaml) live here: the regression builds on this module, never the
+other way round.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -17,14 +19,41 @@ from scipy.optimize import least_squares
 from skate_ros.core.board.caster import SineInputs
 from skate_ros.core.board.inputs import ReleasedSineInputs, release_envelope
 from skate_ros.core.board.observe import resample_to_grid
-from skate_ros.core.errors import DataError
+from skate_ros.core.errors import DataError, ParameterError
 from skate_ros.core.estimation.sinefit import explained_power
 from skate_ros.core.interfaces import Session
+from skate_ros.core.params import from_mapping, load_ros_parameters, spec
 
-if TYPE_CHECKING:
-    from skate_ros.core.identification.identify import IdentifyParams
-
+ANALYSIS_CONFIG = 'analysis.yaml'
 ROLES = ('board', 'front', 'rear')
+
+
+@dataclass(frozen=True)
+class IdentifyParams:
+    min_frequency_hz: float = field(metadata=spec('Hz', 'positive'))
+    max_frequency_hz: float = field(metadata=spec('Hz', 'positive'))
+    frequency_grid_hz: float = field(metadata=spec('Hz', 'positive'))
+    max_marker_offset_m: float = field(metadata=spec('m', 'positive'))
+    max_time_offset_s: float = field(metadata=spec('s', 'positive'))
+    time_offset_grid_s: float = field(metadata=spec('s', 'positive'))
+    min_speed_mps: float = field(metadata=spec('m/s', 'nonnegative'))
+    noise_floor_m: float = field(metadata=spec('m', 'positive'))
+    noise_floor_n: float = field(metadata=spec('N', 'positive'))
+    max_cornering_compliance_rad_per_n: float = field(metadata=spec('rad/N', 'positive'))
+    max_lateral_creep_m_per_ns: float = field(metadata=spec('m/(N s)', 'positive'))
+    max_contact_lag_s: float = field(metadata=spec('s', 'positive'))
+    lateral_creep_min_speed_mps: float = field(metadata=spec('m/s', 'positive'))
+    release_activity_threshold: float = field(metadata=spec('', 'positive'))
+    max_release_ramp_s: float = field(metadata=spec('s', 'positive'))
+
+    def validate(self, where: str) -> None:
+        if self.min_frequency_hz >= self.max_frequency_hz:
+            raise ParameterError(f'{where}: min_frequency_hz must be below max_frequency_hz')
+
+    @classmethod
+    def from_config(cls, path: str = ANALYSIS_CONFIG, **overrides) -> 'IdentifyParams':
+        raw = {**load_ros_parameters(path)['identify'], **overrides}
+        return from_mapping(cls, raw, f'{path}: identify')
 
 
 def half_wheelbase(session: Session, roles=ROLES) -> float:
@@ -49,7 +78,7 @@ def _fourth_difference_sigma(values: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(d4 - np.median(d4))) / math.sqrt(70.0))
 
 
-def noise_levels(session: Session, params: 'IdentifyParams', roles=ROLES) -> tuple[float, float]:
+def noise_levels(session: Session, params: IdentifyParams, roles=ROLES) -> tuple[float, float]:
     """(marker sigma per axis, m; force sigma, N), floored by the configured noise floors."""
     grid = resample_to_grid(session)
     markers = np.stack([grid.marker(r)[:, :2] for r in roles], axis=1)
@@ -97,7 +126,7 @@ class SineFit:
     rms: dict[str, float]
 
 
-def fit_sines(t, alpha1, alpha2, force, params: 'IdentifyParams') -> SineFit:
+def fit_sines(t, alpha1, alpha2, force, params: IdentifyParams) -> SineFit:
     """Fit ``alpha_1 = A1 sin(w t + phi_1)``, ``alpha_2 = -A2 sin(w t + phi_2)``,
     ``F_N = F_A sin(w t + phi_F)`` with one shared ``w = 2 pi f``.
 

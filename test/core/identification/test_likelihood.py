@@ -16,6 +16,7 @@ from skate_ros.core.board.inertial import InertialCasterBoard
 from skate_ros.core.board.rider import RiderParams, simulate_session
 from skate_ros.core.estimation.sinefit import explained_power
 from skate_ros.core.identification import likelihood as lk
+from skate_ros.core.identification import trajectory
 from skate_ros.core.identification.analysis import SelectionParams, WholeSession
 from skate_ros.core.identification.identify import CANDIDATE_KINDS, Identifier
 
@@ -167,7 +168,7 @@ def test_a_diverging_trial_step_gives_non_finite_speeds_not_an_exception():
     stages = np.zeros((3, 4, 1))
     zeros, col = np.zeros((5, 1)), np.zeros(1)
     # every coefficient zero: the slip terms divide by cos(alpha) = 0
-    lk._integrate_speed(stages, *([zeros] * 17), *([col] * 5), 0.01, 1.0, 1.0, 0.1, 0.1,
+    trajectory._integrate_speed(stages, *([zeros] * 17), *([col] * 5), 0.01, 1.0, 1.0, 0.1, 0.1,
                         True, True, True, True)
     assert not np.all(np.isfinite(stages))
 
