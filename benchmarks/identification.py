@@ -16,6 +16,8 @@ Sections (docs/ANALYSIS.md quotes the recorded figures):
   code, random start pose and speed), through the whole selection loop.
 - from rest: the same generator with the board started at u0 = 0, Coulomb resistance or none.
 - runtime: CPU time of `analyze_session` on a 10 s session (one thread).
+- sessions: CPU time of `analyze_session` on every shipped case (test/data/analysis) and MuJoCo
+  session (test/data/mujoco), per 10 s of session (the target: at most 60 s).
 """
 from __future__ import annotations
 
@@ -162,7 +164,7 @@ def run_clean(duration: float, seeds: int, trials, lines: list[str]) -> None:
         for seed in range(seeds):
             final, rounds, _, _ = selection(rider_session(trial, duration, 100 + seed))
             found += list(final.kinds)
-            for kind, sc in rounds[0].items():
+            for kind, sc in rounds[0]['candidates'].items():
                 worst = max(worst, (sc['lr'], kind))
         lines.append(f'| {trial} | {seeds} | {", ".join(found) or "none"} | '
                      f'{worst[0]:.1f} ({worst[1]}) |')
@@ -274,9 +276,33 @@ def run_runtime(lines: list[str], duration: float) -> None:
     result = analyze_session(session)
     cpu = time.process_time() - start
     lines.append(f'- analyze_session on a {duration:g} s trial-5 session (floor included): '
-                 f'{cpu:.1f} s CPU, {time.monotonic() - wall:.1f} s wall; effects: '
+                 f'{cpu:.1f} s CPU ({cpu * 10.0 / duration:.1f} s per 10 s of session), '
+                 f'{time.monotonic() - wall:.1f} s wall; effects: '
                  f'{[e["kind"] for e in result.effects] or "none"}')
     print(lines[-1], flush=True)
+
+
+DATA = Path(__file__).resolve().parents[1] / 'test' / 'data'
+SESSIONS = [f'analysis/case_{c}.c3d' for c in 'abcdefghij'] + [
+    'mujoco/trial5.c3d', 'mujoco/trial5_10s.c3d', 'mujoco/trial5_coast.c3d']
+
+
+def run_sessions(lines: list[str], names=SESSIONS) -> None:
+    """One row per session: its length, analyze_session's CPU and wall time (floor included),
+    the CPU time per 10 s of session, and what it found."""
+    from skate_ros.formats import read_session
+    lines += ['| session | length | CPU | wall | CPU per 10 s of session | effects |',
+              '|---|---|---|---|---|---|']
+    for name in names:
+        session = read_session(DATA / name)
+        length = float(session.t[-1] - session.t[0])
+        start, wall = time.process_time(), time.monotonic()
+        result = analyze_session(session)
+        cpu, wall = time.process_time() - start, time.monotonic() - wall
+        kinds = ', '.join(e['kind'] for e in result.effects) or 'none'
+        lines.append(f'| {name} | {length:.1f} s | {cpu:.1f} s | {wall:.1f} s | '
+                     f'{cpu * 10.0 / length:.1f} s | {kinds} |')
+        print(lines[-1], flush=True)
 
 
 def main(argv=None) -> int:
@@ -284,16 +310,18 @@ def main(argv=None) -> int:
     ap.add_argument('--short', action='store_true', help='one clean session and the runtime')
     ap.add_argument('--seeds', type=int, default=20, help='seeds per threshold (full run)')
     ap.add_argument('--only', nargs='*', default=None,
-                    help='sections: clean thresholds wheel uphill held_out from_rest runtime')
+                    help='sections: clean thresholds wheel uphill held_out from_rest runtime '
+                         'sessions')
     args = ap.parse_args(argv)
     lines: list[str] = []
     if args.short:
         print('clean trial 3, 4 s, seed 100:', flush=True)
         run_clean(4.0, 1, (3,), lines)
         run_runtime(lines, 4.0)
+        run_sessions(lines, ['mujoco/trial5.c3d'])
         return 0
     sections = args.only or ['clean', 'thresholds', 'wheel', 'uphill', 'held_out', 'from_rest',
-                             'runtime']
+                             'runtime', 'sessions']
     if 'clean' in sections:
         lines += ['## Clean sessions (simulated rider, 8 s, 0.5 mm, 1 N)', '']
         run_clean(8.0, 4, (1, 2, 3, 4, 5), lines)
@@ -316,6 +344,9 @@ def main(argv=None) -> int:
     if 'runtime' in sections:
         lines += ['', '## Runtime', '']
         run_runtime(lines, 10.0)
+    if 'sessions' in sections:
+        lines += ['', '## Per session (CPU time per 10 s of session; target <= 60 s)', '']
+        run_sessions(lines)
     if not args.only:
         from record import record
         path = record('identification', 'Residual analysis at the detection limit',

@@ -77,6 +77,44 @@
       floor_replicates: 3
       # The power at which `detectable` is quoted (0.5: the 50 % detection threshold).
       detection_power: 0.5
+    plausible:
+      # The physical range of each effect analyze reports, [low, high] in the unit of its JSON
+      # (docs/ANALYSIS.md, "Physical ranges"); a fitted value outside it is flagged implausible
+      # beside its value. Sizes for the 5 kg board of config/ito_board.yaml (M g = 49 N).
+      # Viscous rolling, per wheel: 5 N s/m at 3 m/s is 30 N on both wheels, a deceleration of
+      # 6 m/s^2 that would stop the board within a second (lab sizes: 1-3 N s/m).
+      c_v: [0.0, 5.0]
+      # Dry rolling, per wheel: f_c = Crr M g / 2; 2.5 N is Crr 0.1, ten times a hard wheel on
+      # a lab floor and a soft tyre's on sand (MuJoCo's axle: 0.12 N).
+      f_c: [0.0, 2.5]
+      # Air drag 0.5 rho Cd A: 1.0 kg/m is Cd A = 1.7 m^2 at rho 1.2 kg/m^3, twice a standing
+      # adult's (0.5-0.8 m^2; lab sizes 0.3-0.6 kg/m).
+      c_d: [0.0, 1.0]
+      # Ground slope: 3 deg (5 %) is steeper than any floor built level (within ~0.3 deg) and
+      # more than half of an accessibility ramp's 1:12 (4.8 deg); one would see it.
+      angle_rad: [0.0, 0.0524]
+      # Yaw damping: 2 N m s/rad at a 2 rad/s turn is a 4 N m moment, as large as Ito's whole
+      # yaw input T_A (3.8 N m) (lab sizes 0.2-1).
+      c_yaw: [0.0, 2.0]
+      # Wheel spin inertia J / r^2 per wheel is at most the wheel's mass (a thin ring); a
+      # skateboard or caster wheel weighs 0.05-0.5 kg (MuJoCo's: 0.15 kg, m_w 0.075 kg).
+      m_w_kg: [0.0, 1.0]
+      # Force-channel delay: a force plate on the mocap's sync is within a frame (8 ms); a
+      # separately clocked wireless system a few tens of ms (lab sizes 20-50 ms). 0.1 s is
+      # beyond any of them (0.15 s, identify.max_time_offset_s, is a wiring fault).
+      dt_s: [-0.1, 0.1]
+      # Toe-marker offset from its caster joint (its length): a shoe is ~0.1 m wide, so a
+      # marker 8 cm off the joint is off the shoe (lab sizes 2-4 cm).
+      offset_m: [0.0, 0.08]
+      # Cornering stiffness of one wheel: a urethane caster 1e3-1e4 N/rad; 300 is a third of
+      # the softest, a rigid wheel has no upper limit that matters (1e9).
+      C_alpha_N_per_rad: [300.0, 1000000000.0]
+      # Lateral creep compliance: 5e-3 m/(N s) creeps 0.25 m/s sideways under 50 N, a wheel
+      # that slides rather than rolls (MuJoCo's soft contact: ~8e-4).
+      k_creep_m_per_Ns: [0.0, 0.005]
+      # Contact lag: a wheel's relaxation length is about its contact patch (mm), ~1-5 ms at
+      # 1-4 m/s (MuJoCo's: 2.1 ms); 20 ms is a pneumatic tyre's 4-8 cm.
+      tau_s: [0.0, 0.02]
     report:
       dpi: 110
       figure_width_in: 7.0

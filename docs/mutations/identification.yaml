@@ -10,8 +10,8 @@
   why: the detection bound's bisection must move towards the asked power
   test: test/core/identification/test_likelihood.py::test_detection_noncentrality_gives_the_power_asked
 - file: skate_ros/core/identification/trajectory.py
-  find: "q -= tau[col] * (n1 * (bj * u + da1[j, col]) / cc1 + n2 * (bj * u + da2[j, col]) / cc2)"
-  replace: "q -= tau[col] * (n1 * (bj * u + da1[j, col]) / cc1 + n2 * (bj * u + da1[j, col]) / cc2)"
+  find: "q -= tau * (n1 * (bj * u + da1) / cc1 + n2 * (bj * u + da2) / cc2)"
+  replace: "q -= tau * (n1 * (bj * u + da1) / cc1 + n2 * (bj * u + da1) / cc2)"
   why: each wheel's slip follows its own turning rate
   test: test/core/identification/test_likelihood.py::test_batch_simulation_is_the_scalar_rk4_of_the_caster_board
 - file: skate_ros/core/identification/trajectory.py
@@ -40,8 +40,8 @@
   why: dry friction turns through rest smoothly (differentiable at u = 0)
   test: test/core/board/test_effects.py::test_dry_friction_turns_smoothly_through_rest
 - file: skate_ros/core/identification/trajectory.py
-  find: "        du -= coulomb[j, col] * math.tanh(u / SIGN_SPEED_MPS)   # effects.smooth_sign"
-  replace: "        du -= coulomb[j, col] * np.sign(u)"
+  find: "        du -= coulomb * math.tanh(u / SIGN_SPEED_MPS)   # effects.smooth_sign"
+  replace: "        du -= coulomb * np.sign(u)"
   why: the likelihood's Coulomb force turns through rest smoothly, so a fit from rest is differentiable in f_c and u0
   test: test/core/identification/test_likelihood.py::test_coulomb_resistance_from_rest_reaches_the_likelihood_its_score_predicts[1]
 - file: skate_ros/core/identification/analysis.py

@@ -41,8 +41,10 @@ def write_report(result: AnalysisResult, directory: str | Path, source: str = ''
         ax.plot(t, measured, 'k-', lw=1.5, label='measured')
         ax.plot(t, result.before.sim[index], 'C0--', lw=1, label='model before')
         if result.after.fit.kinds:
+            # a residual still structured: the effects are the candidates' best try, not findings
+            status = 'PARTIAL, residual structured: ' if result.unexplained else ''
             ax.plot(t, result.after.sim[index], 'C3-', lw=1,
-                    label='model after (+' + ', '.join(result.after.fit.kinds) + ')')
+                    label=f'model after ({status}+' + ', '.join(result.after.fit.kinds) + ')')
         ax.set_xlabel('time [s]')
         ax.set_ylabel(label)
         ax.legend(fontsize=7)
@@ -81,13 +83,17 @@ def write_report(result: AnalysisResult, directory: str | Path, source: str = ''
              f'- stride frequency {s.f_hz:.3f} Hz; T_A before {result.before.torque_nm:.3f} N m, '
              f'after {result.after.torque_nm:.3f} N m', '']
     lines += [f'- {line}' for line in summary_lines(result)]
-    lines += ['', '| round | candidate | score | local LR | LR (whole session) | p | significant |',
-              '|---|---|---|---|---|---|---|']
-    for i, scores in enumerate(result.rounds, 1):
-        for kind, sc in scores.items():
-            lr = f'{sc["lr"]:.1f}' if sc['fitted'] else 'not fitted'
-            lines.append(f'| {i} | {kind} | {sc["score"]:.1f} | {sc["local_lr"]:.1f} | {lr} | '
-                         f'{sc["p_value"]:.2g} | {sc["significant"]} |')
+    lines += ['', '| round | step | candidate | score | local LR | LR (whole session) | p | '
+              'significant | outcome |', '|---|---|---|---|---|---|---|---|---|']
+    for r in result.rounds:
+        for kind, sc in r['candidates'].items():
+            lr = f'{sc["lr"]:.1f}' if sc.get('fitted', True) else 'not fitted'
+            score = f'{sc["score"]:.1f}' if 'score' in sc else '-'
+            local = f'{sc["local_lr"]:.1f}' if 'local_lr' in sc else '-'
+            outcome = ('added' if r.get('added') == kind else
+                       'removed' if r.get('removed') == kind else '')
+            lines.append(f'| {r["round"]} | {r["step"]} | {kind} | {score} | {local} | {lr} | '
+                         f'{sc["p_value"]:.2g} | {sc["significant"]} | {outcome} |')
     lines += ['', 'Figures: travel.png, lateral.png, orientation.png, spectra.png', '']
     path = out / 'summary.md'
     path.write_text('\n'.join(lines))

@@ -14,8 +14,13 @@ The decision is the likelihood of the raw markers and force over the whole sessi
    tested again (their ranking compares likelihoods). The significant candidate of largest penalised ratio
    ``LR - 2 k`` joins the model; candidates within ``distinguishable_lr`` of it are reported as
    ``ambiguous`` with their likelihood ratio. The loop ends when no candidate is significant.
+   Then the backward check: every effect of the final model is dropped in turn, the model
+   without it refitted and the likelihood ratio tested at the level at which that effect would
+   be added to it; the weakest that fails is removed (an early effect that later ones have
+   displaced), and the check repeats on the smaller model until every effect earns its place.
 3. Whiteness: Ljung-Box on each channel's output-error residual (six marker coordinates, the
-   force), before and after. A residual still structured after the loop is ``unexplained``.
+   force), before and after. A residual still structured after the loop is ``unexplained``, and
+   its effects are then ``partial`` (:mod:`skate_ros.core.identification.findings`), not findings.
 4. For every candidate, the smallest magnitude the session could have detected (50 % power at
    the test's level) from the Fisher information at the final model (``detectable``), and the
    errors of the final model on noise alone (``floor``, a parametric bootstrap).
@@ -33,6 +38,7 @@ from skate_ros.core.board.caster import BoardParams
 from skate_ros.core.board.observe import ObserveParams
 from skate_ros.core.identification import likelihood as lk
 from skate_ros.core.identification import residual as res
+from skate_ros.core.identification.findings import FOUND, PARTIAL, PlausibleRanges
 from skate_ros.core.identification.input_fit import fit_sines
 from skate_ros.core.identification.identify import (ANALYSIS_CONFIG, CANDIDATE_KINDS,
                                                     IdentifyParams, Identifier, ModelFit,
@@ -92,11 +98,12 @@ class AnalysisResult:
     before: ModelReport
     after: ModelReport
     unexplained: bool
-    rounds: list[dict[str, dict[str, float]]]
+    rounds: list[dict[str, Any]]
     ambiguous: list[dict[str, Any]]
     identifier: Identifier
     detectable: dict[str, dict[str, float]] = field(default_factory=dict)
     floor: dict[str, float] = field(default_factory=dict)
+    plausible: PlausibleRanges | None = None
 
     @property
     def not_distinguishable(self) -> list[list[str]]:
@@ -104,10 +111,14 @@ class AnalysisResult:
 
     @property
     def effects(self) -> list[dict[str, Any]]:
+        """Each effect of the final model: ``status`` partial when the residual stays
+        structured; ``implausible`` the parameters outside their physical range (with it)."""
         out = []
         for kind in self.after.fit.kinds:
             params, sigma = self.after.fit.effect_parameters(kind)
-            out.append({'kind': kind, 'parameters': params, 'uncertainty': sigma})
+            out.append({'kind': kind, 'parameters': params, 'uncertainty': sigma,
+                        'status': PARTIAL if self.unexplained else FOUND,
+                        'implausible': self.plausible.outside(params) if self.plausible else {}})
         return out
 
     def to_json(self) -> dict[str, Any]:
@@ -118,7 +129,21 @@ class AnalysisResult:
                 'unexplained': bool(self.unexplained),
                 'detectable': {k: dict(v) for k, v in self.detectable.items()},
                 'floor': dict(self.floor),
-                'ambiguous': [dict(a) for a in self.ambiguous]}
+                'ambiguous': [dict(a) for a in self.ambiguous],
+                'rounds': [_plain(r) for r in self.rounds]}
+
+
+def _plain(value):
+    """``value`` with numpy scalars and tuples made JSON types."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value)
+    return value
 
 
 def session_data(idf: Identifier) -> lk.SessionData:
@@ -282,12 +307,15 @@ def select_effects(ws: WholeSession, sel: SelectionParams):
             p = float(stats.chi2.sf(lr, dk))
             scores[kind].update(lr=float(lr), p_value=p, significant=bool(p < level),
                                 penalised=float(lr - 2 * dk))
-        rounds.append(scores)
+        record = {'step': 'forward', 'round': round_no, 'level': level, 'candidates': scores,
+                  'added': None}
+        rounds.append(record)
         significant = [c for c, e in scores.items() if e['significant']]
         if not significant:
             say(f'round {round_no}: no candidate is significant (level {level:.2g})')
             break
         best = max(significant, key=lambda c: scores[c]['penalised'])
+        record['added'] = best
         for other in significant:
             gap = scores[best]['penalised'] - scores[other]['penalised']
             if other != best and gap < sel.distinguishable_lr:
@@ -298,7 +326,42 @@ def select_effects(ws: WholeSession, sel: SelectionParams):
         say(f'round {round_no}: adding {best} (LR {scores[best]["lr"]:.1f}, '
             f'p {scores[best]["p_value"]:.2g})')
         current = ws(current.kinds + (best,), current)
+    current = backward_check(ws, current, sel, rounds)
+    kept = set(current.kinds)
+    ambiguous = [a for a in ambiguous if a['kinds'][0] in kept]
     return current, rounds, ambiguous
+
+
+def backward_check(ws: WholeSession, current: lk.OutputFit, sel: SelectionParams,
+                   rounds: list[dict[str, Any]]) -> lk.OutputFit:
+    """Every effect of ``current`` against ``current`` itself: dropped, the rest refitted (to
+    convergence), the likelihood ratio tested at the level at which the effect would be added
+    to the smaller model (``significance_level`` over that round's number of candidates). The
+    weakest effect that fails is removed and the check repeats; each pass is appended to
+    ``rounds`` (step ``backward``). Returns the model in which every effect earns its place."""
+    say = ws.say
+    while current.kinds:
+        level = sel.significance_level / (len(CANDIDATE_KINDS) - len(current.kinds) + 1)
+        members = {}
+        for kind in current.kinds:
+            say(f'backward: whole-session fit without {kind}')
+            reduced = ws.polish(ws(tuple(k for k in current.kinds if k != kind), current))
+            lr = lk.likelihood_ratio(reduced, current)
+            dk = len(lk.kind_names(kind))
+            p = float(stats.chi2.sf(lr, dk))
+            members[kind] = {'lr': float(lr), 'p_value': p, 'significant': bool(p < level),
+                             'penalised': float(lr - 2 * dk)}
+        weakest = min(members, key=lambda c: (members[c]['significant'], -members[c]['p_value'],
+                                              members[c]['penalised']))
+        removed = None if members[weakest]['significant'] else weakest
+        rounds.append({'step': 'backward', 'round': len(rounds) + 1, 'level': level,
+                       'candidates': members, 'removed': removed})
+        if removed is None:
+            break
+        say(f'backward: removing {removed} (LR {members[removed]["lr"]:.1f} against the model '
+            f'with it, p {members[removed]["p_value"]:.2g}, level {level:.2g})')
+        current = ws.polish(ws(tuple(k for k in current.kinds if k != removed), current))
+    return current
 
 
 def detectable_effects(final: lk.OutputFit, sel: SelectionParams) -> dict[str, dict[str, float]]:
@@ -325,6 +388,7 @@ def analyze_session(session: Session, board: BoardParams | None = None,
     """
     say = progress or (lambda _msg: None)
     sel = SelectionParams.from_config(config)
+    plausible = PlausibleRanges.from_config(config)
     idf = Identifier(session, board, IdentifyParams.from_config(config),
                      ResidualParams.from_config(config), observe_params)
     s = idf.sines.inputs
@@ -347,7 +411,8 @@ def analyze_session(session: Session, board: BoardParams | None = None,
         worst = min(after.whiteness.items(), key=lambda kv: kv[1].p_value)
         say(f'residual still structured ({worst[0]}: Ljung-Box p {worst[1].p_value:.2g}) and no '
             'candidate explains it: unexplained')
-    return AnalysisResult(before, after, unexplained, rounds, ambiguous, idf, detect, floor)
+    return AnalysisResult(before, after, unexplained, rounds, ambiguous, idf, detect, floor,
+                          plausible)
 
 
 def summary_lines(result: AnalysisResult) -> list[str]:
@@ -358,13 +423,23 @@ def summary_lines(result: AnalysisResult) -> list[str]:
         for name, value in eff['parameters'].items():
             sigma = eff['uncertainty'][name]
             if isinstance(value, list):
-                parts.append(f'{name} = [' + ', '.join(f'{v:.4g} +- {s:.2g}'
-                                                         for v, s in zip(value, sigma)) + ']')
+                part = f'{name} = [' + ', '.join(f'{v:.4g} +- {s:.2g}'
+                                                 for v, s in zip(value, sigma)) + ']'
             else:
-                parts.append(f'{name} = {value:.4g} +- {sigma:.2g}')
-        lines.append(f'effect {eff["kind"]}: ' + ', '.join(parts))
+                part = f'{name} = {value:.4g} +- {sigma:.2g}'
+            if name in eff['implausible']:
+                lo, hi = eff['implausible'][name]
+                part += f' (IMPLAUSIBLE: outside {lo:.4g} to {hi:.4g})'
+            parts.append(part)
+        label = ('partial effect' if eff['status'] == PARTIAL else 'effect')
+        lines.append(f'{label} {eff["kind"]}: ' + ', '.join(parts))
     if not result.effects:
         lines.append('no effect found')
+    for r in result.rounds:
+        if r['step'] == 'backward' and r['removed']:
+            e = r['candidates'][r['removed']]
+            lines.append(f'removed {r["removed"]} (backward check): LR {e["lr"]:.3g} against the '
+                         f'final model, p {e["p_value"]:.2g} above {r["level"]:.2g}')
     for amb in result.ambiguous:
         lines.append(f'not distinguishable on this session: {", ".join(amb["kinds"])} '
                      f'(likelihood ratio {amb["likelihood_ratio"]:.3g})')
@@ -380,5 +455,7 @@ def summary_lines(result: AnalysisResult) -> list[str]:
     for kind, sizes in result.detectable.items():
         lines.append(f'detectable {kind}: ' + ', '.join(f'{n} {v:.3g}' for n, v in sizes.items()))
     if result.unexplained:
-        lines.append('UNEXPLAINED: the residual is structured and no candidate explains it')
+        lines.append('UNEXPLAINED: the residual is structured and no candidate explains it'
+                     + ('; the effects above are partial, not findings' if result.effects
+                        else ''))
     return lines

@@ -24,6 +24,8 @@ INPUT_NAMES = ('f_hz', 'A1_rad', 'phi1_rad', 'A2_rad', 'phi2_rad', 'FA_N', 'phiF
 RELEASE_NAMES = ('release_s', 'ramp_s')
 STATE_NAMES = ('x0_m', 'y0_m', 'theta0_rad', 'u0_mps')
 
+# parameters the speed (and, without a slope, the heading) does not depend on
+SPEED_FREE = ('x0_m', 'y0_m', 'offset_x_m', 'offset_y_m')
 # smooth_sign(u) = tanh(u / SIGN_SPEED_MPS) is +-1 to double precision beyond this many
 # SIGN_SPEED_MPS (1 - tanh(20) = 8.5e-18, below half the spacing of doubles at 1)
 SATURATED = 20.0
@@ -158,16 +160,25 @@ def simulate_batch(data: SessionData, names: list[str], cols: np.ndarray):
                                       < SATURATED * SIGN_SPEED_MPS):
                 stages = None     # u near or through rest: smooth_sign(u) is not constant
         if stages is None:
+            # the speed of columns that differ only in what it does not depend on (the start
+            # position, the marker offsets, without a slope the start heading: a Jacobian's
+            # probes of those) is integrated once: each column's arithmetic is its own
+            speed_rows = [i for i, name in enumerate(names)
+                          if name not in SPEED_FREE and (slope or name != 'theta0_rad')]
+            _, first, copy = np.unique(cols[speed_rows], axis=1, return_index=True,
+                                       return_inverse=True)
             # one memory layout for every array: one compiled signature
-            grid = lambda x: np.ascontiguousarray(np.broadcast_to(x, a.shape), float)  # noqa
-            col = lambda x: np.ascontiguousarray(np.broadcast_to(x, (nb,)), float)  # noqa
-            stages = np.empty((n, 4, nb))
-            _integrate_speed(stages, *map(grid, (drive_m, lin_m, coulomb, aero, gxm, gym, a, b,
+            grid = lambda x: np.ascontiguousarray(np.broadcast_to(x, a.shape)[:, first],  # noqa
+                                                  float)
+            col = lambda x: np.ascontiguousarray(np.broadcast_to(x, (nb,))[first], float)  # noqa
+            unique = np.empty((n, 4, len(first)))
+            _integrate_speed(unique, *map(grid, (drive_m, lin_m, coulomb, aero, gxm, gym, a, b,
                                                  da, db, da1, da2, force, torque, c1, c2,
                                                  inv_mass)),
                              *map(col, (comp, creep, tau, p['u0_mps'], p['theta0_rad'])),
                              float(h), float(M), float(inertia), float(d), float(umin),
                              use_coulomb, use_aero, slope, slip)
+            stages = unique[:, :, np.ravel(copy)]
         if np.any(tau):
             # the contacts' velocity directions lag by tau omega (lag_kinematics)
             rows = np.arange(n)
@@ -202,31 +213,40 @@ def _integrate_speed(stages, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da
         u, th = u0[col], theta0[col]
         for k in range(n - 1):
             j = 2 * k
-            k1 = _accel(j, col, u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1,
-                        da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia, d,
-                        umin, use_coulomb, use_aero, slope, slip)
+            j1, j2 = j + 1, j + 2
+            k1 = _accel(u, th, drive[j, col], lin[j, col], coulomb[j, col], aero[j, col],
+                        gx[j, col], gy[j, col], a[j, col], b[j, col], da[j, col], db[j, col],
+                        da1[j, col], da2[j, col], force[j, col], torque[j, col], c1[j, col],
+                        c2[j, col], inv_mass[j, col], comp[col], creep[col], tau[col], M, inertia,
+                        d, umin, use_coulomb, use_aero, slope, slip)
             u2 = u + half * k1
             lag = slip and tau[col] != 0.0
             bw = (_lag_b(tau[col], u, c1[j, col], c2[j, col], b[j, col], d) if lag
                   else b[j, col])
             th2 = th + half * bw * u if slope else th
-            k2 = _accel(j + 1, col, u2, th2, drive, lin, coulomb, aero, gx, gy, a, b, da, db,
-                        da1, da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia,
-                        d, umin, use_coulomb, use_aero, slope, slip)
+            k2 = _accel(u2, th2, drive[j1, col], lin[j1, col], coulomb[j1, col], aero[j1, col],
+                        gx[j1, col], gy[j1, col], a[j1, col], b[j1, col], da[j1, col], db[j1, col],
+                        da1[j1, col], da2[j1, col], force[j1, col], torque[j1, col], c1[j1, col],
+                        c2[j1, col], inv_mass[j1, col], comp[col], creep[col], tau[col], M,
+                        inertia, d, umin, use_coulomb, use_aero, slope, slip)
             u3 = u + half * k2
             bw2 = (_lag_b(tau[col], u2, c1[j + 1, col], c2[j + 1, col], b[j + 1, col], d)
                    if lag else b[j + 1, col])
             th3 = th + half * bw2 * u2 if slope else th
-            k3 = _accel(j + 1, col, u3, th3, drive, lin, coulomb, aero, gx, gy, a, b, da, db,
-                        da1, da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia,
-                        d, umin, use_coulomb, use_aero, slope, slip)
+            k3 = _accel(u3, th3, drive[j1, col], lin[j1, col], coulomb[j1, col], aero[j1, col],
+                        gx[j1, col], gy[j1, col], a[j1, col], b[j1, col], da[j1, col], db[j1, col],
+                        da1[j1, col], da2[j1, col], force[j1, col], torque[j1, col], c1[j1, col],
+                        c2[j1, col], inv_mass[j1, col], comp[col], creep[col], tau[col], M,
+                        inertia, d, umin, use_coulomb, use_aero, slope, slip)
             u4 = u + h * k3
             bw3 = (_lag_b(tau[col], u3, c1[j + 1, col], c2[j + 1, col], b[j + 1, col], d)
                    if lag else b[j + 1, col])
             th4 = th + h * bw3 * u3 if slope else th
-            k4 = _accel(j + 2, col, u4, th4, drive, lin, coulomb, aero, gx, gy, a, b, da, db,
-                        da1, da2, force, torque, c1, c2, inv_mass, comp, creep, tau, M, inertia,
-                        d, umin, use_coulomb, use_aero, slope, slip)
+            k4 = _accel(u4, th4, drive[j2, col], lin[j2, col], coulomb[j2, col], aero[j2, col],
+                        gx[j2, col], gy[j2, col], a[j2, col], b[j2, col], da[j2, col], db[j2, col],
+                        da1[j2, col], da2[j2, col], force[j2, col], torque[j2, col], c1[j2, col],
+                        c2[j2, col], inv_mass[j2, col], comp[col], creep[col], tau[col], M,
+                        inertia, d, umin, use_coulomb, use_aero, slope, slip)
             stages[k, 0, col], stages[k, 1, col] = u, u2
             stages[k, 2, col], stages[k, 3, col] = u3, u4
             if slope:
@@ -239,42 +259,41 @@ def _integrate_speed(stages, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da
 
 
 @numba.njit(cache=True, nogil=True, error_model='numpy')  # x / 0 -> inf, as numpy
-def _accel(j, col, u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, da2, force,
-           torque, c1, c2, inv_mass, comp, creep, tau, M, inertia, d, umin, use_coulomb,
-           use_aero, slope, slip):
+def _accel(u, th, drive, lin, coulomb, aero, gx, gy, a, b, da, db, da1, da2, force, torque, c1,
+           c2, inv_mass, comp, creep, tau, M, inertia, d, umin, use_coulomb, use_aero, slope,
+           slip):
     """du/dt = drive + lin u - coulomb sign(u) - aero |u| u + slope(theta) + slip, over the
-    mass, at time index ``j`` of column ``col`` (sign(u) as effects.smooth_sign)."""
-    du = drive[j, col] + lin[j, col] * u
+    mass, from one column's time-dependent terms at one instant, given as numbers: a call with
+    arrays would count references to each of them on every call (sign(u) as
+    effects.smooth_sign)."""
+    du = drive + lin * u
     if use_coulomb:
-        du -= coulomb[j, col] * math.tanh(u / SIGN_SPEED_MPS)   # effects.smooth_sign
+        du -= coulomb * math.tanh(u / SIGN_SPEED_MPS)   # effects.smooth_sign
     if use_aero:
-        du -= aero[j, col] * abs(u) * u
+        du -= aero * abs(u) * u
     if slope:
         ct, st = math.cos(th), math.sin(th)
-        aj = a[j, col]
-        du += gx[j, col] * (ct - aj * st) + gy[j, col] * (st + aj * ct)
+        du += gx * (ct - a * st) + gy * (st + a * ct)
     if slip:
-        aj, bj, cc1, cc2 = a[j, col], b[j, col], c1[j, col], c2[j, col]
-        mass = 1.0 / inv_mass[j, col]
-        if tau[col] != 0.0:
+        aj, bj, cc1, cc2 = a, b, c1, c2
+        mass = 1.0 / inv_mass
+        if tau != 0.0:
             # the contacts' velocity directions lag by tau omega: v = a' u, omega = b' u
             # (lag_kinematics), the power balance with the other forces as they are
-            al, bl, dal, dbl, ma, mb = _lag(tau[col], u, cc1, cc2, da1[j, col], da2[j, col],
-                                            aj, bj, da[j, col], db[j, col], d)
-            fsum = (du * mass + (al - aj) * force[j, col] + (bl - bj) * torque[j, col]
-                    - M * u * (al * dal - aj * da[j, col])
-                    - inertia * u * (bl * dbl - bj * db[j, col]))
+            al, bl, dal, dbl, ma, mb = _lag(tau, u, cc1, cc2, da1, da2, aj, bj, da, db, d)
+            fsum = (du * mass + (al - aj) * force + (bl - bj) * torque
+                    - M * u * (al * dal - aj * da)
+                    - inertia * u * (bl * dbl - bj * db))
             mass = mass + M * (al * al - aj * aj + ma) + inertia * (bl * bl - bj * bj + mb)
             du = fsum / mass
-        lat = M * (aj * du + u * da[j, col] + bj * u * u) - force[j, col]
-        yaw = (inertia * (bj * du + u * db[j, col]) - torque[j, col]) / d
+        lat = M * (aj * du + u * da + bj * u * u) - force
+        yaw = (inertia * (bj * du + u * db) - torque) / d
         n1 = 0.5 * (lat + yaw) / cc1
         n2 = 0.5 * (lat - yaw) / cc2
-        q = -comp[col] * math.tanh(u / SIGN_SPEED_MPS) * (n1 * n1 / abs(cc1)
-                                                         + n2 * n2 / abs(cc2))
+        q = -comp * math.tanh(u / SIGN_SPEED_MPS) * (n1 * n1 / abs(cc1) + n2 * n2 / abs(cc2))
         scale = max(abs(u), umin)
-        q -= creep[col] * (n1 * n1 + n2 * n2) * u / (scale * scale)
-        q -= tau[col] * (n1 * (bj * u + da1[j, col]) / cc1 + n2 * (bj * u + da2[j, col]) / cc2)
+        q -= creep * (n1 * n1 + n2 * n2) * u / (scale * scale)
+        q -= tau * (n1 * (bj * u + da1) / cc1 + n2 * (bj * u + da2) / cc2)
         du += q / mass
     return du
 

@@ -161,7 +161,7 @@ def test_effects_the_trajectory_hides_are_found_by_the_likelihood(name):
     before, after = res.before.fit, res.after.fit
     assert abs(after.values['T_A_Nm'] - TRUE_TA_FIT_SIGN) <= 4 * after.sigma['T_A_Nm']
     assert abs(before.values['T_A_Nm'] - TRUE_TA_FIT_SIGN) > 4 * before.sigma['T_A_Nm']
-    first = res.rounds[0][CASES[name]['effects'][0]['kind']]
+    first = res.rounds[0]['candidates'][CASES[name]['effects'][0]['kind']]
     assert first['significant'] and first['lr'] > 100.0
 
 
@@ -201,7 +201,7 @@ def test_each_round_tests_at_the_family_wise_level():
     case = {'effects': [{'kind': 'rolling_resistance_viscous', 'parameters': {'c_v': 2.4e-4}}],
             'seed': 1}
     res = analyze_session(simulate_case(case).session)
-    first = res.rounds[0]
+    first = res.rounds[0]['candidates']
     viscous = first['rolling_resistance_viscous']
     family_level = sel.significance_level / len(first)
     assert family_level <= viscous['p_value'] < sel.significance_level, \
@@ -213,9 +213,16 @@ def test_json_contract_is_exact():
     out = result('case_b').to_json()
     assert sorted(out) == sorted(['effects', 'error_before', 'error_after',
                                   'residual_white_before', 'residual_white_after', 'unexplained',
-                                  'detectable', 'floor', 'ambiguous'])
+                                  'detectable', 'floor', 'ambiguous', 'rounds'])
     (effect,) = out['effects']
-    assert sorted(effect) == ['kind', 'parameters', 'uncertainty']
+    assert sorted(effect) == ['implausible', 'kind', 'parameters', 'status', 'uncertainty']
+    assert effect['status'] == 'found' and effect['implausible'] == {}
+    # the forward rounds, then the backward check that keeps the one effect
+    steps = [r['step'] for r in out['rounds']]
+    assert steps == ['forward'] * (len(steps) - 1) + ['backward']
+    assert out['rounds'][0]['added'] == 'rolling_resistance_viscous'
+    assert out['rounds'][-1]['removed'] is None
+    assert out['rounds'][-1]['candidates']['rolling_resistance_viscous']['significant'] is True
     assert sorted(effect['uncertainty']) == sorted(effect['parameters'])
     assert effect['uncertainty']['c_v'] > 0
     assert sorted(out['detectable']) == sorted(CANDIDATE_KINDS)
@@ -427,3 +434,77 @@ def test_readme_worked_example_is_case_b_as_printed():
     for key, printed in (('parameters', kind.group(2)), ('uncertainty', kind.group(3))):
         decimals = len(printed.split('.')[1])
         assert f"{effects[0][key]['c_v']:.{decimals}f}" == printed
+
+
+@pytest.mark.parametrize('name', ['case_b', 'case_c', 'case_d', 'case_e', 'case_f', 'case_g',
+                                  'case_h', 'case_j'])
+def test_shipped_effects_are_findings_inside_their_physical_range(name):
+    """The shipped truths are sizes a lab meets (module docstring), inside the ranges of
+    config/analysis.yaml: nothing is flagged, and a white residual makes them findings."""
+    for effect in result(name).to_json()['effects']:
+        assert effect['status'] == 'found'
+        assert effect['implausible'] == {}, effect
+
+
+def test_a_value_outside_its_physical_range_is_flagged_beside_it():
+    """case_j's 2 deg slope against a range that ends at 1 deg: flagged in the JSON (with the
+    range) and in the text, beside the value; its direction has no range and is not flagged."""
+    from dataclasses import replace
+    from skate_ros.core.identification.analysis import summary_lines
+    from skate_ros.core.identification.findings import PlausibleRanges
+    narrow = replace(PlausibleRanges.from_config(), angle_rad=(0.0, math.radians(1.0)))
+    res = replace(result('case_j'), plausible=narrow)
+    (effect,) = res.to_json()['effects']
+    assert effect['implausible'] == {'angle_rad': [0.0, pytest.approx(math.radians(1.0))]}
+    (line,) = [ln for ln in summary_lines(res) if ln.startswith('effect ground_slope')]
+    angle, direction = line.split('direction_rad')
+    assert 'IMPLAUSIBLE' in angle and 'IMPLAUSIBLE' not in direction
+
+
+def test_effects_of_a_structured_residual_are_partial(tmp_path):
+    """case_i (a 1.3 Hz yaw moment, no candidate): at a looser family-wise level (0.05) its
+    best candidate (a ground slope) is added, but the residual stays structured, so the effect
+    is reported partial in the JSON, the text and the report, not as a finding."""
+    import yaml
+    from skate_ros.cli.report import write_report
+    from skate_ros.core.identification.analysis import summary_lines
+    from skate_ros.core.params import config_path
+    from skate_ros.formats import read_session
+    raw = yaml.safe_load(config_path('analysis.yaml').read_text())
+    raw['/**']['ros__parameters']['selection']['significance_level'] = 0.05
+    config = tmp_path / 'loose.yaml'
+    config.write_text(yaml.safe_dump(raw))
+    res = analyze_session(read_session(DATA / 'case_i.c3d'), config=str(config))
+    out = res.to_json()
+    assert out['unexplained'] is True and out['effects'], 'nothing added: no partial fit to mark'
+    assert all(e['status'] == 'partial' for e in out['effects'])
+    text = summary_lines(res)
+    assert all(not ln.startswith('effect ') for ln in text)
+    assert any(ln.startswith('partial effect ') for ln in text)
+    write_report(res, tmp_path / 'report', config=str(config))
+    summary = (tmp_path / 'report' / 'summary.md').read_text()
+    assert '- partial effect ' in summary and '- effect ' not in summary
+
+
+def test_backward_check_removes_an_effect_the_final_model_does_not_need():
+    """case_b (viscous only) with a force delay forced into the model beside the viscous law:
+    dropped from the model, the delay's likelihood ratio is far below the level (it was not
+    significant in round 2 either), so the check removes it, reports the removal and keeps
+    the viscous law, which still earns its place."""
+    from skate_ros.core.identification.analysis import (SelectionParams, WholeSession,
+                                                        backward_check)
+    from skate_ros.core.identification.identify import Identifier
+    from skate_ros.formats import read_session
+    sel = SelectionParams.from_config()
+    ws = WholeSession(Identifier(read_session(DATA / 'case_b.c3d')), sel, lambda _m: None)
+    viscous = ws.polish(ws(('rolling_resistance_viscous',), ws.polish(ws(()))))
+    both = ws.polish(ws(('force_time_offset', 'rolling_resistance_viscous'), viscous))
+    rounds = []
+    final = backward_check(ws, both, sel, rounds)
+    assert final.kinds == ('rolling_resistance_viscous',)
+    assert [r['removed'] for r in rounds] == ['force_time_offset', None]
+    first = rounds[0]
+    assert first['step'] == 'backward'
+    assert first['level'] == pytest.approx(sel.significance_level / (len(CANDIDATE_KINDS) - 1))
+    assert not first['candidates']['force_time_offset']['significant']
+    assert first['candidates']['rolling_resistance_viscous']['lr'] > 1000.0
