@@ -49,3 +49,23 @@
   replace: "                near['T_A_Nm'] += 0.0 * (local.values['T_A_Nm']"
   why: a candidate's seed moves T_A by the share of the effect that the smaller model's T_A took up
   test: test/core/identification/test_likelihood.py::test_coulomb_resistance_from_rest_reaches_the_likelihood_its_score_predicts[2]
+- file: skate_ros/core/identification/analysis.py
+  find: "removed = None if members[weakest]['significant'] else weakest"
+  replace: "removed = None"
+  why: an effect the final model no longer needs (displaced by later ones) is removed by the backward check
+  test: test/core/identification/test_analysis.py::test_backward_check_removes_an_effect_the_final_model_does_not_need
+- file: skate_ros/core/identification/analysis.py
+  find: "level = sel.significance_level / (len(CANDIDATE_KINDS) - len(current.kinds) + 1)"
+  replace: "level = sel.significance_level"
+  why: the backward check tests each effect at the family-wise level at which it would be added
+  test: test/core/identification/test_analysis.py::test_backward_check_removes_an_effect_the_final_model_does_not_need
+- file: skate_ros/core/identification/analysis.py
+  find: "'status': PARTIAL if self.unexplained else FOUND,"
+  replace: "'status': FOUND,"
+  why: the effects of a residual that stays structured are partial fits, not findings
+  test: test/core/identification/test_analysis.py::test_effects_of_a_structured_residual_are_partial
+- file: skate_ros/core/identification/findings.py
+  find: "if not pair[0] <= size <= pair[1]:"
+  replace: "if not pair[0] <= size:"
+  why: a fitted value above its physical range is flagged implausible
+  test: test/core/identification/test_analysis.py::test_a_value_outside_its_physical_range_is_flagged_beside_it
