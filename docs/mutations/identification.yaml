@@ -52,7 +52,7 @@
 - file: skate_ros/core/identification/analysis.py
   find: "removed = None if members[weakest]['significant'] else weakest"
   replace: "removed = None"
-  why: an effect the final model no longer needs (displaced by later ones) is removed by the backward check
+  why: an effect the final model does not need (displaced by later ones) is removed by the backward check
   test: test/core/identification/test_analysis.py::test_backward_check_removes_an_effect_the_final_model_does_not_need
 - file: skate_ros/core/identification/analysis.py
   find: "level = sel.significance_level / (len(CANDIDATE_KINDS) - len(current.kinds) + 1)"
