@@ -90,11 +90,6 @@ def _cycles() -> list[set[str]]:
 CYCLES = _cycles()
 
 
-def _known(reasons: dict[str, str], names) -> list:
-    return [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=reasons[n]))
-            if n in reasons else n for n in names]
-
-
 def test_the_import_graph_sees_relative_function_level_and_submodule_imports():
     # cli/warn_eval.py: `from ..formats import read_session` inside a function
     assert 'skate_ros.formats' in GRAPH['skate_ros.cli.warn_eval']
@@ -112,22 +107,13 @@ def test_no_module_outside_the_commands_imports_them(name):
     assert not up, f'{MODULES[name].relative_to(PACKAGE)} imports {up}'
 
 
-CYCLE_REASONS = {n: 'core/identification/identify.py and input_fit.py import each other'
-                 for n in ('skate_ros.core.identification.identify',
-                           'skate_ros.core.identification.input_fit')}
-
-
-@pytest.mark.parametrize('name', _known(CYCLE_REASONS, sorted(MODULES)))
+@pytest.mark.parametrize('name', sorted(MODULES))
 def test_no_module_is_in_an_import_cycle(name):
     cycle = next((sorted(c) for c in CYCLES if name in c), None)
     assert cycle is None, f'import cycle: {cycle}'
 
 
-LINES_REASONS = {'skate_ros.core.identification.likelihood':
-                 'core/identification/likelihood.py holds over 600 lines'}
-
-
-@pytest.mark.parametrize('name', _known(LINES_REASONS, sorted(MODULES)))
+@pytest.mark.parametrize('name', sorted(MODULES))
 def test_no_module_is_over_600_lines(name):
     lines = len(MODULES[name].read_text().splitlines())
     assert lines <= MAX_LINES, f'{MODULES[name].relative_to(PACKAGE)}: {lines} lines'
