@@ -44,6 +44,19 @@ def load_average() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()]
 
 
+_TICK_S = 1.0 / os.sysconf('SC_CLK_TCK')
+
+
+def cpu_seconds(pid: int | None = None) -> float:
+    """User + system CPU time of process ``pid`` (default: this one) from /proc/<pid>/stat:
+    the process's own cost, which a loaded machine stretches far less than its latency."""
+    if pid is None:
+        t = os.times()
+        return t.user + t.system
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) * _TICK_S   # utime, stime (fields 14, 15)
+
+
 def scheduling_params(args) -> dict:
     """The nodes' executor and scheduling parameters (config/executor.yaml keys)."""
     out = {'executor': args.executor}
@@ -169,6 +182,15 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
         specs = []
     else:
         specs = [(Estimator, {}), (WobbleMonitor, monitor)]
+    # CPU per frame: each node process's, and this one's (simulator, observer; in one
+    # process, the whole graph), from the first frame served to the end of the run
+    cpu_names = (['estimator', 'wobble_monitor', 'mocap_bridge'] if args.processes else [])
+    cpu_start: dict[str, float] = {}
+
+    def cpu_now() -> dict[str, float]:
+        out = {name: cpu_seconds(p.pid) for name, p in zip(cpu_names, procs)}
+        out['simulator_observer' if args.processes else 'graph'] = cpu_seconds()
+        return out
     context = rclpy.Context()
     rclpy.init(context=context)
 
@@ -177,6 +199,7 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
         # frames only once the chain is matched (markers -> estimator, odometry -> monitor).
         wait_for_discovery(observer, topics, 60.0, readers=1,
                            connected=('estimator', 'wobble_monitor'))
+        cpu_start.update(cpu_now())
         server.start()
 
     try:
@@ -187,6 +210,7 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
         result = run_graph(context, specs, topics, done=lambda nodes: server.done.is_set(),
                            timeout_s=duration_s + 90.0, started=start_when_discovered,
                            observe=('rider_warning', 'diagnostics'), settle_s=1.2)
+        cpu_end = cpu_now()
     finally:
         server.stop()
         if procs:
@@ -220,13 +244,16 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
 
     def pct(a, q):
         return float(np.percentile(a, q)) if a.size else float('nan')
+    frames = max(int(bridged.get('published', 0)), 1)
+    cpu_ms = {k: (cpu_end[k] - cpu_start.get(k, cpu_end[k])) * 1e3 / frames for k in cpu_end}
     return {'rate_hz': rate_hz, 'sent': expected, 'lost': lost,
             'bridged': int(bridged.get('published', 0)),
             'estimated': int(est.get('estimates', 0)), 'warnings': len(warn),
             'p50_ms': pct(lat, 50), 'p99_ms': pct(lat, 99),
             'max_ms': float(lat.max()) if lat.size else float('nan'),
             'received_p99_ms': pct(rec, 99),
-            'estimator_update_p99_ms': float(est.get('update_cost_ms_p99', 'nan'))}
+            'estimator_update_p99_ms': float(est.get('update_cost_ms_p99', 'nan')),
+            'cpu_ms_per_frame': cpu_ms}
 
 
 def start_load(cpu: int) -> subprocess.Popen:
@@ -289,13 +316,16 @@ def main(argv=None) -> int:
                   f"{r['max_ms']:7.2f} {r['received_p99_ms']:8.2f} "
                   f"{r['p50_ms'] / floor['p50_ms']:9.2f} {r['p99_ms'] / floor['p99_ms']:9.2f}",
                   flush=True)
+            print(f"{'':8} CPU ms per frame: " + ', '.join(
+                f'{k} {v:.3f}' for k, v in r['cpu_ms_per_frame'].items()), flush=True)
     finally:
         if load is not None:
             load.kill()
             load.wait()
     after = load_average()
     print(f'load average at the end: {after}')
-    out = {'rates': [{k: r[k] for k in ('rate_hz', 'p50_ms', 'p99_ms', 'lost', 'sent')}
+    out = {'rates': [{k: r[k] for k in ('rate_hz', 'p50_ms', 'p99_ms', 'lost', 'sent',
+                                         'cpu_ms_per_frame')}
                      for r in rows],
            'floor': {'p50_ms': floor['p50_ms'], 'p99_ms': floor['p99_ms']},
            'executor': args.executor, 'processes': args.processes,

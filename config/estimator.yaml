@@ -77,6 +77,7 @@
       # Sliding-window fit of alpha_1, alpha_2, F_N with one shared frequency over the last
       # online.fit_window_s (core/estimation/window_fit.py); it supplies the Table 1 row once valid.
       fit_every_frames: 12                 # fit every N frames (10 Hz at 120 Hz): cost, not accuracy
+      fit_max_rate_hz: 10.0                # and at most this often at higher frame rates
       fit_iterations: 1                    # Gauss-Newton steps from the previous solution
       fit_cold_iterations: 6               # from the EKF's frequency (amplitudes from zero)
       fit_max_samples: 1024                # ring buffer: fit_window_s x the highest frame rate
@@ -96,6 +97,8 @@
       # Cramer-Rao bound of the window (benchmarks/accuracy.py); it supplies the Table 1 row
       # (T_A included) once valid, else the window fit's or the EKF's row is reported.
       fit_every_frames: 24                 # 5 Hz at 120 Hz: cost, not accuracy (staged per frame)
+      fit_max_rate_hz: 5.0                 # and at most this often at higher frame rates (a 1 kHz
+                                           #   window holds 8x the samples: each fit costs more)
       # A fit on a window a k-th of fit_window_s (after a start or a change) runs k stages per
       # frame, at most this many: its stages cost about a k-th each, plus a fixed part (numpy
       # calls). Measured (trial 3, 20 seeds, worst cold start): 1 -> 2.02 s, 2 -> see README

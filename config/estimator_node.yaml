@@ -13,3 +13,10 @@ estimator:
     denoised_topics:              # the band-passed inputs (docs/TOPICS.md)
       wheel_angles: /board/denoised/wheel_angles   # sensor_msgs/JointState
       force: /board/denoised/force                 # geometry_msgs/WrenchStamped, force.y
+    # Every frame is estimated; what goes out is bounded on the frames' stamps (docs/TOPICS.md):
+    odometry_max_rate_hz: 1000.0  # the monitor's input: every frame up to this rate, else the
+                                  #   newest at this rate
+    publish_max_rate_hz: 300.0    # wheel angles, wrench, sine fit, band-passed inputs: every
+                                  #   frame of a source up to this rate (120-250 Hz cameras);
+                                  #   above it the newest estimate at this rate (a 1 kHz
+                                  #   bag holds 300 of them a second), for 1/3 of their cost

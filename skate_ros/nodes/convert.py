@@ -206,6 +206,7 @@ class EstimateMessages:
         self.fit.layout.dim = [MultiArrayDimension(label=','.join(SINE_FIT_KEYS), size=n,
                                                    stride=2 * n),
                                MultiArrayDimension(label='value,sigma', size=2, stride=2)]
+        self._stamped: tuple | None = None   # (estimate, its stamp as a Time)
         self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0])
         self._idx = np.ix_(self.OBSERVED, self.OBSERVED)
 
@@ -243,26 +244,64 @@ class EstimateMessages:
         it is not finite."""
         if not _checked(est):
             return None
-        j, w, f = self.joints, self.wrench, self.fit
-        j.header.stamp = w.header.stamp = to_time(est.stamp_s)
+        return self.fill_joints(est), self.fill_wrench(est), self.fill_fit(est)
+
+    # One message each, from an estimate :func:`estimate_finite` passed (the estimator node
+    # registers them with its bounded outputs, nodes/outputs.py).
+    def _stamp(self, est: BoardEstimate) -> Time:
+        if self._stamped is None or self._stamped[0] is not est:   # one Time per estimate
+            self._stamped = (est, to_time(est.stamp_s))
+        return self._stamped[1]
+
+    def fill_joints(self, est: BoardEstimate) -> JointState:
+        j = self.joints
+        j.header.stamp = self._stamp(est)
         j.position = est.wheel_angles.tolist()
         j.velocity = est.wheel_rates.tolist()
+        return j
+
+    def fill_wrench(self, est: BoardEstimate) -> WrenchStamped:
+        w = self.wrench
+        w.header.stamp = self._stamp(est)
         w.wrench.force.y = float(est.force_n)
         w.wrench.torque.z = float(est.torque_nm)
+        return w
+
+    def fill_fit(self, est: BoardEstimate) -> Float64MultiArray:
+        f = self.fit
         f.data = np.column_stack((est.fit, est.fit_sigma)).ravel().tolist()
-        return j, w, f
+        return f
 
     def fill_denoised(self, est: BoardEstimate):
         """(JointState of the band-passed alpha_1, alpha_2; WrenchStamped of the band-passed
         F_N, or None without a force channel), or None before the filters have data."""
-        a1, a2, fn = (float(v) for v in est.denoised)
+        joints = self.fill_denoised_angles(est)
+        return None if joints is None else (joints, self.fill_denoised_force(est))
+
+    def fill_denoised_angles(self, est: BoardEstimate) -> JointState | None:
+        """The band-passed alpha_1, alpha_2; None before the filters have data."""
+        a1, a2 = est.denoised[:2].tolist()
         if not (math.isfinite(a1) and math.isfinite(a2)):
             return None
-        j, w = self.denoised_joints, self.denoised_wrench
-        j.header.stamp = w.header.stamp = to_time(est.stamp_s)
+        j = self.denoised_joints
+        j.header.stamp = self._stamp(est)
         j.position = [a1, a2]
+        return j
+
+    def fill_denoised_force(self, est: BoardEstimate) -> WrenchStamped | None:
+        """The band-passed F_N; None without a force channel or before the filters have data."""
+        a1, a2, fn = est.denoised.tolist()
+        if not (math.isfinite(a1) and math.isfinite(a2) and math.isfinite(fn)):
+            return None
+        w = self.denoised_wrench
+        w.header.stamp = self._stamp(est)
         w.wrench.force.y = fn
-        return j, (w if math.isfinite(fn) else None)
+        return w
+
+
+def estimate_finite(est: BoardEstimate) -> bool:
+    """Everything the estimator's messages carry of ``est`` is finite (else none is sent)."""
+    return _checked(est)
 
 
 def speed_from_odometry(msg: Odometry) -> tuple[float, float]:

@@ -1,13 +1,17 @@
 """Estimator node: the online estimator (core/estimation/estimator.py) between the bridge and
 the monitor.
 
-Subscribes to the markers, their labels and F_N (paired by stamp, core/estimation/pairing.py);
-publishes the board state (Odometry with covariance) as soon as the EKF has fused the frame (the
-wobble monitor's input, so nothing else sits on the warning's path), then the wheel angles
-(JointState), the F_N and yaw-moment estimates (WrenchStamped), the current sinusoid fit
-(Float64MultiArray, 8 x [value, sigma]), then runs the frame's stage of the window fits;
-diagnostics on a timer. Never publishes a NaN: an estimate that is not finite is dropped and
-counted. While the estimator has no fix nothing is published and the diagnostics say so.
+Subscribes to the markers, their labels and F_N (paired by stamp, core/estimation/pairing.py).
+Every frame is estimated: the EKF fuses it and the fits and band-passes are fed. Frames that
+queued while a callback ran are taken and estimated first, then the newest estimate is
+published once (a burst costs one publication, not a backlog): the board state (Odometry with
+covariance; the wobble monitor's input, so nothing else sits on the warning's path), every
+frame up to ``odometry_max_rate_hz``; then the rest of the frame (wheel angles, F_N and yaw
+moment, the sinusoid fit, the band-passed inputs), at most ``publish_max_rate_hz`` (outputs.py:
+each such publisher registered once with ``self.rest.add``); then the frames' stages of the
+window fits. Diagnostics on a timer. Never publishes a NaN: an estimate that is not finite is
+dropped and counted. While the estimator has no fix nothing is published and the diagnostics
+say so.
 """
 from __future__ import annotations
 
@@ -31,6 +35,7 @@ from skate_ros.core.estimation.pairing import ForcePairing
 from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
+from .outputs import BoundedOutputs, RateBound
 from .runner import inputs_waiting, matched_publishers
 
 
@@ -44,15 +49,22 @@ class Estimator(Node):
         topics = p['topics']
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
-        depth = int(p['queue_depth'])
-        self.pub_joints = self.create_publisher(JointState, topics['wheel_angles'], depth)
+        depth = self.depth = int(p['queue_depth'])
+        m = self.messages
         self.pub_odom = self.create_publisher(Odometry, topics['odometry'], depth)
-        self.pub_wrench = self.create_publisher(WrenchStamped, topics['wrench_estimate'], depth)
-        self.pub_fit = self.create_publisher(Float64MultiArray, topics['sine_fit'], depth)
-        self.pub_denoised_angles = self.create_publisher(
-            JointState, p['denoised_topics']['wheel_angles'], depth)
-        self.pub_denoised_force = self.create_publisher(
-            WrenchStamped, p['denoised_topics']['force'], depth)
+        self.odometry_bound = RateBound(float(p['odometry_max_rate_hz']))
+        # The rest of the frame, in this order, at most publish_max_rate_hz: one line each.
+        self.rest = BoundedOutputs(float(p['publish_max_rate_hz']))
+        self.pub_joints = self.rest.add(
+            self.create_publisher(JointState, topics['wheel_angles'], depth), m.fill_joints)
+        self.pub_wrench = self.rest.add(
+            self.create_publisher(WrenchStamped, topics['wrench_estimate'], depth), m.fill_wrench)
+        self.pub_fit = self.rest.add(
+            self.create_publisher(Float64MultiArray, topics['sine_fit'], depth), m.fill_fit)
+        self.pub_denoised_angles = self.rest.add(self.create_publisher(
+            JointState, p['denoised_topics']['wheel_angles'], depth), m.fill_denoised_angles)
+        self.pub_denoised_force = self.rest.add(self.create_publisher(
+            WrenchStamped, p['denoised_topics']['force'], depth), m.fill_denoised_force)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.create_subscription(String, topics['marker_labels'], self.on_labels, latched)
         self.inputs = (  # the markers and F_N; the labels are latched, heard whenever
@@ -62,8 +74,10 @@ class Estimator(Node):
         self.pairing = ForcePairing(float(p['force_absent_after_s']), int(p['force_buffer_frames']))
         self.cost = RunningStats()          # update_state() + odometry: the warning's path
         self.fit_cost = RunningStats()      # advance_fits(): the fits' stage, after publishing
-        self.counts = {'frames': 0, 'estimates': 0, 'bad_messages': 0, 'nonfinite_dropped': 0,
-                       'internal_errors': 0}
+        # frames: received; fused: estimated (the EKF ran and the fits were fed); odometry and
+        # estimates: published; drained: frames taken from the queue behind a callback's
+        self.counts = {'frames': 0, 'fused': 0, 'odometry': 0, 'estimates': 0, 'drained': 0,
+                       'bad_messages': 0, 'nonfinite_dropped': 0, 'internal_errors': 0}
         self.last_status = 'waiting'
         self.last_error = ''
         self.last_markers: float | None = None   # monotonic arrival of the last cloud
@@ -82,11 +96,16 @@ class Estimator(Node):
             self.labels = labels
 
     def on_force(self, msg: WrenchStamped) -> None:
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        for frame in self.pairing.add_force(stamp_ns, msg.wrench.force.y, time.monotonic()):
-            self.estimate(frame)
+        self._estimate(self._force_frames(msg))
 
     def on_markers(self, msg: PointCloud2) -> None:
+        self._estimate(self._marker_frames(msg))
+
+    def _force_frames(self, msg: WrenchStamped) -> list:
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        return self.pairing.add_force(stamp_ns, msg.wrench.force.y, time.monotonic())
+
+    def _marker_frames(self, msg: PointCloud2) -> list:
         self.last_markers = time.monotonic()
         try:
             frame = convert.marker_frame_from_cloud(msg, self.labels)
@@ -96,33 +115,92 @@ class Estimator(Node):
             self.get_logger().warning(
                 f'a marker cloud not in the bridge layout was dropped ({exc}); is another node '
                 f"publishing on {self.p['topics']['markers']}?", throttle_duration_sec=10.0)
-            return
+            return []
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         frame.stamp_s = stamp_ns * 1e-9
-        for ready in self.pairing.add_frame(frame, stamp_ns, time.monotonic()):
-            self.estimate(ready)
+        return self.pairing.add_frame(frame, stamp_ns, self.last_markers)
 
-    def estimate(self, frame) -> None:
-        """One frame: the EKF and the odometry first (the warning's path), then the rest of the
-        estimate and its messages, then this frame's stage of the fits."""
+    def _queued_frames(self) -> list:
+        """The frames of every message waiting in the inputs' queues now (F_N first, as the
+        bridge sends them), taken without waiting for the executor."""
+        ready = []
+        for sub, frames in zip(self.inputs, (self._force_frames, self._marker_frames)):
+            take = sub.handle.take_message
+            while (taken := take(sub.msg_type, sub.raw)) is not None:
+                if sub is self.inputs[1]:
+                    self.counts['drained'] += 1
+                ready += frames(taken[0])
+        return ready
+
+    def _estimate(self, ready: list) -> None:
+        """Estimate the ``ready`` frames and every frame queued behind them (at most
+        ``queue_depth``), then publish the newest estimate once, then run the last frame's
+        stage of the fits (each earlier frame's ran before the next frame was fused)."""
+        if not ready:
+            return
+        state = newest = None      # the newest state; the newest frame fed (assemble()s)
+        owed = False               # a fits' stage not run yet
+        n = 0
+        while ready and n < self.depth:
+            for frame in ready:
+                if owed:
+                    self._advance_fits()
+                got = self._fuse(frame)
+                owed, n = True, n + 1
+                if got is not None:
+                    state = got
+                newest = got is not None and self._fed
+            # the rest stays queued for the executor to deliver: at least one publication
+            # every queue_depth frames
+            ready = self._queued_frames() if n < self.depth else []
+        if state is not None:
+            self._publish(state, newest)
+        if owed:
+            self._advance_fits()
+
+    def _fuse(self, frame):
+        """One frame: the EKF, then the fits fed. The state, or None."""
         self.counts['frames'] += 1
         start = time.perf_counter()
         state = self._guarded(lambda: self.estimator.update_state(frame))
-        odom = self.messages.fill_odometry(state) if state is not None else None
-        if odom is not None:
-            self.pub_odom.publish(odom)
         self.cost.add(time.perf_counter() - start)
-        if state is None:
-            self.last_status = self.estimator.status   # e.g. no_fix: nothing is published
-        elif odom is None:
-            self.counts['nonfinite_dropped'] += 1
-        else:
-            est = self._guarded(self.estimator.complete)
-            if est is not None:
-                self._publish_rest(est)
+        self._fed = False
+        if state is not None:
+            self.counts['fused'] += 1
+            self._fed = self._guarded(self._feed)
+        self.last_status = self.estimator.status   # e.g. no_fix: nothing is published
+        return state
+
+    def _feed(self) -> bool:
+        self.estimator.feed()
+        return True
+
+    def _advance_fits(self) -> None:
         start = time.perf_counter()
         self._guarded(self.estimator.advance_fits)
         self.fit_cost.add(time.perf_counter() - start)
+
+    def _publish(self, state, assemble: bool) -> None:
+        """The odometry of ``state`` (within its bound), then (``assemble``: ``state`` is the
+        frame fed last) the rest of its estimate, within its bound."""
+        if self.odometry_bound.due(state.stamp_s):
+            odom = self.messages.fill_odometry(state)
+            if odom is None:
+                self.counts['nonfinite_dropped'] += 1
+                return
+            self.pub_odom.publish(odom)
+            self.counts['odometry'] += 1
+        if not assemble or not self.rest.due(state.stamp_s):
+            return
+        est = self._guarded(self.estimator.assemble)
+        if est is None:
+            return
+        if not convert.estimate_finite(est):
+            self.counts['nonfinite_dropped'] += 1
+            return
+        self.rest.publish(est)
+        self.counts['estimates'] += 1
+        self.last_estimate = est
 
     def _guarded(self, step):
         """``step()``, or None after a bad message or any failure inside the estimator
@@ -146,24 +224,6 @@ class Estimator(Node):
         """A callback of this node failed (runner.report_callback_error): ERROR next report."""
         self.counts['internal_errors'] = self.counts.get('internal_errors', 0) + 1
         self.last_error = text
-
-    def _publish_rest(self, est) -> None:
-        msgs = self.messages.fill_rest(est)
-        if msgs is None:
-            self.counts['nonfinite_dropped'] += 1
-            return
-        joints, wrench, fit = msgs
-        self.pub_joints.publish(joints)
-        self.pub_wrench.publish(wrench)
-        self.pub_fit.publish(fit)
-        denoised = self.messages.fill_denoised(est)
-        if denoised is not None:
-            self.pub_denoised_angles.publish(denoised[0])
-            if denoised[1] is not None:
-                self.pub_denoised_force.publish(denoised[1])
-        self.counts['estimates'] += 1
-        self.last_status = est.status
-        self.last_estimate = est
 
     def publish_diagnostics(self) -> None:
         # the latest estimate's diagnostics, the estimator's live counts over them (an

@@ -140,6 +140,8 @@ NAME = _s(nonempty=True)        # a frame id, a topic, a file or host name
 # Periods of timers: 1 ms at least (a zero period spins a core at 100 %), a day at most.
 PERIOD = _f(1e-3, 86400.0, 's')
 DURATION = _f(0.0, 86400.0, 's')   # waits and timeouts that may be zero
+# A bound on what a node publishes (nodes/outputs.py): 1 Hz to 100 kHz, beyond any capture rate
+RATE_BOUND = _f(1.0, 1e5, 'Hz')
 
 # Every node parameter's type and range, by node ('*': topics.yaml, shared by every node).
 # Keys are dotted names; a key ending in '.' covers every name under it.
@@ -189,6 +191,8 @@ SPECS: dict[str, dict[str, Spec]] = {
         'stale_after_s': _f(1e-3, 3600.0, 's'),
         'console_period_s': PERIOD,
         'queue_depth': _i(1, 10_000_000, 'messages'),
+        'odometry_max_rate_hz': RATE_BOUND,
+        'publish_max_rate_hz': RATE_BOUND,
     },
     'wobble_monitor': {
         'rosatello_config': NAME,

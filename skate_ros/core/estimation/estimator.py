@@ -132,7 +132,8 @@ class OnlineEstimator:
         self.bandpass_row = None
         self._win_diag = None                 # (solution, its diagnostics)
         self._markers_now = None              # this frame's (3, 2) markers
-        self._frame_done = None               # what complete() needs of the frame fused
+        self._frame_done = None               # what feed() needs of the frame fused
+        self._fed = None                      # what assemble() needs of the frame fed
         self._lost_board = False              # too many rejections: restart at the next frame
         self.status = 'waiting'
 
@@ -200,7 +201,7 @@ class OnlineEstimator:
         the warning needs), or None as :meth:`update`. A live node publishes it, then calls
         :meth:`complete` for the rest of the frame's estimate (fits, row, diagnostics) and
         :meth:`advance_fits`, so that only the EKF is on the latency path to the warning."""
-        self._frame_done = None
+        self._frame_done = self._fed = None
         if self._lost_board:                          # the last frame's rejections
             self._lost_board = False
             self._restart(float(self.last_stamp), new_session=False)
@@ -309,26 +310,55 @@ class OnlineEstimator:
     # ---- output ------------------------------------------------------------------------------
     def complete(self, defer_fits: bool = True) -> BoardEstimate:
         """The whole estimate of the frame :meth:`update_state` just fused (call once, right
-        after it returned a state): the fits fed (their stage left to :meth:`advance_fits`
-        unless ``defer_fits`` is False), the reported row, the diagnostics."""
+        after it returned a state): :meth:`feed` then :meth:`assemble`."""
+        self.feed(defer_fits)
+        return self.assemble()
+
+    def feed(self, defer_fits: bool = True) -> None:
+        """The part of every frame that the next frames need: the frame :meth:`update_state`
+        just fused pushed into the fits and the band-passes (their stage left to
+        :meth:`advance_fits` unless ``defer_fits`` is False), and ``status``. A live node
+        feeds every frame and :meth:`assemble` s only the estimates it publishes."""
         if self._frame_done is None:
-            raise RuntimeError('complete() needs a frame fused by update_state() first')
+            raise RuntimeError('feed() needs a frame fused by update_state() first')
         frame, force, info, coasting, state, state_cov = self._frame_done
         self._frame_done = None
         self._defer_fits = defer_fits
+        x, P, p = self.ekf.kf.x, self.ekf.kf.P, self.params
+        stamp = float(frame.stamp_s)
+        t = self.last_t
+        win = self._window_step(t, x, P, force, coasting)
+        nan = math.nan
+        self.bandpass.step(t, x[IW] / TWO_PI, nan if coasting else x[IA1],
+                           nan if coasting else x[IA2], force)
+
+        def guess_row():   # a marker fit due: from the row the other sources give now
+            ekf_row, ekf_sigma = row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)
+            return choose_row(ekf_row, ekf_sigma, win, None, x, P, t,
+                              self.marker_fit_params).row
+        mfit = self._marker_fit_step(t, x, force, guess_row)
+        if self._restarted:
+            status, self._restarted = 'restarted', False
+        elif coasting:
+            status = 'coasting'
+        else:
+            status = 'ok' if stamp - self.started_at >= p.fit_window_s else 'converging'
+        self.status = status
+        self._fed = (frame, force, info, coasting, state, state_cov, win, mfit)
+
+    def assemble(self) -> BoardEstimate:
+        """The :class:`BoardEstimate` of the frame fed last (its row, sigmas, diagnostics);
+        valid until the next :meth:`update_state`."""
+        if self._fed is None:
+            raise RuntimeError('assemble() needs a frame fed by feed() first')
+        frame, force, info, coasting, state, state_cov, win, mfit = self._fed
         ekf, p = self.ekf, self.params
         x, P = ekf.kf.x, ekf.kf.P
         stamp = float(frame.stamp_s)
         t = self.last_t
         ekf_row, ekf_sigma = row_from_oscillators(x[FIT_SLICE], P[FIT_SLICE, FIT_SLICE], t)
         sd = np.sqrt(np.maximum(P.diagonal(), 0.0))
-        win = self._window_step(t, x, P, force, coasting)
-        nan = math.nan
-        self.bandpass.step(t, x[IW] / TWO_PI, nan if coasting else x[IA1],
-                           nan if coasting else x[IA2], force)
         self.bandpass_row = self.bandpass.row(t, x[IW] / TWO_PI, ekf_row, ekf_sigma)
-        mfit = self._marker_fit_step(t, x, force, lambda: choose_row(
-            ekf_row, ekf_sigma, win, None, x, P, t, self.marker_fit_params).row)
         fit, fit_sigma, row_source = choose_row(ekf_row, ekf_sigma, win, mfit, x, P, t,
                                                 self.marker_fit_params)
         force_sigma, torque_sigma = float(sd[IF]), float(sd[IT])
@@ -345,13 +375,6 @@ class OnlineEstimator:
             force_sigma = max(force_sigma, p.initial_force_sigma_n)
             torque_sigma = max(torque_sigma, p.initial_torque_sigma_nm)
         valid = stamp - self.started_at >= p.fit_window_s
-        if self._restarted:
-            status, self._restarted = 'restarted', False
-        elif coasting:
-            status = 'coasting'
-        else:
-            status = 'ok' if valid else 'converging'
-        self.status = status
         diagnostics = {**self.counts, 'markers_used': info['markers_used'],
                        'nis': info.get('nis', math.nan),
                        'rejected_this_frame': info['rejected'],
@@ -377,7 +400,7 @@ class OnlineEstimator:
             force_n=float(x[IF]), force_sigma_n=force_sigma,
             force_measured=math.isfinite(force),
             torque_nm=float(x[IT]), torque_sigma_nm=torque_sigma,
-            fit=fit, fit_sigma=fit_sigma, fit_valid=bool(valid), status=status,
+            fit=fit, fit_sigma=fit_sigma, fit_valid=bool(valid), status=self.status,
             diagnostics=diagnostics, denoised=self.bandpass.output.copy())
 
     def _window_step(self, t: float, x: np.ndarray, P: np.ndarray, force: float,

@@ -49,6 +49,7 @@ class MarkerFitParams:
     """``config/estimator.yaml`` section ``marker_fit`` (see the comments there)."""
 
     fit_every_frames: int = field(metadata=spec('', 'int>0'))
+    fit_max_rate_hz: float = field(metadata=spec('Hz', 'positive'))
     max_stages_per_frame: int = field(metadata=spec('', 'int>0'))
     min_window_s: float = field(metadata=spec('s', 'positive'))
     grid_substeps: int = field(metadata=spec('', 'int>0'))
@@ -153,6 +154,8 @@ class MarkerFit(StagedFit):
         """Forget the samples and the warm start (a restart of the filter)."""
         self._ring.clear()
         self._frames = 0
+        self._fit_t: float | None = None  # the newest sample's t when the last fit started
+        self._t_newest: float | None = None
         self._first_t: float | None = None
         self._warm: tuple | None = None   # (grid, (4, n) trajectory, params, centre)
         self.solution: MarkerFitSolution | None = None
@@ -174,7 +177,14 @@ class MarkerFit(StagedFit):
         if self._first_t is None:
             self._first_t = t
         self._frames += 1
-        return self._frames >= self.p.fit_every_frames
+        dt, self._t_newest = t - (self._t_newest if self._t_newest is not None else t), t
+        return self._frames >= self.p.fit_every_frames and self._rate_allows(t, dt)
+
+    def _rate_allows(self, t: float, dt: float) -> bool:
+        """At most ``fit_max_rate_hz`` fits a second: above the frame rate fit_every_frames
+        is meant for, frames come faster than fits are worth (a fit's cost grows with its
+        window's samples), half a frame's tolerance so that the frame count decides below."""
+        return self._fit_t is None or t - self._fit_t >= 1.0 / self.p.fit_max_rate_hz - 0.5 * dt
 
     def samples(self) -> np.ndarray:
         """(n, COLUMNS) the samples inside the window, oldest first (a view)."""
@@ -193,6 +203,7 @@ class MarkerFit(StagedFit):
         """Generator: one fit in stages (up to ``max_stages_per_frame`` per frame on short
         windows): solve, assess, then the window/hold policy, which sets ``solution``."""
         self._frames = 0
+        self._fit_t = self._t_newest       # the newest sample when this fit took its window
         data = np.array(self.samples())          # a copy: pushes continue while staged
         if len(data) < 4 * N_PARAMS:
             return

@@ -53,6 +53,7 @@ class WindowFitParams:
     """``config/estimator.yaml`` section ``window_fit`` (see the comments there)."""
 
     fit_every_frames: int = field(metadata=spec('', 'int>0'))
+    fit_max_rate_hz: float = field(metadata=spec('Hz', 'positive'))
     fit_iterations: int = field(metadata=spec('', 'int>0'))
     fit_cold_iterations: int = field(metadata=spec('', 'int>0'))
     fit_max_samples: int = field(metadata=spec('', 'int>0'))
@@ -125,6 +126,8 @@ class WindowFit(StagedFit):
         """Forget the samples and the warm start (a restart of the filter)."""
         self._ring.clear()
         self._frames = 0         # pushes since the last fit
+        self._fit_t: float | None = None  # the newest sample's t when the last fit started
+        self._t_newest: float | None = None
         self._first_t: float | None = None
         self._warm: tuple[float, np.ndarray] | None = None   # (w, (K, 2) amplitudes at t = 0)
         self.solution: WindowSolution | None = None
@@ -145,7 +148,14 @@ class WindowFit(StagedFit):
         if self._first_t is None:
             self._first_t = t
         self._frames += 1
-        return self._frames >= self.p.fit_every_frames
+        dt, self._t_newest = t - (self._t_newest if self._t_newest is not None else t), t
+        return self._frames >= self.p.fit_every_frames and self._rate_allows(t, dt)
+
+    def _rate_allows(self, t: float, dt: float) -> bool:
+        """At most ``fit_max_rate_hz`` fits a second: above the frame rate fit_every_frames
+        is meant for, frames come faster than fits are worth (a fit's cost grows with its
+        window's samples), half a frame's tolerance so that the frame count decides below."""
+        return self._fit_t is None or t - self._fit_t >= 1.0 / self.p.fit_max_rate_hz - 0.5 * dt
 
     def samples(self) -> np.ndarray:
         """(n, COLUMNS) the stored samples inside the window, oldest first (a view)."""
@@ -169,6 +179,7 @@ class WindowFit(StagedFit):
         costs microseconds here, the arithmetic does not. The window's samples are a view
         of the buffer, not overwritten for capacity - n pushes."""
         self._frames = 0
+        self._fit_t = self._t_newest       # the newest sample when this fit took its window
         self._last = None
         data = self.samples()
         p, k = self.p, N_CHANNELS
