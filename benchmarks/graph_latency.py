@@ -8,7 +8,15 @@ warnings are then a sample of the frames, and a frame is lost if the estimator o
 never received it, from their own counts), and the simulator's exposure-to-transmit delay is
 zero, so the figure is this package's part of the budget: frame on the wire -> warning on the
 topic, on the monitor's clock (stamps are mapped through NatNet's transmit stamp,
-core/estimation/clock.py).
+core/estimation/clock.py). `lost` counts the frames the estimator never ran on (the bridge's
+count minus the estimator's) and the warning level changes the monitor published that never
+arrived; each level change's lateness is the widest stamp gap between the odometry that caused
+it and the one before (`level_change_max_frames`: 1 when the monitor heard every frame).
+
+The cost: CPU ms per frame of each process (its own user + system time from /proc/<pid>/stat,
+from the first frame served to the end of the run, over the frames the bridge published):
+bridge, estimator and monitor, and this process (simulator and observer). A loaded machine
+stretches latency far more than a process's own CPU time, so this is the budget's figure.
 
 The floor, measured in the same run with the same executor and QoS: a two-process ping-pong
 (this process publishes a Float64MultiArray[24], an echo process republishes it, this process
@@ -236,19 +244,30 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
     est = obs.diagnostics.get('skate_ros: estimator', {})
     bridged = obs.diagnostics.get('skate_ros: mocap_bridge', {})
     monitored = obs.diagnostics.get('skate_ros: wobble_monitor', {})
-    lost = max(expected - len(warn), 0)
-    if args.warning_rate:   # frames the estimator never received, odometry the monitor never did
-        lost = (max(int(bridged.get('published', 0)) - int(est.get('frames', 0)), 0)
-                + max(int(est.get('estimates', 0)) - int(monitored.get('frames', 0)), 0))
+    unanswered = max(expected - len(warn), 0)   # frames without a warning of their own
+    # lost: frames the estimator never ran on, and level changes never published (those the
+    # monitor published that this observer, matched before the first frame, never heard)
+    frames_lost = max(int(bridged.get('published', 0)) - int(est.get('frames', 0)), 0)
+    levels = [w['level'] for w in obs.warnings]
+    heard = sum(a != b for a, b in zip(levels, levels[1:]))
+    changes_lost = max(int(monitored.get('level_changes', 0)) - heard, 0)
+    lost = frames_lost + changes_lost
+    if args.warning_rate:   # the warnings are a sample: frames counted by the bridge
         expected = int(bridged.get('published', 0))
+    # the widest stamp gap behind a level change, in frames: 1 when the monitor heard every
+    # frame's odometry
+    change_frames = float(monitored.get('level_change_odometry_gap_max_s', 'nan')) * rate_hz
 
     def pct(a, q):
         return float(np.percentile(a, q)) if a.size else float('nan')
     frames = max(int(bridged.get('published', 0)), 1)
     cpu_ms = {k: (cpu_end[k] - cpu_start.get(k, cpu_end[k])) * 1e3 / frames for k in cpu_end}
-    return {'rate_hz': rate_hz, 'sent': expected, 'lost': lost,
+    return {'rate_hz': rate_hz, 'sent': expected, 'lost': lost, 'frames_lost': frames_lost,
+            'level_changes': int(monitored.get('level_changes', 0)),
+            'level_changes_lost': changes_lost, 'level_change_max_frames': change_frames,
+            'unanswered': unanswered if not args.warning_rate else None,
             'bridged': int(bridged.get('published', 0)),
-            'estimated': int(est.get('estimates', 0)), 'warnings': len(warn),
+            'estimated': int(est.get('fused', 0)), 'warnings': len(warn),
             'p50_ms': pct(lat, 50), 'p99_ms': pct(lat, 99),
             'max_ms': float(lat.max()) if lat.size else float('nan'),
             'received_p99_ms': pct(rec, 99),
@@ -317,7 +336,10 @@ def main(argv=None) -> int:
                   f"{r['p50_ms'] / floor['p50_ms']:9.2f} {r['p99_ms'] / floor['p99_ms']:9.2f}",
                   flush=True)
             print(f"{'':8} CPU ms per frame: " + ', '.join(
-                f'{k} {v:.3f}' for k, v in r['cpu_ms_per_frame'].items()), flush=True)
+                f'{k} {v:.3f}' for k, v in r['cpu_ms_per_frame'].items())
+                + f"; frames lost {r['frames_lost']}, level changes {r['level_changes']} "
+                f"({r['level_changes_lost']} lost, at most {r['level_change_max_frames']:.1f} "
+                'frames late)', flush=True)
     finally:
         if load is not None:
             load.kill()
@@ -375,6 +397,22 @@ def _record(out: dict) -> None:
                      f"{r['p99_ms']:.2f} | {r['p50_ms'] / f['p50_ms']:.2f} | "
                      f"{r['p99_ms'] / f['p99_ms']:.2f} | {fr['p50_ms']:.2f} / "
                      f"{fr['p99_ms']:.2f} |")
+    nodes = [k for k in out['rates'][0]['cpu_ms_per_frame']] if out['rates'] else []
+    graph = [k for k in ('mocap_bridge', 'estimator', 'wobble_monitor') if k in nodes]
+    lines += ['', 'CPU ms per frame of each process (its own CPU time over the frames the bridge '
+              'published); lost: frames the estimator never ran on + level changes never '
+              'published; a level change at most this many frames after the one before it.', '',
+              '| rate Hz | ' + ' | '.join(nodes) + (' | bridge + estimator + monitor' if graph
+                                                   else '') + ' | frames lost | level changes '
+              '(lost) | level change, frames |',
+              '|---|' + '---|' * (len(nodes) + bool(graph) + 3)]
+    for r in out['details']:
+        cpu = r['cpu_ms_per_frame']
+        cells = [f'{cpu[k]:.3f}' for k in nodes] + ([f'{sum(cpu[k] for k in graph):.3f}']
+                                                     if graph else [])
+        lines.append(f"| {r['rate_hz']:.0f} | " + ' | '.join(cells)
+                     + f" | {r['frames_lost']} | {r['level_changes']} ({r['level_changes_lost']})"
+                     f" | {r['level_change_max_frames']:.1f} |")
     tag = '_'.join(['processes' if out['processes'] else 'one_process', out['executor']]
                    + (['load'] if out['cpu_load_process'] else [])
                    + ([f'pin{out["pin"]}'] if out['pin'] is not None else [])

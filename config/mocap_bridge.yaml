@@ -33,3 +33,6 @@ mocap_bridge:
     # (10 frame intervals of a 10 Hz stream; Motive streams at 100-360 Hz).
     stale_after_s: 1.0
     console_period_s: 10.0       # the console gets rate, drops and errors this often
+    # The markers and F_N go out every frame; the pose, which people read, at most this often
+    # (on the frames' stamps: every frame of a camera up to this rate, docs/TOPICS.md)
+    publish_max_rate_hz: 300.0

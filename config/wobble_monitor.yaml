@@ -9,6 +9,8 @@ wobble_monitor:
     diagnostics_period_s: 1.0
     stale_check_period_s: 0.05        # how often the monitor checks that frames still come
     queue_depth: 100                  # estimates held while a callback runs (as the estimator's)
+    publish_max_rate_hz: 300.0        # /wobble/margins every frame up to this rate, else the
+                                      #   newest at it (the warning is evaluated every frame)
     warning:
       warn_speed_margin_mps: 0.5      # WARN within this of the critical wobble speed
       lookahead_s: 1.2                # WARN when the current acceleration reaches it this soon

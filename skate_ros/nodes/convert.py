@@ -120,10 +120,10 @@ class BridgeMessages:
         self.pose = PoseStamped()
         self.pose.header.frame_id = world_frame
 
-    def fill(self, frame: MarkerFrame, stamp_s: float):
+    def fill(self, frame: MarkerFrame, stamp_s: float, with_pose: bool = True):
         """(force or None, cloud, pose or None) for ``frame`` stamped ``stamp_s``: None where
-        the force is missing or a marker the pose needs is occluded. Raises DataError or
-        FormatError (nothing filled is then fit to publish)."""
+        the force is missing, a marker the pose needs is occluded, or not ``with_pose``.
+        Raises DataError or FormatError (nothing filled is then fit to publish)."""
         cloud = fill_marker_cloud(self.cloud, frame, stamp_s)
         t = cloud.header.stamp
         force = None
@@ -132,7 +132,7 @@ class BridgeMessages:
             force.header.stamp = t
             force.wrench.force.y = float(frame.force_n)
         pose = None
-        yaw_pose = _pose_of(frame, self.roles)
+        yaw_pose = _pose_of(frame, self.roles) if with_pose else None
         if yaw_pose is not None:
             (x, y, z), yaw = yaw_pose
             pose = self.pose

@@ -121,15 +121,17 @@ class Estimator(Node):
         return self.pairing.add_frame(frame, stamp_ns, self.last_markers)
 
     def _queued_frames(self) -> list:
-        """The frames of every message waiting in the inputs' queues now (F_N first, as the
-        bridge sends them), taken without waiting for the executor."""
-        ready = []
-        for sub, frames in zip(self.inputs, (self._force_frames, self._marker_frames)):
-            take = sub.handle.take_message
-            while (taken := take(sub.msg_type, sub.raw)) is not None:
-                if sub is self.inputs[1]:
-                    self.counts['drained'] += 1
-                ready += frames(taken[0])
+        """The frames of the messages waiting in the inputs' queues now, taken without waiting
+        for the executor: the next marker cloud, and with it every F_N waiting (the pairing
+        takes them in either order). Nothing if no cloud waits (one look, the usual case)."""
+        force, markers = self.inputs
+        msg = markers.handle.take_message(markers.msg_type, markers.raw)
+        if msg is None:
+            return []
+        self.counts['drained'] += 1
+        ready = self._marker_frames(msg[0])
+        while (msg := force.handle.take_message(force.msg_type, force.raw)) is not None:
+            ready += self._force_frames(msg[0])
         return ready
 
     def _estimate(self, ready: list) -> None:

@@ -1,7 +1,8 @@
 """Mocap bridge node: publishes labelled markers, board pose and F_N from a mocap source.
 
-Topics (docs/TOPICS.md): markers (PointCloud2, visible markers only), marker_labels (latched
-JSON), board_pose, force, and /diagnostics with rate, drops, latency and occlusions. Stamps are
+Topics (docs/TOPICS.md): markers (PointCloud2, visible markers only) and force every frame,
+marker_labels (latched JSON), board_pose (for people: at most ``publish_max_rate_hz``, on the
+frames' stamps, nodes/outputs.py), and /diagnostics with rate, drops, latency and occlusions. Stamps are
 camera mid-exposure on the source clock, mapped onto the ROS clock (core.clock), never receive
 time.
 
@@ -33,6 +34,7 @@ from skate_ros.core.estimation.frame_gate import DROP, RESTART, FrameGate
 from skate_ros.core.stats import RunningStats
 from . import convert
 from .node_params import declare_from_config
+from .outputs import RateBound
 from .runner import where
 from .sources import make_source, source_parameter_defaults
 
@@ -55,6 +57,7 @@ class MocapBridge(Node):
         self.pub_markers = self.create_publisher(PointCloud2, topics['markers'], 100)
         self.pub_labels = self.create_publisher(String, topics['marker_labels'], latched)
         self.pub_pose = self.create_publisher(PoseStamped, topics['board_pose'], 100)
+        self.pose_bound = RateBound(float(p['publish_max_rate_hz']))
         self.pub_force = self.create_publisher(WrenchStamped, topics['force'], 100)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.publish_labels()
@@ -199,7 +202,7 @@ class MocapBridge(Node):
             return
         stamp = self.clock_map.map(frame.stamp_s, receive_s, frame.transmit_s)
         # Everything is filled before anything is published: a frame goes out whole or not.
-        force, markers, pose = self.messages.fill(frame, stamp)
+        force, markers, pose = self.messages.fill(frame, stamp, self.pose_bound.due(stamp))
         if verdict == RESTART:
             self.get_logger().warning(f'stream restarted at frame {frame.frame_number} '
                                       '(time went backwards)')

@@ -183,6 +183,7 @@ SPECS: dict[str, dict[str, Spec]] = {
         'diagnostics_period_s': PERIOD,
         'stale_after_s': _f(1e-3, 3600.0, 's'),
         'console_period_s': PERIOD,
+        'publish_max_rate_hz': RATE_BOUND,
     },
     'estimator': {
         'estimator_config': NAME,
@@ -214,6 +215,7 @@ SPECS: dict[str, dict[str, Spec]] = {
         'warning.warn_below_self_stable_speed': Spec('bool', live=True),
         'stale_check_period_s': PERIOD,
         'queue_depth': _i(1, 10_000_000, 'messages'),
+        'publish_max_rate_hz': RATE_BOUND,
         'scoring.approach_horizon_s': _f(0.0, 3600.0, 's'),
     },
     'recorder': {

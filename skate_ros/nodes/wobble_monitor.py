@@ -1,8 +1,9 @@
 """Wobble-monitor node: Rosatello's pole margins at the estimated speed, and the rider warning.
 
-Subscribes to the estimator's odometry; publishes /wobble/margins every frame and the rider
-warning (diagnostic_msgs/DiagnosticArray, contract in docs/WEARABLE.md) with hysteresis and a
-rate limit. The warning's header stamp is the stamp of the mocap frame behind it. When frames
+Subscribes to the estimator's odometry and evaluates the warning on every one; publishes the
+rider warning (diagnostic_msgs/DiagnosticArray, contract in docs/WEARABLE.md) with hysteresis
+and a rate limit, a level change at once, and /wobble/margins (for people and plots) every frame
+up to ``publish_max_rate_hz`` (on the frames' stamps, nodes/outputs.py). The warning's header stamp is the stamp of the mocap frame behind it. When frames
 stop for ``warning.stale_after_s``, a timer publishes level 3 (STALE) saying so, and the node's
 own /diagnostics says the input is stale, not that it is monitoring.
 """
@@ -23,9 +24,11 @@ from skate_ros.core.wobble.evaluate import MonitorModels
 from skate_ros.core.wobble.warning import WarningParams, WarningPolicy
 from . import convert
 from .node_params import declare_from_config
+from .outputs import BoundedOutputs
 from .runner import inputs_waiting, matched_publishers
 
 WARNING_NAME = 'skate_ros: rider warning'
+STALE = 3   # diagnostic_msgs/DiagnosticStatus.STALE (docs/WEARABLE.md)
 
 
 def _validate(values: dict) -> None:
@@ -46,7 +49,10 @@ class WobbleMonitor(Node):
         self.add_post_set_parameters_callback(self._apply_warning_params)  # after validation
         topics = p['topics']
         depth = int(p['queue_depth'])
-        self.pub_margins = self.create_publisher(Float64MultiArray, topics['wobble_margins'], depth)
+        # the rest of the frame, at most publish_max_rate_hz: one line each
+        self.rest = BoundedOutputs(float(p['publish_max_rate_hz']))
+        self.pub_margins = self.rest.add(self.create_publisher(
+            Float64MultiArray, topics['wobble_margins'], depth), self._fill_margins)
         self.pub_warning = self.create_publisher(DiagnosticArray, topics['rider_warning'], depth)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         self.inputs = (self.create_subscription(Odometry, topics['odometry'], self.on_odometry,
@@ -56,6 +62,12 @@ class WobbleMonitor(Node):
         self.latency = RunningStats()
         self.counts = {'OK': 0, 'WARN': 0, 'ERROR': 0, 'STALE': 0}
         self.frames = 0
+        # level changes published, and the widest gap of stamps between the odometry that
+        # changed the level and the one before it (how late a change can be, in frames)
+        self.level_changes = 0
+        self.change_gap_max_s = 0.0
+        self._published_level: int | None = None
+        self._last_stamp: float | None = None
         self.last_received: float | None = None   # monotonic, for the stale check
         self.create_timer(float(p['diagnostics_period_s']), self.publish_diagnostics)
         self.get_logger().info(
@@ -85,9 +97,17 @@ class WobbleMonitor(Node):
         m = self.table.at_speed(speed)
         a = self.policy.assess(stamp, m, received_s=self.last_received)
         if a.publish:
+            if a.level != self._published_level and self._last_stamp is not None \
+                    and self._published_level not in (None, STALE):   # (STALE: no frames)
+                self.change_gap_max_s = max(self.change_gap_max_s, stamp - self._last_stamp)
             self.publish_warning(a, stamp)
+        self._last_stamp = stamp
+        if self.rest.due(stamp):
+            self.rest.publish(m)
+
+    def _fill_margins(self, m) -> Float64MultiArray:
         none = float('nan')  # no such speed: margins_msg sends -1 (docs/TOPICS.md)
-        self.pub_margins.publish(convert.margins_msg({
+        return convert.margins_msg({
             'speed_mps': m.speed_mps, 'model1_margin_per_s': m.model1_margin_per_s,
             'model2_margin_per_s': m.model2_margin_per_s,
             'model1_critical_speed_mps': m.model1_critical_speed_mps,
@@ -97,7 +117,7 @@ class WobbleMonitor(Node):
             'model2_speed_margin_mps': none if m.model2_speed_margin_mps is None
             else m.model2_speed_margin_mps,
             'wobble_freq_hz': none if m.wobble_freq_hz is None else m.wobble_freq_hz},
-            self.margins))
+            self.margins)
 
     def check_stale(self) -> None:
         a = self.policy.check_stale(self._monotonic())
@@ -107,6 +127,9 @@ class WobbleMonitor(Node):
     def publish_warning(self, a, stamp: float) -> None:
         """``stamp``: the frame behind the warning (for STALE, the last frame received)."""
         self.counts[a.level_name] += 1
+        if self._published_level is not None and a.level != self._published_level:
+            self.level_changes += 1
+        self._published_level = a.level
         if a.level_name != getattr(self, '_last_warning', 'OK'):  # every level change
             self._last_warning = a.level_name
             at = '' if a.speed_mps is None else f' at {a.speed_mps:.2f} m/s'  # STALE: no speed
@@ -120,6 +143,8 @@ class WobbleMonitor(Node):
 
     def publish_diagnostics(self) -> None:
         values = {'frames': self.frames, **{f'warnings_{k}': v for k, v in self.counts.items()},
+                  'level_changes': self.level_changes,
+                  'level_change_odometry_gap_max_s': self.change_gap_max_s,
                   'inputs_waiting': inputs_waiting(self, self.inputs),
                   'matched_publishers': matched_publishers(self.inputs),
                   **self.latency.summary('frame_to_warning_ms', 1e3),
