@@ -14,6 +14,9 @@ estimator:
       wheel_angles: /board/denoised/wheel_angles   # sensor_msgs/JointState
       force: /board/denoised/force                 # geometry_msgs/WrenchStamped, force.y
     # Every frame is estimated; what goes out is bounded on the frames' stamps (docs/TOPICS.md):
+    drain_queue: true             # frames queued behind a callback are estimated first, then
+                                  #   the newest published once; false: each in turn (replay
+                                  #   into a bag: every frame's estimate, within the bounds)
     odometry_max_rate_hz: 1000.0  # the monitor's input: every frame up to this rate, else the
                                   #   newest at this rate
     publish_max_rate_hz: 300.0    # wheel angles, wrench, sine fit, band-passed inputs: every

@@ -123,7 +123,9 @@ def run(args: argparse.Namespace) -> int:
         result = run_graph(context, [
             (Recorder, {'output_dir': str(out.parent), 'bag_name': out.name,
                         'use_sim_time': not args.wall_clock, **depth}),
-            (Estimator, depth), (WobbleMonitor, {**monitor, **depth}),
+            # each frame's estimate in turn, not the newest of a backlog: the new bag holds
+            # every one (within the configured rate bounds) at any replay rate
+            (Estimator, {**depth, 'drain_queue': False}), (WobbleMonitor, {**monitor, **depth}),
             (Player, {'bag': str(bag), 'rate': args.rate, 'only_topics': inputs, **depth}),
         ], topics, done=done, timeout_s=3600.0,
             progress=lambda t: log(f'  {t:4.0f} s'))

@@ -50,6 +50,7 @@ class Estimator(Node):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
         depth = self.depth = int(p['queue_depth'])
+        self.drain = bool(p['drain_queue'])
         m = self.messages
         self.pub_odom = self.create_publisher(Odometry, topics['odometry'], depth)
         self.odometry_bound = RateBound(float(p['odometry_max_rate_hz']))
@@ -99,7 +100,8 @@ class Estimator(Node):
         self._estimate(self._force_frames(msg))
 
     def on_markers(self, msg: PointCloud2) -> None:
-        self._estimate(self._marker_frames(msg))
+        ready = self._marker_frames(msg)
+        self._estimate(ready + self._paired() if self.drain else ready)
 
     def _force_frames(self, msg: WrenchStamped) -> list:
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -120,17 +122,25 @@ class Estimator(Node):
         frame.stamp_s = stamp_ns * 1e-9
         return self.pairing.add_frame(frame, stamp_ns, self.last_markers)
 
-    def _queued_frames(self) -> list:
-        """The frames of the messages waiting in the inputs' queues now, taken without waiting
-        for the executor: the next marker cloud, and with it every F_N waiting (the pairing
-        takes them in either order). Nothing if no cloud waits (one look, the usual case)."""
-        force, markers = self.inputs
+    def _queued_frame(self) -> tuple[bool, list]:
+        """(whether a cloud was waiting, the frames now ready): the next marker cloud waiting
+        in its queue, taken without waiting for the executor, and the F_N samples waiting
+        until its frame is paired (F_N is sent first: it is the next one waiting, if not
+        taken already). (False, []) if no cloud waits: one look, the usual case."""
+        markers = self.inputs[1]
         msg = markers.handle.take_message(markers.msg_type, markers.raw)
         if msg is None:
-            return []
+            return False, []
         self.counts['drained'] += 1
-        ready = self._marker_frames(msg[0])
-        while (msg := force.handle.take_message(force.msg_type, force.raw)) is not None:
+        return True, self._marker_frames(msg[0]) + self._paired()
+
+    def _paired(self) -> list:
+        """A frame waiting for its F_N, with the F_N samples waiting in their queue until it
+        comes (the next one, if not taken already); [] if none waits."""
+        force = self.inputs[0]
+        ready = []
+        while self.pairing.pending is not None and (
+                msg := force.handle.take_message(force.msg_type, force.raw)) is not None:
             ready += self._force_frames(msg[0])
         return ready
 
@@ -138,12 +148,20 @@ class Estimator(Node):
         """Estimate the ``ready`` frames and every frame queued behind them (at most
         ``queue_depth``), then publish the newest estimate once, then run the last frame's
         stage of the fits (each earlier frame's ran before the next frame was fused)."""
+        if not self.drain:            # every frame published in turn (replay into a bag)
+            for frame in ready:
+                state = self._fuse(frame)
+                if state is not None:
+                    self._publish(state, bool(self._fed))
+                self._advance_fits()
+            return
         if not ready:
             return
         state = newest = None      # the newest state; the newest frame fed (assemble()s)
         owed = False               # a fits' stage not run yet
         n = 0
-        while ready and n < self.depth:
+        taken = True
+        while taken:
             for frame in ready:
                 if owed:
                     self._advance_fits()
@@ -152,9 +170,9 @@ class Estimator(Node):
                 if got is not None:
                     state = got
                 newest = got is not None and self._fed
-            # the rest stays queued for the executor to deliver: at least one publication
-            # every queue_depth frames
-            ready = self._queued_frames() if n < self.depth else []
+            # what is left beyond queue_depth stays queued for the executor to deliver: a
+            # publication at least every queue_depth frames
+            taken, ready = self._queued_frame() if n < self.depth else (False, [])
         if state is not None:
             self._publish(state, newest)
         if owed:

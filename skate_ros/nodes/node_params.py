@@ -194,6 +194,7 @@ SPECS: dict[str, dict[str, Spec]] = {
         'queue_depth': _i(1, 10_000_000, 'messages'),
         'odometry_max_rate_hz': RATE_BOUND,
         'publish_max_rate_hz': RATE_BOUND,
+        'drain_queue': BOOL,
     },
     'wobble_monitor': {
         'rosatello_config': NAME,

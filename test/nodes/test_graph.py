@@ -40,7 +40,8 @@ def replay(ros, bag: Path, monitor: dict, rate: float = 1.0):
         return player.done.is_set() and (seen >= frames or
                                          time.monotonic() - progress['since'] > 2.0)
 
-    return run_graph(ros, [(Estimator, {}), (WobbleMonitor, monitor),
+    # each frame in turn, as `replay` runs it (a backlog drained would publish its newest only)
+    return run_graph(ros, [(Estimator, {'drain_queue': False}), (WobbleMonitor, monitor),
                            (Player, {'bag': str(bag), 'rate': rate, 'only_topics': inputs})],
                      TOPICS, done=drained, timeout_s=90.0, settle_s=2.0)
 
