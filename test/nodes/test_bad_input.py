@@ -63,7 +63,7 @@ def test_malformed_truncated_and_oversized_packets_are_counted_not_fatal(ros):
     try:
         with SpinningGraph(ros) as graph:
             sink = graph.add(Collector(ros, OUTPUTS))
-            graph.add(Estimator(context=ros))
+            estimator = graph.add(Estimator(context=ros))
             graph.add(WobbleMonitor(context=ros))
             graph.add(MocapBridge(context=ros, parameter_overrides=[
                 Parameter('source', value='natnet'),
@@ -76,7 +76,10 @@ def test_malformed_truncated_and_oversized_packets_are_counted_not_fatal(ros):
     numbers = [convert.marker_frame_from_cloud(m, LABELS).frame_number
                for m in sink.messages['/mocap/markers'] if m.width]
     assert not {20, 21, 40, 60, 61, 62} & set(numbers)
-    assert len(sink.messages['/board/odometry']) > 150
+    # the estimator went on estimating (every frame it got; a backlog on a loaded machine is
+    # published as its newest estimate, so the odometry may be fewer)
+    assert estimator.counts['fused'] > 150, estimator.counts
+    assert sink.messages['/board/odometry']
     assert all_finite(sink)
 
 
@@ -114,7 +117,7 @@ def test_nan_markers_out_of_order_duplicates_and_a_looped_file(ros, tmp_path):
     write_session(shuffled, path)
     with SpinningGraph(ros) as graph:
         sink = graph.add(Collector(ros, OUTPUTS))
-        graph.add(Estimator(context=ros))
+        estimator = graph.add(Estimator(context=ros))
         graph.add(WobbleMonitor(context=ros))
         bridge = graph.add(MocapBridge(context=ros, parameter_overrides=[
             Parameter('source', value='file'), Parameter('file', value=str(path)),
@@ -127,7 +130,8 @@ def test_nan_markers_out_of_order_duplicates_and_a_looped_file(ros, tmp_path):
     assert gate.duplicates >= 2 and gate.out_of_order >= 2 and gate.restarts >= 2
     # the half-NaN row became an occluded marker already in the reader (any NaN coordinate)
     assert gate.occlusions['front'] >= 2
-    assert len(sink.messages['/board/odometry']) > 300
+    assert estimator.counts['fused'] > 300, estimator.counts   # (as above)
+    assert sink.messages['/board/odometry']
     assert all_finite(sink)
     for m in sink.messages['/mocap/markers']:
         pts = np.frombuffer(bytes(m.data), dtype=np.float64).reshape(-1, 4)[:, :3] \
