@@ -1,6 +1,7 @@
 """Small running statistics for diagnostics and benchmarks."""
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -14,7 +15,7 @@ class RunningStats:
         self.count = 0
 
     def add(self, value: float) -> None:
-        if np.isfinite(value):
+        if math.isfinite(value):   # (a float; numpy's test costs ten times more)
             self.values.append(float(value))
             self.count += 1
 

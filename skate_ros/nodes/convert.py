@@ -207,8 +207,12 @@ class EstimateMessages:
                                                    stride=2 * n),
                                MultiArrayDimension(label='value,sigma', size=2, stride=2)]
         self._stamped: tuple | None = None   # (estimate, its stamp as a Time)
-        self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0])
-        self._idx = np.ix_(self.OBSERVED, self.OBSERVED)
+        self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0]).ravel()
+        # the observed 3 x 3 blocks: flat indices in the message's 6 x 6 and in state_cov's
+        obs = self.OBSERVED
+        self._dst = np.array([6 * a + b for a in obs for b in obs])
+        self._src_pose = np.array([6 * i + j for i in range(3) for j in range(3)])
+        self._src_twist = self._src_pose + 21      # rows and columns 3-5: 6 * 3 + 3 on
 
     def fill(self, est: BoardEstimate):
         """(JointState, Odometry, WrenchStamped, Float64MultiArray), or None if anything in
@@ -221,22 +225,24 @@ class EstimateMessages:
     def fill_odometry(self, est) -> Odometry | None:
         """The Odometry alone from ``est`` (a BoardEstimate or a StateEstimate: stamp, state,
         state_cov), or None if any of them is not finite."""
-        if not (np.isfinite(est.state).all() and np.isfinite(est.state_cov).all()
-                and math.isfinite(est.stamp_s)):
+        state, cov = est.state, est.state_cov
+        # one sum each: NaN and infinities carry through it (inf - inf is NaN), and a sum
+        # that overflows is no covariance to publish either
+        if not math.isfinite(float(state.sum()) + float(cov.sum()) + est.stamp_s):
             return None
         o = self.odom
         o.header.stamp = to_time(est.stamp_s)
-        x, y, theta, u, v, omega = est.state.tolist()
+        x, y, theta, u, v, omega = state.tolist()
         o.pose.pose.position.x, o.pose.pose.position.y = x, y
         o.pose.pose.orientation.z = math.sin(theta / 2)
         o.pose.pose.orientation.w = math.cos(theta / 2)
         o.twist.twist.linear.x, o.twist.twist.linear.y = u, v
         o.twist.twist.angular.z = omega
-        cov = self._cov
-        cov[self._idx] = est.state_cov[:3, :3]
-        o.pose.covariance = cov.ravel()  # numpy: copied without a Python loop
-        cov[self._idx] = est.state_cov[3:, 3:]
-        o.twist.covariance = cov.ravel()
+        flat = cov.ravel()
+        pose, twist = self._cov.copy(), self._cov.copy()   # arrays of their own each
+        pose[self._dst] = flat[self._src_pose]
+        twist[self._dst] = flat[self._src_twist]
+        o.pose.covariance, o.twist.covariance = pose, twist
         return o
 
     def fill_rest(self, est: BoardEstimate):
