@@ -181,7 +181,9 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
     bridge = {'source': 'natnet', 'natnet.command_port': server.ports[0], 'natnet.up_axis': 'y'}
     # by default the rate limit is lifted above every frame rate run: one warning a frame;
     # --warning-rate keeps a deployed limit (then the loss is counted from the nodes' counts)
-    monitor = {'warning.max_rate_hz': args.warning_rate or 1e4}
+    # W_s = 0: a rider leaning on vision, whose Model 2 wobble speed the simulated session
+    # crosses (OK -> WARN -> ERROR in 10 s), so that level changes happen and are measured
+    monitor = {'warning.max_rate_hz': args.warning_rate or 1e4, 'somatosensory_weight': 0.0}
     procs = []
     if args.processes:  # bridge, estimator and monitor each in a process of its own
         from skate_ros.nodes.launch import start_node, stop_nodes
@@ -256,7 +258,8 @@ def run_rate(args, rate_hz: float, duration_s: float, warmup_s: float = 1.0) -> 
         expected = int(bridged.get('published', 0))
     # the widest stamp gap behind a level change, in frames: 1 when the monitor heard every
     # frame's odometry
-    change_frames = float(monitored.get('level_change_odometry_gap_max_s', 'nan')) * rate_hz
+    gap = monitored.get('level_change_odometry_gap_max_s', 'none')   # 'none': no change
+    change_frames = (float('nan') if gap == 'none' else float(gap)) * rate_hz
 
     def pct(a, q):
         return float(np.percentile(a, q)) if a.size else float('nan')

@@ -9,6 +9,7 @@ own /diagnostics says the input is stale, not that it is monitoring.
 """
 from __future__ import annotations
 
+import math
 import time
 
 from rclpy.node import Node
@@ -65,7 +66,7 @@ class WobbleMonitor(Node):
         # level changes published, and the widest gap of stamps between the odometry that
         # changed the level and the one before it (how late a change can be, in frames)
         self.level_changes = 0
-        self.change_gap_max_s = 0.0
+        self.change_gap_max_s = float('nan')   # (none until a change from a frame)
         self._published_level: int | None = None
         self._last_stamp: float | None = None
         self.last_received: float | None = None   # monotonic, for the stale check
@@ -99,7 +100,9 @@ class WobbleMonitor(Node):
         if a.publish:
             if a.level != self._published_level and self._last_stamp is not None \
                     and self._published_level not in (None, STALE):   # (STALE: no frames)
-                self.change_gap_max_s = max(self.change_gap_max_s, stamp - self._last_stamp)
+                gap = stamp - self._last_stamp
+                if math.isnan(self.change_gap_max_s) or gap > self.change_gap_max_s:
+                    self.change_gap_max_s = gap
             self.publish_warning(a, stamp)
         self._last_stamp = stamp
         if self.rest.due(stamp):
