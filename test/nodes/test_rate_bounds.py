@@ -154,9 +154,11 @@ def test_a_backlog_is_estimated_whole_then_published_once(ros):
             executor.shutdown(timeout_sec=1.0)
     counts = estimator.counts
     assert counts['frames'] == n and counts['fused'] == n - 1, counts
-    # the first callback took the other 49 clouds (and their F_N) from the queue, estimated
-    # every frame, then published the newest estimate once
-    assert counts['drained'] == n - 1, counts
+    # a callback took the other clouds (and their F_N) from the queue, estimated every
+    # frame, then published the newest estimate once. (When the executor hands over every
+    # F_N first, the first cloud's has left the pairing's buffer of 16 and that cloud waits
+    # for the next one, which the executor hands over too: 48 taken, not 49.)
+    assert counts['drained'] >= n - 2, counts
     assert counts['odometry'] == counts['estimates'] == 1, counts
     assert sink.count('/board/odometry') == 1 and sink.count('/board/wheel_angles') == 1
     newest = convert.to_seconds(sink.messages['/board/odometry'][0].header.stamp)
@@ -169,9 +171,13 @@ def test_a_120hz_source_gets_every_message_of_every_topic(ros, tmp_path):
     with SpinningGraph(ros) as graph:
         sink = graph.add(Collector(ros, OUTPUTS))
         estimator = graph.add(_estimator(ros))
-        graph.add(WobbleMonitor(context=ros, parameter_overrides=[
+        monitor = graph.add(WobbleMonitor(context=ros, parameter_overrides=[
             Parameter('queue_depth', value=DEPTH)]))
-        assert wait_for(frames.matched, 30.0)
+        # every reader matched before the first frame (the monitor and this sink on the
+        # odometry, the sink on the margins): a message sent before is not theirs
+        assert wait_for(lambda: frames.matched()
+                        and estimator.pub_odom.get_subscription_count() >= 2
+                        and monitor.pub_margins.get_subscription_count() >= 1, 30.0)
         time.sleep(0.5)
         for k in range(n):   # the next frame once this one is in: nothing queues
             frames.publish(k)
