@@ -169,7 +169,9 @@ class Estimator(Node):
                 owed, n = True, n + 1
                 if got is not None:
                     state = got
-                newest = got is not None and self._fed
+                # the newest state's frame is the one fed last (a frame dropped by the
+                # screening after it leaves it so): its whole estimate can be assembled
+                newest = self.estimator.assemblable
             # what is left beyond queue_depth stays queued for the executor to deliver: a
             # publication at least every queue_depth frames
             taken, ready = self._queued_frame() if n < self.depth else (False, [])

@@ -167,6 +167,7 @@ class OnlineEstimator:
     def _restart(self, stamp: float, new_session: bool) -> None:
         if new_session:
             self.t0 = None                    # set by the first frame of the next start
+        self._fed = None
         self.window.clear()                   # the EKF's series restarts: so does the window
         self.marker_fit.clear()
         self.bandpass.clear()
@@ -201,7 +202,7 @@ class OnlineEstimator:
         the warning needs), or None as :meth:`update`. A live node publishes it, then calls
         :meth:`complete` for the rest of the frame's estimate (fits, row, diagnostics) and
         :meth:`advance_fits`, so that only the EKF is on the latency path to the warning."""
-        self._frame_done = self._fed = None
+        self._frame_done = None
         if self._lost_board:                          # the last frame's rejections
             self._lost_board = False
             self._restart(float(self.last_stamp), new_session=False)
@@ -223,6 +224,7 @@ class OnlineEstimator:
             elif stamp < self.last_stamp:
                 self.counts['dropped_out_of_order'] += 1
                 return None
+        self._fed = None                  # (a frame dropped above left the last one's valid)
         markers = self._markers(frame)
         self._markers_now = markers
         force = float(frame.force_n)
@@ -346,9 +348,15 @@ class OnlineEstimator:
         self.status = status
         self._fed = (frame, force, info, coasting, state, state_cov, win, mfit)
 
+    @property
+    def assemblable(self) -> bool:
+        """Whether :meth:`assemble` has a frame fed to assemble."""
+        return self._fed is not None
+
     def assemble(self) -> BoardEstimate:
         """The :class:`BoardEstimate` of the frame fed last (its row, sigmas, diagnostics);
-        valid until the next :meth:`update_state`."""
+        valid until the next :meth:`update_state` that gets past the screening (a duplicate,
+        out-of-order or unstamped frame, dropped, leaves it valid)."""
         if self._fed is None:
             raise RuntimeError('assemble() needs a frame fed by feed() first')
         frame, force, info, coasting, state, state_cov, win, mfit = self._fed
