@@ -39,3 +39,6 @@ mocap_bridge:
     # first frame past this window).
     missing_after_s: 0.5
     console_period_s: 10.0       # the console gets rate, drops and errors this often
+    # The markers and F_N go out every frame; the pose, which people read, at most this often
+    # (on the frames' stamps: every frame of a camera up to this rate, docs/TOPICS.md)
+    publish_max_rate_hz: 300.0

@@ -121,10 +121,10 @@ class BridgeMessages:
         self.pose = PoseStamped()
         self.pose.header.frame_id = world_frame
 
-    def fill(self, frame: MarkerFrame, stamp_s: float):
+    def fill(self, frame: MarkerFrame, stamp_s: float, with_pose: bool = True):
         """(force or None, cloud, pose or None) for ``frame`` stamped ``stamp_s``: None where
-        the force is missing or a marker the pose needs is occluded. Raises DataError or
-        FormatError (nothing filled is then fit to publish)."""
+        the force is missing, a marker the pose needs is occluded, or not ``with_pose``.
+        Raises DataError or FormatError (nothing filled is then fit to publish)."""
         cloud = fill_marker_cloud(self.cloud, frame, stamp_s)
         t = cloud.header.stamp
         force = None
@@ -133,7 +133,7 @@ class BridgeMessages:
             force.header.stamp = t
             force.wrench.force.y = float(frame.force_n)
         pose = None
-        yaw_pose = _pose_of(frame, self.roles)
+        yaw_pose = _pose_of(frame, self.roles) if with_pose else None
         if yaw_pose is not None:
             (x, y, z), yaw = yaw_pose
             pose = self.pose
@@ -207,8 +207,13 @@ class EstimateMessages:
         self.fit.layout.dim = [MultiArrayDimension(label=','.join(SINE_FIT_KEYS), size=n,
                                                    stride=2 * n),
                                MultiArrayDimension(label='value,sigma', size=2, stride=2)]
-        self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0])
-        self._idx = np.ix_(self.OBSERVED, self.OBSERVED)
+        self._stamped: tuple | None = None   # (estimate, its stamp as a Time)
+        self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0]).ravel()
+        # the observed 3 x 3 blocks: flat indices in the message's 6 x 6 and in state_cov's
+        obs = self.OBSERVED
+        self._dst = np.array([6 * a + b for a in obs for b in obs])
+        self._src_pose = np.array([6 * i + j for i in range(3) for j in range(3)])
+        self._src_twist = self._src_pose + 21      # rows and columns 3-5: 6 * 3 + 3 on
 
     def fill(self, est: BoardEstimate):
         """(JointState, Odometry, WrenchStamped, Float64MultiArray), or None if anything in
@@ -221,22 +226,24 @@ class EstimateMessages:
     def fill_odometry(self, est) -> Odometry | None:
         """The Odometry alone from ``est`` (a BoardEstimate or a StateEstimate: stamp, state,
         state_cov), or None if any of them is not finite."""
-        if not (np.isfinite(est.state).all() and np.isfinite(est.state_cov).all()
-                and math.isfinite(est.stamp_s)):
+        state, cov = est.state, est.state_cov
+        # one sum each: NaN and infinities carry through it (inf - inf is NaN), and a sum
+        # that overflows is no covariance to publish either
+        if not math.isfinite(float(state.sum()) + float(cov.sum()) + est.stamp_s):
             return None
         o = self.odom
         o.header.stamp = to_time(est.stamp_s)
-        x, y, theta, u, v, omega = est.state.tolist()
+        x, y, theta, u, v, omega = state.tolist()
         o.pose.pose.position.x, o.pose.pose.position.y = x, y
         o.pose.pose.orientation.z = math.sin(theta / 2)
         o.pose.pose.orientation.w = math.cos(theta / 2)
         o.twist.twist.linear.x, o.twist.twist.linear.y = u, v
         o.twist.twist.angular.z = omega
-        cov = self._cov
-        cov[self._idx] = est.state_cov[:3, :3]
-        o.pose.covariance = cov.ravel()  # numpy: copied without a Python loop
-        cov[self._idx] = est.state_cov[3:, 3:]
-        o.twist.covariance = cov.ravel()
+        flat = cov.ravel()
+        pose, twist = self._cov.copy(), self._cov.copy()   # arrays of their own each
+        pose[self._dst] = flat[self._src_pose]
+        twist[self._dst] = flat[self._src_twist]
+        o.pose.covariance, o.twist.covariance = pose, twist
         return o
 
     def fill_rest(self, est: BoardEstimate):
@@ -244,26 +251,64 @@ class EstimateMessages:
         it is not finite."""
         if not _checked(est):
             return None
-        j, w, f = self.joints, self.wrench, self.fit
-        j.header.stamp = w.header.stamp = to_time(est.stamp_s)
+        return self.fill_joints(est), self.fill_wrench(est), self.fill_fit(est)
+
+    # One message each, from an estimate :func:`estimate_finite` passed (the estimator node
+    # registers them with its bounded outputs, nodes/outputs.py).
+    def _stamp(self, est: BoardEstimate) -> Time:
+        if self._stamped is None or self._stamped[0] is not est:   # one Time per estimate
+            self._stamped = (est, to_time(est.stamp_s))
+        return self._stamped[1]
+
+    def fill_joints(self, est: BoardEstimate) -> JointState:
+        j = self.joints
+        j.header.stamp = self._stamp(est)
         j.position = est.wheel_angles.tolist()
         j.velocity = est.wheel_rates.tolist()
+        return j
+
+    def fill_wrench(self, est: BoardEstimate) -> WrenchStamped:
+        w = self.wrench
+        w.header.stamp = self._stamp(est)
         w.wrench.force.y = float(est.force_n)
         w.wrench.torque.z = float(est.torque_nm)
+        return w
+
+    def fill_fit(self, est: BoardEstimate) -> Float64MultiArray:
+        f = self.fit
         f.data = np.column_stack((est.fit, est.fit_sigma)).ravel().tolist()
-        return j, w, f
+        return f
 
     def fill_denoised(self, est: BoardEstimate):
         """(JointState of the band-passed alpha_1, alpha_2; WrenchStamped of the band-passed
         F_N, or None without a force channel), or None before the filters have data."""
-        a1, a2, fn = (float(v) for v in est.denoised)
+        joints = self.fill_denoised_angles(est)
+        return None if joints is None else (joints, self.fill_denoised_force(est))
+
+    def fill_denoised_angles(self, est: BoardEstimate) -> JointState | None:
+        """The band-passed alpha_1, alpha_2; None before the filters have data."""
+        a1, a2 = est.denoised[:2].tolist()
         if not (math.isfinite(a1) and math.isfinite(a2)):
             return None
-        j, w = self.denoised_joints, self.denoised_wrench
-        j.header.stamp = w.header.stamp = to_time(est.stamp_s)
+        j = self.denoised_joints
+        j.header.stamp = self._stamp(est)
         j.position = [a1, a2]
+        return j
+
+    def fill_denoised_force(self, est: BoardEstimate) -> WrenchStamped | None:
+        """The band-passed F_N; None without a force channel or before the filters have data."""
+        a1, a2, fn = est.denoised.tolist()
+        if not (math.isfinite(a1) and math.isfinite(a2) and math.isfinite(fn)):
+            return None
+        w = self.denoised_wrench
+        w.header.stamp = self._stamp(est)
         w.wrench.force.y = fn
-        return j, (w if math.isfinite(fn) else None)
+        return w
+
+
+def estimate_finite(est: BoardEstimate) -> bool:
+    """Everything the estimator's messages carry of ``est`` is finite (else none is sent)."""
+    return _checked(est)
 
 
 SUMMARY_COLUMNS = ('value', 'sigma', 'spread')
