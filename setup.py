@@ -20,7 +20,7 @@ setup(
     # the core, the formats, the NatNet codec and most subcommands run without them.
     install_requires=[
         'numpy', 'scipy', 'filterpy', 'sympy', 'mcap', 'rosbags', 'ezc3d', 'PyYAML',
-        'matplotlib', 'qtm-rt', 'numba',
+        'matplotlib', 'qtm-rt', 'numba', 'pyserial', 'cobs',
     ],
     python_requires='>=3.10',
     zip_safe=True,
@@ -46,6 +46,7 @@ setup(
             'player = skate_ros.nodes.player:main',
             'natnet_server = skate_ros.natnet.server:main',
             'wearable_example = skate_ros.nodes.wearable_example:main',
+            'wearable_link = skate_ros.nodes.wearable_link:main',
         ],
     },
 )

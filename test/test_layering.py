@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'skate_ros'
-PLAIN_LAYERS = ['core', 'formats', 'natnet', 'qualisys', 'archive', 'process.py']
+PLAIN_LAYERS = ['core', 'formats', 'natnet', 'qualisys', 'archive', 'wearable', 'process.py']
 ROS_MODULES = ('rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'nav_msgs',
                'diagnostic_msgs', 'rosgraph_msgs', 'builtin_interfaces')
 

@@ -16,7 +16,8 @@ USE = {'numpy': 'numpy', 'scipy': 'scipy', 'numba': 'numba', 'filterpy': 'filter
        'execnet': '--dist loadscope',   # xdist's transport, pinned with it
        'natnet': 'natnet', 'mcap-ros2-support': 'mcap_ros2',
        'colcon-core': 'colcon', 'colcon-ros': 'colcon', 'qtm-rt': 'qtm_rt',
-       'distributed': 'distributed', 'pyarrow': 'pyarrow', 'hypothesis': 'hypothesis'}
+       'distributed': 'distributed', 'pyarrow': 'pyarrow', 'hypothesis': 'hypothesis',
+       'pyserial': 'serial', 'cobs': 'cobs'}
 # package.xml keys of the runtime distributions (rosdep system keys, or pip keys)
 ROSDEP = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'numba': 'python3-numba', 'sympy': 'python3-sympy',
           'pyyaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
@@ -24,7 +25,8 @@ ROSDEP = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'numba': 'python3-
           'rosbags': 'python3-rosbags-pip', 'ezc3d': 'python3-ezc3d-pip',
           'mujoco': 'python3-mujoco-pip', 'qtm-rt': 'python3-qtm-rt-pip',
           'distributed': 'python3-distributed-pip',
-          'pyarrow': 'python3-pyarrow-pip'}
+          'pyarrow': 'python3-pyarrow-pip',
+          'pyserial': 'python3-serial', 'cobs': 'python3-cobs-pip'}
 
 
 def pins(name: str) -> dict[str, str]:
