@@ -14,7 +14,7 @@ from typing import Any
 NODE_MODULES = {
     'mocap_bridge': 'skate_ros.nodes.mocap_bridge', 'estimator': 'skate_ros.nodes.estimator',
     'wobble_monitor': 'skate_ros.nodes.wobble_monitor', 'recorder': 'skate_ros.nodes.recorder',
-    'player': 'skate_ros.nodes.player',
+    'player': 'skate_ros.nodes.player', 'wearable_link': 'skate_ros.nodes.wearable_link',
 }
 
 

@@ -212,6 +212,22 @@ SPECS: dict[str, dict[str, Spec]] = {
         'queue_depth': _i(1, 10_000_000, 'messages'),
         'scoring.approach_horizon_s': _f(0.0, 3600.0, 's'),
     },
+    'wearable_link': {
+        'transport': _s('serial', 'udp'),
+        'serial.port': NAME,
+        'serial.baud': _i(50, 4_000_000, 'baud'),
+        'udp.host': NAME,
+        'udp.port': _i(1, 65535),
+        'udp.broadcast': BOOL,
+        'udp.interface': TEXT,              # '' = as routed
+        'heartbeat_hz': _f(0.5, 1000.0, 'Hz'),
+        'upstream_timeout_s': _f(1e-3, 60.0, 's'),
+        'check_period_s': PERIOD,
+        'reopen_min_s': _f(1e-3, 60.0, 's'),
+        'reopen_max_s': _f(1e-3, 3600.0, 's'),
+        'diagnostics_period_s': PERIOD,
+        'queue_depth': _i(1, 10_000_000, 'messages'),
+    },
     'recorder': {
         'output_dir': NAME, 'bag_name': TEXT, 'record_all': BOOL,
         'discovery_period_s': PERIOD,

@@ -8,13 +8,14 @@ own /diagnostics says the input is stale, not that it is monitoring.
 """
 from __future__ import annotations
 
+import math
 import time
 
 from rclpy.node import Node
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float32, Float64MultiArray, UInt8
 
 from skate_ros.core.errors import ParameterError
 from skate_ros.core.params import from_mapping
@@ -49,6 +50,9 @@ class WobbleMonitor(Node):
         self.pub_margins = self.create_publisher(Float64MultiArray, topics['wobble_margins'], depth)
         self.pub_warning = self.create_publisher(DiagnosticArray, topics['rider_warning'], depth)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
+        # the warning's compact form for firmware (docs/WEARABLE.md), sent with each warning
+        self.pub_level = self.create_publisher(UInt8, topics['rider_level'], depth)
+        self.pub_ttw = self.create_publisher(Float32, topics['rider_time_to_wobble'], depth)
         self.inputs = (self.create_subscription(Odometry, topics['odometry'], self.on_odometry,
                                                 depth),)
         self.warning = convert.StatusMessage(WARNING_NAME, 'wearable')   # refilled per frame
@@ -115,6 +119,10 @@ class WobbleMonitor(Node):
         # latency_ms: mocap mid-exposure to this message; for STALE it is the last frame's age
         values = {**a.values(), 'latency_ms': (now - stamp) * 1e3}
         self.pub_warning.publish(self.warning.fill(stamp, a.level, a.message, values))
+        self.pub_level.publish(UInt8(data=a.level))
+        ttw = a.time_to_wobble_s   # -1: not approaching the wobble speed (never NaN)
+        self.pub_ttw.publish(Float32(data=-1.0 if ttw is None or not math.isfinite(ttw)
+                                     else float(ttw)))
         if a.level_name != 'STALE':
             self.latency.add(self.get_clock().now().nanoseconds * 1e-9 - stamp)
 

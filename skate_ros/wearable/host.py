@@ -70,3 +70,91 @@ def parse_line(line: str) -> tuple[str, dict[str, int]]:
     ``drop``, ``silence``, ``stats``, ``listening``."""
     kind, _, rest = line.strip().partition(' ')
     return kind, {k: int(v) for k, v in _FIELDS.findall(rest)}
+
+
+class Receiver:
+    """The host-built receiver playing the device, on the far side of a pseudo-terminal pair
+    (the link writes to its tty side; the receiver reads the other) or on a UDP port.
+
+    ``lines`` holds (kind, fields, raw line) in arrival order; ``on_line`` sees each raw line
+    as it comes (``skate-ros wearable-sim`` prints them).
+    """
+
+    def __init__(self, cmd: list[str], stdin=None, on_line=None):
+        import threading
+        self.on_line = on_line
+        self.lines: list[tuple[str, dict[str, int], str]] = []
+        self._lock = threading.Lock()
+        self.proc = subprocess.Popen(cmd, stdin=stdin if stdin is not None else
+                                     subprocess.DEVNULL, stdout=subprocess.PIPE, text=True)
+        self.port: int | None = None
+        self.path: str | None = None
+        self._fds: list[int] = []
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    @classmethod
+    def pty(cls, exe: Path, baud: int = 115200, link_path: str | Path | None = None,
+            on_line=None) -> 'Receiver':
+        """A new pty pair: its tty side (``path``; ``link_path`` is made a symlink to it, as
+        /dev/serial/by-id names a device) set raw at ``baud``, the receiver on the other."""
+        import termios
+        import tty
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        attrs = termios.tcgetattr(slave)
+        speed = getattr(termios, f'B{baud}')
+        attrs[4] = attrs[5] = speed   # ispeed, ospeed
+        termios.tcsetattr(slave, termios.TCSANOW, attrs)
+        r = cls([str(exe), 'stdin'], stdin=master, on_line=on_line)
+        r._fds = [master, slave]   # the slave held open: a pty with no tty side reads EIO
+        r.path = os.ttyname(slave)
+        if link_path is not None:
+            tmp = Path(f'{link_path}.new')
+            tmp.unlink(missing_ok=True)
+            tmp.symlink_to(r.path)
+            os.replace(tmp, link_path)
+        return r
+
+    @classmethod
+    def udp(cls, exe: Path, port: int = 0, address: str = '127.0.0.1',
+            on_line=None) -> 'Receiver':
+        import time
+        r = cls([str(exe), 'udp', str(port), address], on_line=on_line)
+        deadline = time.monotonic() + 10.0
+        while r.port is None and r.proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if r.port is None:
+            r.close()
+            raise SkateError(f'the receiver could not listen on UDP {address}:{port}')
+        return r
+
+    def _read(self) -> None:
+        for raw in self.proc.stdout:
+            kind, fields = parse_line(raw)
+            if kind == 'listening':
+                self.port = fields['port']
+            with self._lock:
+                self.lines.append((kind, fields, raw.rstrip('\n')))
+            if self.on_line is not None:
+                self.on_line(raw.rstrip('\n'))
+
+    def of_kind(self, kind: str) -> list[dict[str, int]]:
+        with self._lock:
+            return [f for k, f, _ in self.lines if k == kind]
+
+    def close(self) -> dict[str, int]:
+        """Stop the receiver (its device unplugged); its final counts."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self._thread.join(timeout=10)
+        for fd in self._fds:
+            os.close(fd)
+        self._fds = []
+        stats = self.of_kind('stats')
+        return stats[-1] if stats else {}

@@ -44,8 +44,14 @@ class SerialTransport:
         try:
             s = serial.Serial(self.port, self.baud, timeout=0, write_timeout=0)
         except (serial.SerialException, ValueError, OSError) as exc:
-            raise LinkDown(_serial_reason(exc)) from None
+            raise LinkDown(self._reason(exc)) from None
         self._serial, self._resync = s, True   # the device may hold a partial packet
+
+    def _reason(self, exc: Exception) -> str:
+        text = str(exc)
+        if isinstance(exc, ValueError) or 'configure port' in text:   # termios refused it
+            return f'{self.port} refused {self.baud} baud (or is not a serial port): {text}'
+        return text
 
     def write(self, frame_bytes: bytes) -> bool:
         """True if written, False if the port's buffer is full (dropped); LinkDown if gone."""
@@ -70,13 +76,6 @@ class SerialTransport:
             except OSError:
                 pass
             self._serial = None
-
-
-def _serial_reason(exc: Exception) -> str:
-    text = str(exc)
-    if isinstance(exc, ValueError) or 'baud' in text.lower():
-        return f'refused the baud rate: {text}'
-    return text
 
 
 def interface_address(interface: str) -> str:
