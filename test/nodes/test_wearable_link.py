@@ -99,3 +99,167 @@ def test_replayed_session_reaches_the_c_receiver(ros, transport):
     coded = [f['ttw_cs'] for f in forwarded]
     for t, c in zip(ttw, coded):
         assert (c == 0xFFFF) if t < 0 else abs(c * fr.TTW_UNIT_S - min(t, 655.34)) <= 0.006
+
+
+class Feeder:
+    """Odometry at ~120 Hz from a thread, stamped now, at a steady speed (the monitor's input)."""
+
+    def __init__(self, node, speed_mps: float = 2.0):
+        import threading
+        from nav_msgs.msg import Odometry
+        from skate_ros.nodes import convert
+        self.pub = node.create_publisher(Odometry, '/board/odometry', 100)
+        self._stop = threading.Event()
+
+        def run():
+            msg = Odometry()
+            msg.twist.twist.linear.x = speed_mps
+            while not self._stop.is_set():
+                msg.header.stamp = convert.to_time(time.time())
+                self.pub.publish(msg)
+                time.sleep(1 / 120)
+        self._thread = threading.Thread(target=run, daemon=True)
+
+    def start(self) -> 'Feeder':
+        assert wait_for(lambda: self.pub.get_subscription_count() > 0, 10.0)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+
+def link_status(sink) -> list[dict]:
+    """The wearable link's /diagnostics entries so far: level, message and values."""
+    out = []
+    for msg in list(sink.messages['/diagnostics']):
+        for s in msg.status:
+            if s.name == 'skate_ros: wearable_link':
+                out.append({'level': int.from_bytes(s.level, 'little'), 'message': s.message,
+                            **{kv.key: kv.value for kv in s.values}})
+    return out
+
+
+FAST = {'reopen_min_s': 0.05, 'reopen_max_s': 0.4, 'diagnostics_period_s': 0.1}
+
+
+def test_unplugged_device_is_reopened_with_backoff(ros, tmp_path):
+    exe = built_receiver()
+    port = tmp_path / 'ttyWEARABLE'      # a stable name, as /dev/serial/by-id gives one
+    first = Receiver.pty(exe, link_path=port)
+    second = None
+    try:
+        with SpinningGraph(ros) as graph:
+            sink = graph.add(Collector(ros, {'/diagnostics': DiagnosticArray}))
+            monitor = graph.add(WobbleMonitor(context=ros))
+            link = graph.add(WearableLink(context=ros, parameter_overrides=params(
+                {'serial.port': str(port), **FAST})))
+            feeder = Feeder(monitor).start()
+            assert wait_for(lambda: len(first.of_kind('frame')) >= 20, 10.0)
+            first.close()                                    # unplugged
+            assert wait_for(lambda: link.link.state == 'down', 5.0)
+            time.sleep(1.0)   # reopen attempts against a name that leads nowhere, backing off
+            assert link.link.state == 'down' and link.link.retry_in_s() <= 0.4
+            down = link_status(sink)[-1]
+            seq_at_replug = link.forwarder.seq
+            second = Receiver.pty(exe, link_path=port)      # plugged back
+            assert wait_for(lambda: len(second.of_kind('frame')) >= 20, 10.0)
+            assert wait_for(lambda: link_status(sink)[-1]['state'] == 'up', 5.0)
+            feeder.stop()
+            stats = link.link.stats
+    finally:
+        first.close()
+        if second is not None:
+            second.close()
+    assert down['level'] == 2 and down['message'].startswith('link down: ')
+    assert stats.failures == 1 and stats.reopens == 1
+    # no queue: the frames written while unplugged are gone, not delivered late on replug
+    assert all(f['seq'] > seq_at_replug for f in second.of_kind('frame'))
+    assert all(f['level'] == 0 for f in second.of_kind('frame'))   # 2 m/s: nothing near
+
+
+def _free_udp_port() -> int:
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def test_unreachable_udp_host_is_a_diagnostic_then_reached(ros):
+    exe = built_receiver()
+    port = _free_udp_port()          # nothing listens: the kernel refuses the datagrams
+    receiver = None
+    try:
+        with SpinningGraph(ros) as graph:
+            sink = graph.add(Collector(ros, {'/diagnostics': DiagnosticArray}))
+            monitor = graph.add(WobbleMonitor(context=ros))
+            link = graph.add(WearableLink(context=ros, parameter_overrides=params(
+                {'transport': 'udp', 'udp.host': '127.0.0.1', 'udp.port': port, **FAST})))
+            feeder = Feeder(monitor).start()
+            assert wait_for(lambda: any(s['state'] == 'down' for s in link_status(sink)), 10.0)
+            down = next(s for s in link_status(sink) if s['state'] == 'down')
+            receiver = Receiver.udp(exe, port=port)
+            assert wait_for(lambda: len(receiver.of_kind('frame')) >= 10, 10.0)
+            feeder.stop()
+    finally:
+        if receiver is not None:
+            receiver.close()
+    assert 'refused' in down['last_error'].lower() and down['level'] == 2
+    assert link.link.stats.reopens >= 1
+
+
+def _node_process(*ros_args: str):
+    import subprocess
+    import sys
+    return subprocess.run([sys.executable, '-m', 'skate_ros.nodes.wearable_link', '--ros-args',
+                           *ros_args], capture_output=True, text=True, timeout=60)
+
+
+def test_a_port_missing_at_start_is_one_line_naming_it(tmp_path):
+    missing = tmp_path / 'ttyACM9'
+    run = _node_process('-p', f'serial.port:={missing}')
+    lines = [x for x in run.stderr.splitlines() if x.strip()]
+    assert run.returncode == 2 and len(lines) == 1, run.stderr
+    assert lines[0].startswith('ERROR: wearable_link: ') and str(missing) in lines[0]
+
+
+def test_a_refused_baud_is_one_line_naming_port_and_baud():
+    # a pty takes any rate; a device that is not a serial port refuses the termios settings
+    run = _node_process('-p', 'serial.port:=/dev/null', '-p', 'serial.baud:=230400')
+    lines = [x for x in run.stderr.splitlines() if x.strip()]
+    assert run.returncode == 2 and len(lines) == 1, run.stderr
+    assert '/dev/null refused 230400 baud' in lines[0]
+
+
+def test_the_graph_stopping_is_stale_then_silence_never_ok(ros):
+    exe = built_receiver()
+    receiver = Receiver.pty(exe)
+    try:
+        with SpinningGraph(ros) as outer:
+            link = outer.add(WearableLink(context=ros, parameter_overrides=params(
+                {'serial.port': receiver.path, **FAST})))
+            with SpinningGraph(ros) as inner:
+                monitor = inner.add(WobbleMonitor(context=ros))
+                feeder = Feeder(monitor).start()
+                assert wait_for(lambda: len(receiver.of_kind('frame')) >= 30, 10.0)
+                feeder.stop()                   # the estimator stops: the monitor says STALE
+                stopped_at = len(receiver.of_kind('frame'))
+                assert wait_for(lambda: any(f['condition'] == fr.CONDITIONS['stale']
+                                            for f in receiver.of_kind('frame')), 5.0)
+            # the monitor is gone: the link says STALE itself, "no warning"
+            assert wait_for(lambda: any(f['condition'] == fr.NO_WARNING
+                                        for f in receiver.of_kind('frame')), 5.0)
+            assert link.link.state == 'up'
+        # the link is gone too: the device hears silence and plays "no protection"
+        assert wait_for(lambda: receiver.of_kind('silence'), 5.0)
+    finally:
+        receiver.close()
+    frames = receiver.of_kind('frame')
+    assert frames[0]['level'] == 0
+    # what came after the input stopped: (a last OK or two in flight, then) STALE only
+    first_stale = next(i for i, f in enumerate(frames) if f['level'] == 3)
+    assert first_stale >= stopped_at - 2
+    assert all(f['level'] == 3 for f in frames[first_stale:])
+    silence = receiver.of_kind('silence')[0]
+    assert silence['level'] == 3 and silence['pulse_ms'] == 500
