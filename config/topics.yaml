@@ -17,7 +17,5 @@
       sine_fit: /board/sine_fit           # std_msgs/Float64MultiArray, 8 x [value, sigma]
       wobble_margins: /wobble/margins     # std_msgs/Float64MultiArray
       rider_warning: /rider/warning       # diagnostic_msgs/DiagnosticArray (wearable contract)
-      rider_level: /rider/level           # std_msgs/UInt8: 0 OK, 1 WARN, 2 ERROR, 3 STALE
-      rider_time_to_wobble: /rider/time_to_wobble  # std_msgs/Float32, s; -1 not approaching
       diagnostics: /diagnostics           # diagnostic_msgs/DiagnosticArray
       clock: /clock                       # rosgraph_msgs/Clock (player)

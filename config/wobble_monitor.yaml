@@ -9,6 +9,9 @@ wobble_monitor:
     diagnostics_period_s: 1.0
     stale_check_period_s: 0.05        # how often the monitor checks that frames still come
     queue_depth: 100                  # estimates held while a callback runs (as the estimator's)
+    compact_topics:                   # the warning's compact form for firmware, sent with it
+      level: /rider/level             # std_msgs/UInt8: 0 OK, 1 WARN, 2 ERROR, 3 STALE
+      time_to_wobble: /rider/time_to_wobble  # std_msgs/Float32, s; -1 when not approaching
     warning:
       warn_speed_margin_mps: 0.5      # WARN within this of the critical wobble speed
       lookahead_s: 1.2                # WARN when the current acceleration reaches it this soon

@@ -22,6 +22,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--layout', choices=['processes', 'one-process'],
                    help='nodes as separate processes (as deployed) or all in this one')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')
+    p.add_argument('--wearable', metavar='serial:PORT|udp:HOST:PORT',
+                   help='also forward the warning to a wearable over this link (wearable_link; '
+                        'docs/WEARABLE.md)')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,6 +69,10 @@ def run(args: argparse.Namespace) -> int:
                'wait_for_subscribers': 3,  # estimator, recorder and this process's observer
                'natnet.up_axis': p['stream_up_axis'],
                'natnet.length_unit': p['stream_length_unit']})]
+    if args.wearable:   # checked before anything starts: a typo is one line, no session
+        from skate_ros.wearable.link import parse_target
+        from ..nodes.wearable_link import WearableLink
+        nodes.insert(3, ('wearable_link', WearableLink, parse_target(args.wearable)))
     procs, specs = [], []
     if layout == 'processes':
         procs = [start_node(name, params) for name, _, params in nodes]
@@ -126,6 +133,8 @@ def run(args: argparse.Namespace) -> int:
     truth = sim.truth_dict()
     write_json(str(out) + '.truth.json', truth, indent=None)
     summary = summarize(result, truth, server, sim)
+    if args.wearable:   # the link's own /diagnostics values (None: never heard)
+        summary['wearable_link'] = result.observer.diagnostics.get('skate_ros: wearable_link')
     summary['problems'] = problems(summary, session['discovered'], discovery_timeout, codes,
                                    expected_levels(sim, float(p['somatosensory_weight'])))
     write_json(str(out) + '.summary.json', summary)
@@ -133,6 +142,11 @@ def run(args: argparse.Namespace) -> int:
         print_json(summary)
     else:
         print_summary(summary)
+    if args.wearable and not args.json:
+        link = summary['wearable_link']
+        print(f"wearable link {args.wearable}: " + (
+            f"{link['state']}, {link['frames_sent']} frames sent, {link['frames_dropped']} "
+            f"dropped, last error {link['last_error'] or 'none'}" if link else 'no status heard'))
     for problem in summary['problems']:
         print(f'INCOMPLETE RUN: {problem}', file=sys.stderr)
     return 1 if summary['problems'] else 0

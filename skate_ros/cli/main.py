@@ -28,6 +28,7 @@ COMMANDS = {
     'mujoco-session': 'mujoco_session',
     'top': 'top',
     'archive': 'archive',
+    'wearable-sim': 'wearable_sim',
 }
 
 

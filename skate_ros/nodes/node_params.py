@@ -211,6 +211,7 @@ SPECS: dict[str, dict[str, Spec]] = {
         'stale_check_period_s': PERIOD,
         'queue_depth': _i(1, 10_000_000, 'messages'),
         'scoring.approach_horizon_s': _f(0.0, 3600.0, 's'),
+        'compact_topics.': NAME,
     },
     'wearable_link': {
         'transport': _s('serial', 'udp'),

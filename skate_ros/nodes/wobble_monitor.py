@@ -51,8 +51,9 @@ class WobbleMonitor(Node):
         self.pub_warning = self.create_publisher(DiagnosticArray, topics['rider_warning'], depth)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics['diagnostics'], 10)
         # the warning's compact form for firmware (docs/WEARABLE.md), sent with each warning
-        self.pub_level = self.create_publisher(UInt8, topics['rider_level'], depth)
-        self.pub_ttw = self.create_publisher(Float32, topics['rider_time_to_wobble'], depth)
+        compact = p['compact_topics']
+        self.pub_level = self.create_publisher(UInt8, compact['level'], depth)
+        self.pub_ttw = self.create_publisher(Float32, compact['time_to_wobble'], depth)
         self.inputs = (self.create_subscription(Odometry, topics['odometry'], self.on_odometry,
                                                 depth),)
         self.warning = convert.StatusMessage(WARNING_NAME, 'wearable')   # refilled per frame
