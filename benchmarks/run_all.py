@@ -18,6 +18,7 @@ BENCHMARKS = [
     ['gc_pauses.py'],
     ['graph_latency.py'],
     ['graph_latency.py', '--processes'],
+    ['wearable_latency.py'],
     ['accuracy.py'],
     ['warnings.py'],
     ['archive.py'],

@@ -18,4 +18,4 @@ wearable_link:
     reopen_min_s: 0.1               # a lost port is reopened after this, doubling ...
     reopen_max_s: 2.0               # ... up to this
     diagnostics_period_s: 1.0
-    queue_depth: 10                 # warnings held while a callback runs
+    queue_depth: 100                # warnings held while a callback runs (as the monitor's)

@@ -16,6 +16,10 @@
 #include <stdint.h>
 #include <string.h>
 
+#ifdef __cplusplus
+extern "C" {   /* an Arduino sketch is C++; this decoder is compiled as C */
+#endif
+
 #define SKW_FRAME_SIZE 14u
 #define SKW_ENCODED_MAX 15u          /* COBS of 14 bytes: one overhead byte */
 #define SKW_VERSION 1u
@@ -74,5 +78,9 @@ uint16_t skw_crc16(const uint8_t *data, uint32_t len);
 /* COBS-decode `len` bytes (no delimiter) into `out` (room for `cap`); the decoded length, or
  * -1 if the code bytes are inconsistent or it does not fit. */
 int skw_cobs_decode(const uint8_t *in, uint32_t len, uint8_t *out, uint32_t cap);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -9,6 +9,7 @@ is dropped and counted, never queued: an old level is worse than none.
 from __future__ import annotations
 
 import fcntl
+import collections
 import math
 import os
 import socket
@@ -236,6 +237,9 @@ class Forwarder:
     _last: tuple[int, int, float | None, float] | None = None  # level, condition, ttw, stamp
     _last_warning: float | None = None    # monotonic
     _last_sent: float | None = None
+    # (seq, stamp of the frame behind it) of the last warnings forwarded: what a frame the
+    # device decoded stood for (benchmarks/wearable_latency.py)
+    log: collections.deque = field(default_factory=lambda: collections.deque(maxlen=8192))
 
     def _frame(self, level: int, condition: int, ttw: float | None, age: float | None,
                now: float, repeat: bool = False) -> bytes:
@@ -247,7 +251,9 @@ class Forwarder:
                 ros_now: float, now: float) -> bytes:
         condition = fr.condition_code(state)
         self._last, self._last_warning = (level, condition, time_to_wobble_s, stamp_s), now
-        return self._frame(level, condition, time_to_wobble_s, _age(ros_now, stamp_s), now)
+        frame = self._frame(level, condition, time_to_wobble_s, _age(ros_now, stamp_s), now)
+        self.log.append((self.seq, stamp_s))
+        return frame
 
     def tick(self, ros_now: float, now: float) -> bytes | None:
         """The heartbeat's frame if one is due (None before the first warning: the device

@@ -168,3 +168,26 @@ def test_udp_datagrams_decode_and_bad_ones_are_counted(exe):
     assert [fields(f) for f in frames(lines)] == [expected(f) for f in fs]
     s = stats(lines)
     assert s['crc_errors'] == 5 and s['length_errors'] == 5
+
+
+def test_the_decoder_is_portable_c99_with_no_heap_and_only_string_h(tmp_path):
+    """Compiled alone, freestanding, as C99 with every warning an error: it includes only
+    <stdint.h> and <string.h>, and the only functions it needs from outside are string.h's."""
+    import re
+    import shutil
+    built_receiver()   # the same compiler rule (a skip that fails under CI=true)
+    cc = host.compiler()
+    obj = tmp_path / 'skate_wearable.o'
+    run = subprocess.run([cc, '-std=c99', '-Wall', '-Wextra', '-Wpedantic', '-Werror',
+                          '-ffreestanding', '-c', str(host.FIRMWARE / 'skate_wearable.c'),
+                          '-o', str(obj)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    sources = ''.join((host.FIRMWARE / f).read_text() for f in ('skate_wearable.c',
+                                                               'skate_wearable.h'))
+    includes = set(re.findall(r'#include\s+[<"]([^>"]+)[>"]', sources))
+    assert includes == {'stdint.h', 'string.h', 'skate_wearable.h'}
+    nm = shutil.which('nm')
+    assert nm, 'nm (binutils, installed with gcc) is not installed'
+    undefined = set(subprocess.run([nm, '-u', str(obj)], capture_output=True, text=True,
+                                   check=True).stdout.split()) - {'U'}
+    assert undefined <= {'memset', 'memcpy', 'memcmp', 'memmove'}, undefined
