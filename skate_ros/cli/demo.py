@@ -41,6 +41,9 @@ def run(args: argparse.Namespace) -> int:
     from ..nodes.recorder import Recorder
     from ..nodes.wobble_monitor import WobbleMonitor
 
+    from skate_ros.wearable.link import parse_target
+    # checked before anything starts: a typo is one line, no session
+    wearable = parse_target(args.wearable) if args.wearable else None
     p = load_ros_parameters(args.config, 'demo')
     trial = args.trial or p['trial']
     duration = args.duration or p['duration_s']
@@ -69,10 +72,9 @@ def run(args: argparse.Namespace) -> int:
                'wait_for_subscribers': 3,  # estimator, recorder and this process's observer
                'natnet.up_axis': p['stream_up_axis'],
                'natnet.length_unit': p['stream_length_unit']})]
-    if args.wearable:   # checked before anything starts: a typo is one line, no session
-        from skate_ros.wearable.link import parse_target
+    if wearable is not None:   # before the bridge: subscribed when the first warning comes
         from ..nodes.wearable_link import WearableLink
-        nodes.insert(3, ('wearable_link', WearableLink, parse_target(args.wearable)))
+        nodes.insert(3, ('wearable_link', WearableLink, wearable))
     procs, specs = [], []
     if layout == 'processes':
         procs = [start_node(name, params) for name, _, params in nodes]

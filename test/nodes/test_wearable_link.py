@@ -278,3 +278,35 @@ def test_the_graph_stopping_is_stale_then_silence_never_ok(ros):
     assert all(f['level'] == 3 for f in tail[first_stale:])
     silence = receiver.of_kind('silence')[0]
     assert silence['level'] == 3 and silence['pulse_ms'] == 500
+
+
+@pytest.mark.alone   # a live 120 Hz run: it keeps pace only with the machine to itself
+def test_the_demo_drives_a_wearable_link(tmp_path, capsys):
+    import json
+    from skate_ros.cli.main import main
+    exe = built_receiver()
+    receiver = Receiver.udp(exe)
+    try:
+        code = main(['demo', '--duration', '4', '--out', str(tmp_path / 'demo'), '--json',
+                     '--wearable', f'udp:127.0.0.1:{receiver.port}'])
+        summary = json.loads(capsys.readouterr().out)
+    finally:
+        counts = receiver.close()
+    # the demo's own verdict (frames kept pace) is test_graph.py's; here: the link's part
+    assert code in (0, 1) and summary['frames']['served'] > 0
+    link = summary['wearable_link']
+    decoded = receiver.of_kind('frame')
+    # every frame the link wrote was decoded (UDP on loopback), none failed its CRC
+    assert link['state'] == 'up' and int(link['frames_dropped']) == 0
+    assert len(decoded) >= int(link['frames_sent']) > 0 and counts['crc_errors'] == 0
+    # every level the demo's warnings reached, the device heard
+    names = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+    assert set(summary['warnings']['levels_reached']) <= {names[f['level']] for f in decoded}
+    assert summary['warnings']['levels_reached']
+
+
+def test_a_wearable_target_that_is_neither_serial_nor_udp_is_one_line(capsys):
+    from skate_ros.cli.main import main
+    assert main(['demo', '--duration', '1', '--wearable', 'bluetooth:AA:BB']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["ERROR: --wearable 'bluetooth:AA:BB': expected serial:PORT or udp:HOST:PORT"]
