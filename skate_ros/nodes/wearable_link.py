@@ -93,6 +93,7 @@ class WearableLink(Node):
                   'warnings_received': self.warnings, 'heartbeat_frames': self.heartbeats,
                   'frames_sent': s.frames_sent, 'frames_dropped': s.frames_dropped,
                   'buffer_full': s.buffer_full, 'failures': s.failures, 'reopens': s.reopens,
+                  'reopen_attempts': s.attempts,
                   'last_error': s.last_error, 'sequence': self.forwarder.seq,
                   'last_level': 'none' if self.forwarder.last_level is None
                   else self.forwarder.last_level,

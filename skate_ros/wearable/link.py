@@ -148,6 +148,7 @@ class LinkStats:
     frames_dropped: int = 0      # not written: link down or the port's buffer full
     buffer_full: int = 0
     reopens: int = 0             # successful opens after a failure
+    attempts: int = 0            # reopen attempts, failed or not
     failures: int = 0            # times the link went down
     last_error: str = ''
 
@@ -186,6 +187,7 @@ class Link:
         now = self.clock()
         if self.state != 'down' or now < self._next_try:
             return
+        self.stats.attempts += 1
         try:
             self.transport.open()
         except LinkDown as exc:
