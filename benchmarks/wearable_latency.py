@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -53,9 +54,19 @@ def run_transport(transport: str, rate_hz: float, duration_s: float, warmup_s: f
                             'natnet.up_axis': 'y'})]
     logs = {}
 
+    progress = {'n': -1, 'since': 0.0}
+
     def done(nodes) -> bool:
         logs['link'] = nodes[2]   # its forwarder's (seq, stamp) record, read at the end
-        return server.done.is_set()
+        if not server.done.is_set():
+            return False
+        # drained: the link has every warning the monitor published, or none came for 2 s
+        # (a loaded machine queues them; stopping at the last frame served cuts the run)
+        logs['said'] = said = sum(nodes[1].counts.values())
+        heard = nodes[2].warnings
+        if heard != progress['n']:
+            progress.update(n=heard, since=time.monotonic())
+        return heard >= said or time.monotonic() - progress['since'] > 2.0
 
     def start_when_discovered(observer) -> None:
         wait_for_discovery(observer, topics, 60.0, readers=1,
@@ -71,6 +82,7 @@ def run_transport(transport: str, rate_hz: float, duration_s: float, warmup_s: f
     finally:
         server.stop()
         context.try_shutdown()
+        _wait_decoded(receiver, logs['link'].link.stats.frames_sent if 'link' in logs else 0)
         stats = receiver.close()
     obs = result.observer
     answers = [w for w in obs.warnings if w['level'] != STALE_LEVEL]
@@ -89,7 +101,6 @@ def run_transport(transport: str, rate_hz: float, duration_s: float, warmup_s: f
         topic_ms.append(topic[round(stamp, 6)])
         share_ms.append(lat - topic[round(stamp, 6)])
     s = logs['link'].link.stats if 'link' in logs else None
-
     def pct(a, q):
         return float(np.percentile(a, q)) if len(a) else float('nan')
     return {'transport': transport, 'rate_hz': rate_hz, 'warnings': len(topic),
@@ -98,7 +109,23 @@ def run_transport(transport: str, rate_hz: float, duration_s: float, warmup_s: f
             'link_p50_ms': pct(link_ms, 50), 'link_p99_ms': pct(link_ms, 99),
             'share_p50_ms': pct(share_ms, 50), 'share_p99_ms': pct(share_ms, 99),
             'crc_errors': stats.get('crc_errors', -1),
-            'dropped': s.frames_dropped if s else -1}
+            'dropped': s.frames_dropped if s else -1,
+            # warnings (STALE included) the monitor published that the link never received
+            # (its subscription keeps the last queue_depth: a backlog beyond it is cut)
+            'not_received': max(logs.get('said', 0) - (logs['link'].warnings if s else 0), 0)}
+
+
+def _wait_decoded(receiver, sent: int) -> None:
+    """Until the receiver has decoded every frame written, or none more for 2 s (it reads
+    behind the link on a loaded machine: stopping it at once would cut the last ones)."""
+    n, since = -1, time.monotonic()
+    while time.monotonic() - since < 2.0:
+        got = len(receiver.of_kind('frame'))
+        if got >= sent:
+            return
+        if got != n:
+            n, since = got, time.monotonic()
+        time.sleep(0.05)
 
 
 def main(argv=None) -> int:
@@ -112,14 +139,14 @@ def main(argv=None) -> int:
     print(f'wearable latency: camera mid-exposure -> level decoded by the C receiver, '
           f'{args.rate:g} Hz, {duration:g} s per transport; load average {before} '
           f'({os.cpu_count()} cores)', flush=True)
-    print(f"{'link':>5} {'warned':>7} {'decoded':>8} {'lost':>5} {'topic p50':>10} "
+    print(f"{'link':>5} {'warned':>7} {'decoded':>8} {'lost':>5} {'unrecv':>7} {'dropped':>8} {'topic p50':>10} "
           f"{'topic p99':>10} {'link p50':>9} {'link p99':>9} {'share p50':>10} "
           f"{'share p99':>10}")
     rows = []
     for transport in ('pty', 'udp'):
         r = run_transport(transport, args.rate, duration, warmup_s=1.0)
         rows.append(r)
-        print(f"{transport:>5} {r['warnings']:7d} {r['decoded']:8d} {r['lost']:5d} "
+        print(f"{transport:>5} {r['warnings']:7d} {r['decoded']:8d} {r['lost']:5d} {r['not_received']:7d} {r['dropped']:8d} "
               f"{r['topic_p50_ms']:10.2f} {r['topic_p99_ms']:10.2f} {r['link_p50_ms']:9.2f} "
               f"{r['link_p99_ms']:9.2f} {r['share_p50_ms']:10.2f} {r['share_p99_ms']:10.2f}",
               flush=True)
@@ -146,12 +173,18 @@ def _record(rows, rate, duration, before, after) -> None:
              'Topic: mid-exposure to /rider/warning published (the monitor\'s clock). Link: '
              'mid-exposure to the level decoded by the receiver (its CLOCK_REALTIME). Share: '
              'the link\'s part, frame by frame (link minus topic).', '',
-             '| link | warnings | decoded | lost | topic p50 / p99 ms | link p50 / p99 ms '
-             '| share p50 / p99 ms | CRC errors |',
-             '|---|---|---|---|---|---|---|---|']
+             'Lost: warnings measured that the receiver never decoded. Of the warnings the '
+             'monitor published, "not received" never reached the link (its subscription keeps '
+             'the last `queue_depth`, 100: a longer backlog is cut), "dropped" the link could '
+             'not write (the port\'s buffer full, or the link down).',
+             '',
+             '| link | warnings | decoded | lost | not received | dropped | topic p50 / p99 ms '
+             '| link p50 / p99 ms | share p50 / p99 ms | CRC errors |',
+             '|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         name = 'pty (serial, COBS)' if r['transport'] == 'pty' else 'UDP loopback'
         lines.append(f"| {name} | {r['warnings']} | {r['decoded']} | {r['lost']} | "
+                     f"{r['not_received']} | {r['dropped']} | "
                      f"{r['topic_p50_ms']:.2f} / {r['topic_p99_ms']:.2f} | "
                      f"{r['link_p50_ms']:.2f} / {r['link_p99_ms']:.2f} | "
                      f"{r['share_p50_ms']:.2f} / {r['share_p99_ms']:.2f} | {r['crc_errors']} |")

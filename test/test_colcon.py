@@ -42,7 +42,7 @@ def test_colcon_build_installs_nodes_config_and_the_ament_index(workspace):
     ws, _ = workspace
     install = ws / 'install' / 'skate_ros'
     for script in ('mocap_bridge', 'estimator', 'wobble_monitor', 'recorder', 'player',
-                   'skate-ros'):
+                   'wearable_link', 'skate-ros'):
         assert (install / 'lib' / 'skate_ros' / script).is_file(), script
     assert (install / 'share' / 'skate_ros' / 'package.xml').is_file()
     assert (install / 'share' / 'skate_ros' / 'config' / 'topics.yaml').is_file()
