@@ -47,8 +47,8 @@ class Drained:
     STALLED_S = 10.0
 
     def __init__(self, periodic: tuple[str, ...]) -> None:
-        # topics published on timers: never quiet (/diagnostics; /rider/warning repeats
-        # STALE once the frames stop)
+        # topics published on timers: never quiet (/diagnostics; /rider/warning, /rider/level
+        # and /rider/time_to_wobble repeat STALE once the frames stop)
         self.periodic = periodic
         self._last: tuple[int, float] | None = None
         self.missing: dict[str, int] = {}
@@ -115,7 +115,10 @@ def run(args: argparse.Namespace) -> int:
     # Every queue holds the whole session: in one process the graph may digest frames slower
     # than the player sends them (rate 0 always does); the backlog waits, nothing is dropped.
     depth = {'queue_depth': max(n_frames + QUEUE_MARGIN, config_queue_depth())}
-    done = Drained((topics['diagnostics'], topics['rider_warning']))
+    from skate_ros.core.params import load_ros_parameters
+    # the warning's compact topics repeat STALE with it (config/wobble_monitor.yaml)
+    compact = tuple(load_ros_parameters('wobble_monitor.yaml')['compact_topics'].values())
+    done = Drained((topics['diagnostics'], topics['rider_warning'], *compact))
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
