@@ -11,6 +11,9 @@ wobble_monitor:
     queue_depth: 100                  # estimates held while a callback runs (as the estimator's)
     publish_max_rate_hz: 300.0        # /wobble/margins every frame up to this rate, else the
                                       #   newest at it (the warning is evaluated every frame)
+    compact_topics:                   # the warning's compact form for firmware, sent with it
+      level: /rider/level             # std_msgs/UInt8: 0 OK, 1 WARN, 2 ERROR, 3 STALE
+      time_to_wobble: /rider/time_to_wobble  # std_msgs/Float32, s; -1 when not approaching
     warning:
       warn_speed_margin_mps: 0.5      # WARN within this of the critical wobble speed
       lookahead_s: 1.2                # WARN when the current acceleration reaches it this soon

@@ -29,6 +29,7 @@ COMMANDS = {
     'top': 'top',
     'archive': 'archive',
     'view': 'view',
+    'wearable-sim': 'wearable_sim',
 }
 
 
