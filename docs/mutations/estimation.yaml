@@ -34,3 +34,8 @@
   replace: "    executor: events"
   why: the recorder's message-info callbacks need the single-threaded executor
   test: test/nodes/test_executor.py::test_message_info_nodes_get_the_single_threaded_executor_in_a_graph
+- file: skate_ros/core/estimation/frame_gate.py
+  find: "            if -self.restart_after_frames < step < 0:"
+  replace: "            if -self.restart_after_frames <= step < 0:"
+  why: a frame exactly restart_after_frames behind the last is a restart, not a late frame
+  test: test/core/estimation/test_frame_gate.py::test_a_step_back_of_exactly_restart_after_frames_restarts_one_less_is_late

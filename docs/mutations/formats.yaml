@@ -29,3 +29,8 @@
   replace: "                                     fallback_qos):"
   why: offered_qos_profiles must be the publishers' QoS, as rosbag2 stores it
   test: test/nodes/test_record_replay.py::test_recorder_stores_the_publishers_offered_qos
+- file: skate_ros/formats/csv_session.py
+  find: "'cm': 1e-2"
+  replace: "'cm': 1e-3"
+  why: a CSV in centimetres is read in metres, not ten times too small
+  test: test/formats/test_session_io.py::test_csv_in_cm_reads_in_metres

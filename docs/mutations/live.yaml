@@ -19,3 +19,8 @@
   replace: "PERIOD = _f(0.0, 86400.0, 's')"
   why: a zero timer period spins a core at 100 %
   test: "test/nodes/test_parameters.py::test_known_bad_parameters_are_refused_at_start[MocapBridge-diagnostics_period_s-0.0]"
+- file: skate_ros/nodes/convert.py
+  find: "        cov[self._idx] = est.state_cov[3:, 3:]"
+  replace: "        cov[self._idx] = est.state_cov[:3, :3]"
+  why: the odometry's twist covariance is the EKF's velocity block, not its pose block
+  test: test/nodes/test_convert.py::test_odometry_covariances_are_the_ekfs_pose_and_velocity_blocks

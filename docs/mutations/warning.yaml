@@ -85,3 +85,8 @@
   replace: "        if False:"
   why: a frame numbered behind the last one times the filter backwards
   test: test/core/estimation/test_session_clock.py::test_numbers_going_back_on_advancing_stamps_keep_time_advancing
+- file: skate_ros/core/wobble/wobble_table.py
+  find: "        u = abs(float(u))"
+  replace: "        u = float(u)"
+  why: a board ridden backwards (u < 0) gets the margins of |u|, not an interpolation off the table's end
+  test: test/core/wobble/test_wobble_table.py::test_a_board_ridden_backwards_gets_the_margins_of_its_speed

@@ -131,6 +131,23 @@ def test_csv_in_mm_reads_back_in_m(tmp_path, session):
     assert_same_session(session, read_session(tmp_path / 'mm.csv'), CSV_MM_ATOL, 0.0, 0.0)
 
 
+
+def test_csv_in_cm_reads_in_metres(tmp_path):
+    # written by hand (write_csv shares the unit table, so a round trip cannot catch a wrong
+    # factor): a 0.80 m board, its centre at (1.234, -0.567) m, 0.089 m up
+    (tmp_path / 'cm.csv').write_text(
+        '# skate_ros session v1, rate_hz=120, units=cm\n'
+        't_s,frame,board_x,board_y,board_z,front_x,front_y,front_z,rear_x,rear_y,rear_z,FN\n'
+        '0,1,123.4,-56.7,8.9,163.4,-56.7,8.9,83.4,-56.7,8.9,412.5\n'
+        '0.00833,2,124.4,-56.7,8.9,164.4,-56.7,8.9,84.4,-56.7,8.9,410.0\n')
+    s = read_session(tmp_path / 'cm.csv')
+    assert s.meta['units_read'] == 'cm'
+    # one product by 1e-2 after parsing: within a few ulp of 1.6 m (~1e-15 m)
+    np.testing.assert_allclose(s.marker('board')[0], [1.234, -0.567, 0.089], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(s.marker('front')[1] - s.marker('rear')[1], [0.80, 0.0, 0.0],
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(s.force_n, [412.5, 410.0], rtol=0, atol=0)  # N in every unit
+
 CSV_HEAD = '# skate_ros session v1, rate_hz=120, units=m\nt_s,frame,board_x,board_y,board_z,FN\n'
 
 

@@ -35,3 +35,15 @@ def test_nonfinite_and_partial_rows_become_occlusions():
     assert np.all(np.isnan(f.positions[1:])) and np.all(f.positions[0] == 0)
     assert gate.stats.occlusions == {'front': 1, 'rear': 1}
     assert gate.stats.nonfinite_markers == 2
+
+
+def test_a_step_back_of_exactly_restart_after_frames_restarts_one_less_is_late():
+    # the boundary: restart_after_frames behind the last frame is a restart, closer is late
+    late = FrameGate(restart_after_frames=60)
+    assert late.screen(frame(200)) == PASS
+    assert late.screen(frame(141)) == DROP          # 59 behind: a late frame
+    assert (late.stats.out_of_order, late.stats.restarts) == (1, 0)
+    loop = FrameGate(restart_after_frames=60)
+    assert loop.screen(frame(200)) == PASS
+    assert loop.screen(frame(140)) == RESTART       # 60 behind: the stream started over
+    assert (loop.stats.out_of_order, loop.stats.restarts) == (0, 1)

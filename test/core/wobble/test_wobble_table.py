@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from skate_ros.core.wobble.wobble import RosatelloParams, WobbleAnalyzer
 from skate_ros.core.wobble.wobble_table import WobbleTable
@@ -52,3 +53,21 @@ def test_the_lookup_is_numpy_interp_of_each_column():
         assert np.array_equal(np.isnan(got), np.isnan(want))
         nan_neighbours += int(np.isnan(want).any())
     assert nan_neighbours > 0      # the wobble columns' NaN edge was crossed
+
+
+def test_a_board_ridden_backwards_gets_the_margins_of_its_speed():
+    # Table 1's trial 1 drives with T_A < 0 from rest: the board's forward speed u is negative,
+    # and its margins are those of |u| (the table holds 0 .. max speed)
+    analyzer = WobbleAnalyzer(RosatelloParams.from_config().with_overrides(W_s=0.05))
+    table = WobbleTable(analyzer, max_speed_mps=8.0, step_mps=0.01)
+    for u in (0.737, 2.513, 5.291):
+        exact = analyzer.at_speed(u)
+        got = table.at_speed(-u)
+        assert got.speed_mps == pytest.approx(u, rel=1e-15)
+        # the interpolation tolerance of test_interpolated_margins_match_exact_poles_off_grid
+        assert abs(got.model1_margin_per_s - exact.model1.margin) < 1e-3
+        assert abs(got.model2_margin_per_s - exact.model2.margin) < 1e-3
+        if exact.wobble_pole is None:
+            assert got.wobble_real_part_per_s is None
+        else:
+            assert abs(got.wobble_real_part_per_s - exact.wobble_pole.real) < 1e-3
