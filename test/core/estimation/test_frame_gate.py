@@ -47,3 +47,26 @@ def test_a_step_back_of_exactly_restart_after_frames_restarts_one_less_is_late()
     assert loop.screen(frame(200)) == PASS
     assert loop.screen(frame(140)) == RESTART       # 60 behind: the stream started over
     assert (loop.stats.out_of_order, loop.stats.restarts) == (0, 1)
+
+
+def test_every_count_adds_up_over_a_stream_with_each_fault_twice():
+    gate = FrameGate(restart_after_frames=60)
+    occluded = [[0, 0, 0], [np.nan] * 3, [0, 0, 0]]       # an ordinary occlusion: no fault
+    half = [[0, 0, 0], [0, 0, 0], [np.inf, np.nan, 0]]   # a non-finite marker
+    stream = [frame(100), frame(101, pos=occluded), frame(103), frame(103),
+              frame(106, pos=half), frame(106), frame(105), frame(104), frame(107, pos=occluded),
+              frame(0), frame(1, pos=half), frame(2, t=0.0), frame(3)]
+    verdicts = [gate.screen(f) for f in stream]
+    assert verdicts == [PASS, PASS, PASS, DROP, PASS, DROP, DROP, DROP, PASS, RESTART, PASS,
+                        RESTART, PASS]
+    assert gate.stats.as_dict() == {
+        'frames': 13, 'passed': 9, 'dropped_frames': 1 + 2, 'duplicates': 2, 'out_of_order': 2,
+        'restarts': 2, 'nonfinite_markers': 2, 'occluded_front': 2, 'occluded_rear': 2}
+
+
+def test_a_frame_with_the_same_stamp_as_the_last_passes():
+    # a source whose clock ticks coarser than its frames: time did not go backwards
+    gate = FrameGate(restart_after_frames=60)
+    assert gate.screen(frame(5, t=1.0)) == PASS
+    assert gate.screen(frame(6, t=1.0)) == PASS
+    assert gate.stats.restarts == 0
