@@ -13,3 +13,6 @@ frame_gate:
     frame numbers are integers, and a step of 0 has already returned DROP
   "- elif step > 1: / + elif step >= 1:": >-
     a step of 1 adds step - 1 = 0 dropped frames
+wobble_table:
+  "- return list(rows[min(j, len(speeds) - 1)]) / + return list(rows[min(j, len(speeds) + 1)])": >-
+    j is bisect_right(...) - 1, never above len(speeds) - 1: both minima are j
