@@ -16,3 +16,16 @@ frame_gate:
 wobble_table:
   "- return list(rows[min(j, len(speeds) - 1)]) / + return list(rows[min(j, len(speeds) + 1)])": >-
     j is bisect_right(...) - 1, never above len(speeds) - 1: both minima are j
+warning:
+  '- self._clear_since: float | None = None / + self._clear_since: float | None = ""': 'never read before it is set: the first frame either raises (setting None) or keeps OK (raw >= OK always)'
+  '- self._stale_published: float | None = None / + self._stale_published: float | None = ""': read only when the level is already STALE, which check_stale reaches only by setting it
+  ? '- a = Assessment(stamp_s, OK, CLEAR, ''ok'', speed, accel, m.model2_critical_speed_mps, / + a = Assessment(stamp_s, None, CLEAR, ''ok'', speed, accel, m.model2_critical_speed_mps,'
+  : 'overwritten before use: a.level, a.state and a.message are set from the policy below'
+  ? '- a = Assessment(stamp_s, OK, CLEAR, ''ok'', speed, accel, m.model2_critical_speed_mps, / + a = Assessment(stamp_s, OK, None, ''ok'', speed, accel, m.model2_critical_speed_mps,'
+  : 'overwritten before use: a.level, a.state and a.message are set from the policy below'
+  ? '- a = Assessment(stamp_s, OK, CLEAR, ''ok'', speed, accel, m.model2_critical_speed_mps, / + a = Assessment(stamp_s, OK, CLEAR, None, speed, accel, m.model2_critical_speed_mps,'
+  : 'overwritten before use: a.level, a.state and a.message are set from the policy below'
+  ? '- a = Assessment(stamp_s, OK, CLEAR, ''ok'', speed, accel, m.model2_critical_speed_mps, / + a = Assessment(stamp_s, OK, CLEAR, ''XXokXX'', speed, accel, m.model2_critical_speed_mps,'
+  : 'overwritten before use: a.level, a.state and a.message are set from the policy below'
+  ? '- a = Assessment(stamp_s, OK, CLEAR, ''ok'', speed, accel, m.model2_critical_speed_mps, / + a = Assessment(stamp_s, OK, CLEAR, ''OK'', speed, accel, m.model2_critical_speed_mps,'
+  : 'overwritten before use: a.level, a.state and a.message are set from the policy below'

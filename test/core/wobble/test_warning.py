@@ -6,7 +6,12 @@ would give), except where the table itself is the subject (a real pole is never 
 """
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import pytest
+
+from skate_ros.core.errors import ParameterError
 
 from skate_ros.core.wobble.warning import (AHEAD, BELOW_SELF_STABLE, CLEAR, ERROR, GROWING,
                                            LIGHTLY_DAMPED, NEAR, OK, STALE, STALE_STATE, WARN,
@@ -193,3 +198,152 @@ def test_time_going_back_restarts_the_hold_and_the_rate_limit():
     held = steady(pol, 50.0 + DT, 0.5 - DT, margins(3.0))
     assert all(a.level == ERROR for a in held)
     assert pol.assess(50.5, margins(3.0)).level == OK
+
+
+# ------------------------------------------------------------ exact boundaries and the values
+# (every number below is exact in binary: the boundary is met exactly, not by rounding)
+
+def test_a_margin_of_exactly_the_warning_margin_is_not_near():
+    assert policy().assess(0.0, margins(U_CRW - 0.5)).state == CLEAR
+
+
+def test_a_time_to_wobble_of_exactly_the_lookahead_is_not_ahead():
+    # accel_time_constant_s = DT: the trend is the last slope, 1 m/s^2 from 4.0 to 4 + DT m/s
+    pol = policy(accel_time_constant_s=DT, lookahead_s=U_CRW - 4.0 - DT)
+    pol.assess(0.0, margins(4.0))
+    a = pol.assess(DT, margins(4.0 + DT))
+    assert a.accel_mps2 == 1.0 and a.time_to_wobble_s == U_CRW - 4.0 - DT
+    assert a.state == CLEAR
+
+
+def test_a_gap_longer_than_the_time_constant_takes_the_slope_whole():
+    pol = policy()                                     # accel_time_constant_s 0.25
+    pol.assess(0.0, margins(2.0))
+    a = pol.assess(1.0, margins(3.0))                  # dt = 4 time constants
+    assert a.accel_mps2 == pytest.approx(1.0, rel=1e-15)   # k = 1, not more
+
+
+def test_a_repeated_stamp_restarts_the_trend():
+    pol = policy()
+    pol.assess(1.0, margins(2.0))
+    a = pol.assess(1.0, margins(3.0))
+    assert a.accel_mps2 == 0.0 and a.time_to_wobble_s is None
+
+
+def test_exactly_stale_after_s_of_silence_is_not_stale_yet():
+    pol = policy()                                     # stale_after_s 0.25
+    pol.assess(10.0, margins(3.0), received_s=100.0)
+    assert pol.check_stale(100.25) is None
+    assert pol.check_stale(100.25 + DT).level == STALE
+
+
+def test_stale_messages_are_rate_limited_to_the_exact_period():
+    pol = policy(max_rate_hz=4.0)                      # one STALE message per 0.25 s
+    pol.assess(10.0, margins(3.0), received_s=100.0)
+    assert pol.check_stale(100.5).publish
+    assert pol.check_stale(100.5) is None              # the same timer instant again
+    assert pol.check_stale(100.75 - DT) is None
+    assert pol.check_stale(100.75).publish             # a full period later
+
+
+def test_going_stale_again_inside_the_rate_limit_goes_out_at_once():
+    pol = policy(max_rate_hz=0.5)                      # a 2 s rate limit
+    pol.assess(10.0, margins(3.0), received_s=100.0)
+    assert pol.check_stale(100.5).publish
+    pol.assess(10.5, margins(3.0), received_s=100.75)  # frames again: judged afresh
+    again = pol.check_stale(101.25)                    # silent 0.5 s: STALE again, a change
+    assert again is not None and again.publish
+
+
+def test_reset_gives_a_fresh_policy_with_the_same_parameters():
+    pol = policy()
+    pol.assess(0.0, margins(4.0, real=0.1))
+    pol.reset()
+    a = pol.assess(50.0, margins(3.0))
+    assert pol.level == OK and a.level == OK and a.publish
+
+
+def test_nonfinite_margins_go_out_as_none():
+    m = Margins(speed_mps=3.0, model1_margin_per_s=0.0, model2_margin_per_s=-1.0,
+                wobble_real_part_per_s=float('nan'), wobble_freq_hz=float('nan'),
+                divergence_rate_per_s=float('inf'), model1_critical_speed_mps=1.284,
+                model2_critical_speed_mps=U_CRW, self_stable_speed_mps=0.0)
+    v = policy().assess(0.0, m).values()
+    assert (v['wobble_real_part_per_s'], v['wobble_freq_hz'], v['divergence_rate_per_s']) == \
+        (None, None, None)
+
+
+def test_the_values_are_the_keys_docs_wearable_md_lists():
+    text = (Path(__file__).resolve().parents[3] / 'docs' / 'WEARABLE.md').read_text()
+    documented = re.findall(r'^\| `(\w+)` \|', text, re.M)
+    a = policy().assess(0.0, margins(4.0, self_stable=0.5, divergence=0.25))
+    v = a.values()
+    # latency_ms is the node's (the policy does not know when a message leaves)
+    assert list(v) == [k for k in documented if k != 'latency_ms']
+    assert v == {'level': 'OK', 'state': CLEAR, 'speed_mps': 4.0, 'accel_mps2': 0.0,
+                 'wobble_speed_mps': U_CRW, 'speed_margin_mps': U_CRW - 4.0,
+                 'time_to_wobble_s': None, 'wobble_real_part_per_s': -5.0,
+                 'wobble_freq_hz': 4.5,
+                 'model1_speed_margin_mps': pytest.approx(4.0 - 1.284, rel=1e-15),
+                 'self_stable_speed_mps': 0.5, 'divergence_rate_per_s': 0.25}
+
+
+def test_a_bad_parameter_names_the_file_and_section():
+    with pytest.raises(ParameterError, match=r'wobble_monitor\.yaml: warning'):
+        WarningParams.from_config(**{**PARAMS, 'hold_s': -1.0})
+
+
+def test_exact_boundaries_of_the_damping_and_the_self_stable_speed():
+    assert policy().assess(0.0, margins(3.0, real=-0.5)).state == CLEAR   # not above -0.5
+    a = policy().assess(0.0, margins(3.0, self_stable=3.0))               # not below it
+    assert a.state == CLEAR and a.message == 'ok' and a.stamp_s == 0.0
+
+
+def test_the_time_to_wobble_is_the_margin_over_a_slow_acceleration():
+    # 0.5 m/s^2 over a margin under 1 m/s (both below the unit: a threshold of 1 is wrong)
+    pol = policy(accel_time_constant_s=DT, lookahead_s=2.0)
+    pol.assess(0.0, margins(5.25))
+    a = pol.assess(DT, margins(5.25 + DT / 2))
+    assert a.accel_mps2 == 0.5 and a.speed_margin_mps == 0.75 - DT / 2
+    assert a.time_to_wobble_s == pytest.approx((0.75 - DT / 2) / 0.5, rel=1e-15)
+    assert a.level == WARN and a.state == AHEAD
+
+
+def test_at_the_wobble_speed_there_is_no_time_to_it():
+    pol = policy(accel_time_constant_s=DT)
+    pol.assess(0.0, margins(U_CRW - DT))
+    a = pol.assess(DT, margins(U_CRW))                 # accelerating, margin exactly 0
+    assert a.accel_mps2 == 1.0 and a.time_to_wobble_s is None and a.state == NEAR
+
+
+def test_a_repeated_stamp_is_not_published_twice_inside_the_rate_limit():
+    pol = policy()
+    assert pol.assess(1.0, margins(3.0)).publish
+    assert not pol.assess(1.0, margins(3.0)).publish
+
+
+def test_the_stale_check_uses_the_stamp_when_no_arrival_time_is_given():
+    pol = policy()
+    pol.assess(10.0, margins(3.0))
+    assert pol.check_stale(10.25) is None
+    assert pol.check_stale(10.25 + DT).level == STALE
+
+
+def test_the_condition_coming_back_during_the_hold_restarts_it():
+    pol = policy()                                     # hold_s 0.5
+    assert pol.assess(0.0, margins(U_CRW - 0.25)).level == WARN   # near: raised
+    steady(pol, DT, 0.25, margins(3.0))                # clear for half the hold
+    back = pol.assess(0.25 + DT, margins(U_CRW - 0.25))
+    assert back.level == WARN and back.message.startswith('near wobble speed')
+    held = steady(pol, 0.25 + 2 * DT, 0.5, margins(3.0))   # the hold counts from here
+    assert all(a.level == WARN and a.message == 'WARN held: ok' for a in held)
+    assert pol.assess(0.75 + 2 * DT, margins(3.0)).level == OK
+
+
+def test_a_repeated_stamp_during_the_hold_does_not_restart_it():
+    pol = policy()
+    pol.assess(0.0, margins(U_CRW - 0.25))
+    steady(pol, DT, 0.25, margins(3.0))
+    pol.assess(0.25, margins(3.0))                     # the last frame's stamp again
+    steady(pol, 0.25 + DT, 0.25 - DT, margins(3.0))
+    assert pol.assess(0.5 + DT, margins(3.0)).level == OK   # hold_s after the first clear frame
