@@ -78,7 +78,10 @@ def finite(*values: float) -> bool:
     try:  # math.isfinite per value: a tenth of numpy's cost for the handful a message has
         return all(map(math.isfinite, values))
     except TypeError:  # not a real scalar (a complex number, a numeric string...)
-        return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+        try:
+            return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+        except (TypeError, ValueError):   # a complex number or text: not a finite real
+            return False
 
 
 # --- mocap bridge ------------------------------------------------------------------------------
