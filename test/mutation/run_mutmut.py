@@ -38,7 +38,10 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     'wobble_table': (f'{WOB}/wobble_table.py', [f'{T_WOB}/test_wobble_table.py']),
     'warning': (f'{WOB}/warning.py', [f'{T_WOB}/test_warning.py']),
     'csv_session': ('skate_ros/formats/csv_session.py',
-                    ['test/formats/test_session_io.py', 'test/formats/test_session_check.py']),
+                    ['test/formats/test_csv_session.py', 'test/formats/test_session_io.py',
+                     'test/formats/test_session_check.py::test_unusable_csv_sessions_are_refused',
+                     'test/formats/test_session_check.py::'
+                     'test_millimetres_declared_as_metres_in_every_format']),
     'marker_cloud': ('skate_ros/formats/marker_cloud.py',
                      ['test/formats/test_marker_cloud.py', 'test/formats/test_session_io.py']),
     'clock': (f'{EST}/clock.py', [f'{T_EST}/test_clock.py', f'{T_EST}/test_session_clock.py']),
