@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from skate_ros.core.errors import FormatError
-from skate_ros.formats.csv_session import read_csv
+from skate_ros.core.interfaces import Session
+from skate_ros.formats.csv_session import read_csv, write_csv
 
 MAGIC = '# skate_ros session v1'
 COLS = 't_s,frame,a_x,a_y,a_z,FN'
@@ -64,3 +65,36 @@ def test_what_the_reader_accepts(tmp_path):
 def test_without_a_force_column_the_force_is_nan(tmp_path):
     s = read_csv(_write(tmp_path, f'{MAGIC}, rate_hz=120\nt_s,frame,a_x,a_y,a_z\n0,1,0,0,0\n'))
     assert s.force_n.dtype == np.float64 and np.isnan(s.force_n).all() and s.force_label == 'FN'
+
+
+def test_frame_numbers_from_zero_to_the_int64_limit_and_a_bad_force_cell(tmp_path):
+    head = f'{MAGIC}, rate_hz=120\n{COLS}\n'
+    s = read_csv(_write(tmp_path, head + f'0,0,0,0,0,1\n0.25,{2 ** 63 - 1},0,0,0,1\n'))
+    assert s.frame_numbers.tolist() == [0, 2 ** 63 - 1]
+    assert s.meta == {'source': str(tmp_path / 'c.csv'), 'format': 'csv', 'units_read': 'm'}
+    with pytest.raises(FormatError, match=r"c\.csv:3: column 'FN': 'abc' is not a number"):
+        read_csv(_write(tmp_path, head + '0,1,0,0,0,abc\n'))
+
+
+def _session(rate: float = 120.0) -> Session:
+    markers = np.array([[[1.5, -2.0, 0.25]], [[np.nan, np.nan, np.nan]]])
+    return Session(rate, ('a',), np.array([0.0, 0.25]), np.array([1, 2]), markers,
+                   np.array([3.0, np.nan]), 'FN', {})
+
+
+def test_the_written_text_is_the_documented_layout(tmp_path):
+    write_csv(_session(), tmp_path / 'w.csv', units='cm')
+    assert (tmp_path / 'w.csv').read_text(encoding='utf-8').splitlines() == [
+        f'{MAGIC}, rate_hz=120.0, units=cm, force_label=FN', 't_s,frame,a_x,a_y,a_z,FN',
+        '0,1,150,-200,25,3', '0.25,2,,,,']   # positions x 100 (exact here), NaN: empty
+    write_csv(_session(), tmp_path / 'm.csv')
+    assert (tmp_path / 'm.csv').read_text(encoding='utf-8').splitlines()[2] == '0,1,1.5,-2,0.25,3'
+    # 17 significant digits by default: a float64 comes back exactly
+    write_csv(_session(rate=1 / 3), tmp_path / 'r.csv')
+    assert read_csv(tmp_path / 'r.csv').rate_hz == 1 / 3
+    with pytest.raises(FormatError, match=r"CSV units 'km' unknown \(expected one of "
+                                          r"\['cm', 'm', 'mm'\]\)"):
+        write_csv(_session(), tmp_path / 'k.csv', units='km')
+    (tmp_path / 'd.csv').mkdir()
+    with pytest.raises(FormatError, match=r'd\.csv: cannot write CSV: '):
+        write_csv(_session(), tmp_path / 'd.csv')

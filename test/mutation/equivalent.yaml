@@ -29,3 +29,7 @@ warning:
   : 'overwritten before use: a.level, a.state and a.message are set from the policy below'
   ? '- a = Assessment(stamp_s, OK, CLEAR, ''ok'', speed, accel, m.model2_critical_speed_mps, / + a = Assessment(stamp_s, OK, CLEAR, ''OK'', speed, accel, m.model2_critical_speed_mps,'
   : 'overwritten before use: a.level, a.state and a.message are set from the policy below'
+csv_session:
+  '- text = path.read_text(encoding=''utf-8'') / + text = path.read_text(encoding=None)': None is the locale's encoding, UTF-8 on every machine the project runs on (Python's C-locale coercion included); a Latin-1 locale would tell them apart
+  '- text = path.read_text(encoding=''utf-8'') / + text = path.read_text(encoding=''UTF-8'')': 'codec names are case-insensitive: the same codec'
+  '- markers[np.isnan(markers).any(axis=2)] = np.nan / + markers[np.isnan(markers).any(axis=2)] = None': markers is a float64 array, where numpy stores None as NaN
