@@ -155,3 +155,37 @@ def test_unpacking_a_small_cloud_costs_per_point_not_per_label():
     # the arrays themselves: 65536 x 3 x 8 + 65536 x 2 bytes = 1.7 MB; a list of 65536 Python
     # rows would add ~8 MB of objects
     assert peak < 2.5e6
+
+
+@pytest.mark.parametrize('k', [3, mc.SMALL_CLOUD + 2])   # point by point, and through numpy
+def test_every_refusal_says_exactly_what_is_wrong_on_both_paths(k):
+    good, _ = mc.pack_markers(np.zeros((k, 3)), 5)
+
+    def cloud(mutate):
+        arr = np.frombuffer(good, dtype=mc.POINT_DTYPE).copy()
+        mutate(arr)
+        return arr.tobytes()
+
+    ids = list(range(k))
+    repeated, numbers = [0] + ids[:1] + ids[2:], [5] * (k - 1) + [6]
+    cases = [
+        (lambda a: a['marker_id'].__setitem__(1, 0),
+         rf'^marker cloud repeats a marker_id: \[{", ".join(map(str, repeated))}\]$'),
+        (lambda a: a['marker_id'].__setitem__(1, k + 4),
+         rf'^marker_id {k + 4} out of range for {k} labels$'),
+        (lambda a: a['frame_number'].__setitem__(k - 1, 6),
+         rf'^marker cloud points disagree on frame_number: \[{", ".join(map(str, numbers))}\]$'),
+        (lambda a: a['y'].__setitem__(0, np.nan),
+         r'^marker cloud holds a non-finite coordinate \(occluded markers must be left out\)$'),
+    ]
+    for mutate, message in cases:
+        with pytest.raises(FormatError, match=message):
+            mc.unpack_markers(cloud(mutate), k, 32, mc.FIELDS, k)
+    inf = np.zeros((k, 3))
+    inf[1, 2] = -np.inf
+    with pytest.raises(FormatError, match=r'^positions must be finite or NaN \(occluded\), got an '
+                                          r'infinity$'):
+        mc.pack_markers(inf, 1)
+    positions, number, flags = mc.unpack_markers(good, k, 32, mc.FIELDS, k + 1)
+    assert flags.dtype == np.uint16 and flags.tolist() == [0] * (k + 1) and number == 5
+    assert positions.dtype == np.float64 and np.isnan(positions[k]).all()
