@@ -189,3 +189,23 @@ def test_every_refusal_says_exactly_what_is_wrong_on_both_paths(k):
     positions, number, flags = mc.unpack_markers(good, k, 32, mc.FIELDS, k + 1)
     assert flags.dtype == np.uint16 and flags.tolist() == [0] * (k + 1) and number == 5
     assert positions.dtype == np.float64 and np.isnan(positions[k]).all()
+
+
+def test_the_layout_check_defaults_messages_and_field_order():
+    mc.check_layout(32, mc.FIELDS)                        # little-endian, height 1 by default
+    mc.check_layout(32, tuple(reversed(mc.FIELDS)))       # the same fields in another order
+    mc.check_layout(32, mc.FIELDS[3:] + mc.FIELDS[:3])
+    with pytest.raises(FormatError, match=r'^marker cloud is big-endian; the layout is '
+                                          r'little-endian$'):
+        mc.check_layout(32, mc.FIELDS, True)
+    with pytest.raises(FormatError, match=r'^marker cloud height must be 1, got 2$'):
+        mc.check_layout(32, mc.FIELDS, False, 2)
+    with pytest.raises(FormatError, match=r'^marker cloud point_step 24 != 32$'):
+        mc.check_layout(24, mc.FIELDS)
+    with pytest.raises(FormatError, match=r"^marker cloud fields \[\('x', 0, 8, 1\)"):
+        mc.check_layout(32, mc.FIELDS[:5])
+    data, width = mc.pack_markers(np.zeros((2, 3)), 1)
+    with pytest.raises(FormatError, match='height must be 1, got 2'):
+        mc.unpack_markers(data, width, 32, mc.FIELDS, 2, False, 2)
+    positions, _, _ = mc.unpack_markers(data, width, 32, tuple(reversed(mc.FIELDS)), 2)
+    np.testing.assert_array_equal(positions, np.zeros((2, 3)))

@@ -33,3 +33,9 @@ csv_session:
   '- text = path.read_text(encoding=''utf-8'') / + text = path.read_text(encoding=None)': None is the locale's encoding, UTF-8 on every machine the project runs on (Python's C-locale coercion included); a Latin-1 locale would tell them apart
   '- text = path.read_text(encoding=''utf-8'') / + text = path.read_text(encoding=''UTF-8'')': 'codec names are case-insensitive: the same codec'
   '- markers[np.isnan(markers).any(axis=2)] = np.nan / + markers[np.isnan(markers).any(axis=2)] = None': markers is a float64 array, where numpy stores None as NaN
+marker_cloud:
+  ? '- data = bytes(data) if not isinstance(data, np.ndarray) else data.tobytes() / + data = bytes(data) if (not isinstance(data, np.ndarray)) or True else data.tobytes()'
+  : bytes() of a numpy array is its buffer in C order, the bytes tobytes() gives
+  '- if width <= SMALL_CLOUD: / + if width < SMALL_CLOUD:': a cloud of exactly SMALL_CLOUD points then goes through the numpy path, which gives the same rows, numbers, flags and errors (test_small_clouds_pack_and_unpack_as_the_array_path)
+  '- raw = np.frombuffer(data, dtype=np.uint8) / + raw = np.frombuffer(data, dtype=None)': 'raw is only viewed as POINT_DTYPE: a float64 view of the same bytes (a multiple of 32 long) gives the same records'
+  '- raw = np.frombuffer(data, dtype=np.uint8) / + raw = np.frombuffer(data, )': 'the same: the default dtype is float64, and raw is only viewed as POINT_DTYPE'
