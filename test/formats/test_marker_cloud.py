@@ -171,8 +171,8 @@ def test_every_refusal_says_exactly_what_is_wrong_on_both_paths(k):
     cases = [
         (lambda a: a['marker_id'].__setitem__(1, 0),
          rf'^marker cloud repeats a marker_id: \[{", ".join(map(str, repeated))}\]$'),
-        (lambda a: a['marker_id'].__setitem__(1, k + 4),
-         rf'^marker_id {k + 4} out of range for {k} labels$'),
+        (lambda a: a['marker_id'].__setitem__(1, k),        # one past the last label
+         rf'^marker_id {k} out of range for {k} labels$'),
         (lambda a: a['frame_number'].__setitem__(k - 1, 6),
          rf'^marker cloud points disagree on frame_number: \[{", ".join(map(str, numbers))}\]$'),
         (lambda a: a['y'].__setitem__(0, np.nan),
@@ -209,3 +209,29 @@ def test_the_layout_check_defaults_messages_and_field_order():
         mc.unpack_markers(data, width, 32, mc.FIELDS, 2, False, 2)
     positions, _, _ = mc.unpack_markers(data, width, 32, tuple(reversed(mc.FIELDS)), 2)
     np.testing.assert_array_equal(positions, np.zeros((2, 3)))
+
+
+def test_pack_limits_flags_and_inputs():
+    # 65536 markers fit the UINT16 marker_id field, 65537 do not
+    assert mc.pack_markers(np.zeros((2 ** 16, 3)), 1)[1] == 2 ** 16
+    with pytest.raises(FormatError, match=r'^65537 markers do not fit the UINT16 marker_id '
+                                          r'field$'):
+        mc.pack_markers(np.zeros((2 ** 16 + 1, 3)), 1)
+    data, _ = mc.pack_markers(np.zeros((1, 3)), 2 ** 32 - 1)        # the largest frame number
+    assert mc.unpack_markers(data, 1, 32, mc.FIELDS, 1)[1] == 2 ** 32 - 1
+    pos = np.zeros((3, 3))
+    for bad in ([-1, 0, 0], [0, 2 ** 16, 0]):
+        with pytest.raises(FormatError, match=r'^flags outside the UINT16 field$'):
+            mc.pack_markers(pos, 1, flags=bad)
+    with pytest.raises(FormatError, match=r'^flags must have one entry per marker \(3\), got '
+                                          r'\(2,\)$'):
+        mc.pack_markers(pos, 1, flags=[0, 1])
+    # flags as a column, or as text digits (as a file gives them): one entry per marker
+    for flags in ([[65535], [0], [6]], ['65535', '0', '6']):
+        data, width = mc.pack_markers(pos, 1, flags=flags)
+        assert mc.unpack_markers(data, width, 32, mc.FIELDS, 3)[2].tolist() == [65535, 0, 6]
+    # positions as plain lists, None for an occluded coordinate (as numpy reads it: NaN)
+    for k in (2, mc.SMALL_CLOUD + 2):
+        rows = [[1, 2, 3]] + [[None, None, None]] * (k - 1)
+        data, width = mc.pack_markers(rows, 1)
+        assert width == 1

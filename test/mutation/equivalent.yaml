@@ -39,3 +39,7 @@ marker_cloud:
   '- if width <= SMALL_CLOUD: / + if width < SMALL_CLOUD:': a cloud of exactly SMALL_CLOUD points then goes through the numpy path, which gives the same rows, numbers, flags and errors (test_small_clouds_pack_and_unpack_as_the_array_path)
   '- raw = np.frombuffer(data, dtype=np.uint8) / + raw = np.frombuffer(data, dtype=None)': 'raw is only viewed as POINT_DTYPE: a float64 view of the same bytes (a multiple of 32 long) gives the same records'
   '- raw = np.frombuffer(data, dtype=np.uint8) / + raw = np.frombuffer(data, )': 'the same: the default dtype is float64, and raw is only viewed as POINT_DTYPE'
+  '- flag_arr = np.zeros(k, dtype=np.int64) / + flag_arr = np.zeros(k, dtype=None)': zeros of float64 written into the uint16 flags field are the same zeros
+  '- flag_arr = np.asarray(flags, dtype=np.int64).reshape(-1) / + flag_arr = np.asarray(flags, dtype=np.int64).reshape(-2)': numpy's reshape takes any negative size as the one to infer
+  '- if flags is None and k <= SMALL_CLOUD: / + if flags is None and k < SMALL_CLOUD:': a cloud of exactly SMALL_CLOUD markers then goes through the numpy path, which packs the same bytes (test_small_clouds_pack_and_unpack_as_the_array_path)
+  '- flag_arr = np.zeros(k, dtype=np.int64) / + flag_arr = np.zeros(k, )': 'the default dtype is float64: its zeros written into the uint16 flags field are the same zeros'
