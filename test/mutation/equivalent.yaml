@@ -43,3 +43,6 @@ marker_cloud:
   '- flag_arr = np.asarray(flags, dtype=np.int64).reshape(-1) / + flag_arr = np.asarray(flags, dtype=np.int64).reshape(-2)': numpy's reshape takes any negative size as the one to infer
   '- if flags is None and k <= SMALL_CLOUD: / + if flags is None and k < SMALL_CLOUD:': a cloud of exactly SMALL_CLOUD markers then goes through the numpy path, which packs the same bytes (test_small_clouds_pack_and_unpack_as_the_array_path)
   '- flag_arr = np.zeros(k, dtype=np.int64) / + flag_arr = np.zeros(k, )': 'the default dtype is float64: its zeros written into the uint16 flags field are the same zeros'
+clock:
+  '- self._last_source: float | None = None / + self._last_source: float | None = ""': >-
+    read only once the applied offset is set, by a previous map() that also set it

@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from skate_ros.core.errors import ParameterError
 from skate_ros.core.estimation.clock import ClockMapper, ClockParams
 
 
@@ -58,3 +60,27 @@ def test_an_early_sample_ageing_out_of_the_window_never_makes_a_stamp_jump():
     # the new minimum reached within 104 ms / (0.5 dt) ~ 25 frames of frame 0 ageing out
     assert abs(stamps[-1] - (599 * dt + offset + stall)) < 1e-9
     assert abs(stamps[240 + 26] - ((240 + 26) * dt + offset + stall)) < 1e-9
+
+
+def test_parameters_from_a_mapping_and_the_slew_bounds():
+    params = ClockParams.from_mapping({'window': 4, 'reset_jump_s': 0.5, 'max_slew': 0.5})
+    assert (params.window, params.reset_jump_s, params.max_slew) == (4, 0.5, 0.5)
+    with pytest.raises(ParameterError, match=r'^clock: window must be'):
+        ClockParams.from_mapping({'window': 0, 'reset_jump_s': 0.5, 'max_slew': 0.5})
+    with pytest.raises(ParameterError, match=r'^bridge\.clock: window'):
+        ClockParams.from_mapping({'window': 0, 'reset_jump_s': 0.5, 'max_slew': 0.5},
+                                 'bridge.clock')
+    for slew in (0.0, 1.0, 1.5):   # the offset may slew, but never stop nor outrun the source
+        with pytest.raises(ParameterError,
+                           match=rf'^clock\.max_slew must be in \(0, 1\), got {slew}$'):
+            ClockMapper(ClockParams(window=4, reset_jump_s=0.5, max_slew=slew))
+    ClockMapper(ClockParams(window=4, reset_jump_s=0.5, max_slew=0.999))
+
+
+def test_a_jump_of_exactly_reset_jump_s_slews_and_each_larger_one_is_counted():
+    mapper = ClockMapper(ClockParams(window=4, reset_jump_s=0.5, max_slew=0.5))
+    mapper.map(0.0, 100.0)                       # offset 100 s (numbers exact in binary)
+    mapper.map(0.25, 100.75)                     # a sample 0.5 s later: not beyond the bound
+    assert mapper.resets == 0
+    assert mapper.map(0.5, 200.5) == 200.5 and mapper.resets == 1    # 100 s on: reset
+    assert mapper.map(0.75, 0.75) == 0.75 and mapper.resets == 2     # and back: again
