@@ -46,3 +46,7 @@ marker_cloud:
 clock:
   '- self._last_source: float | None = None / + self._last_source: float | None = ""': >-
     read only once the applied offset is set, by a previous map() that also set it
+convert:
+  "- self._keys: tuple = () / + self._keys: tuple = None": >-
+    either differs from the first fill's keys (a tuple), so the pairs are built; for no values
+    at all both leave the status with no pairs

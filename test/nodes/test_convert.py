@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from skate_ros.core.board.rider import RiderParams, simulate_session
-from skate_ros.core.errors import DataError
+from skate_ros.core.errors import DataError, FormatError
 from skate_ros.core.estimation.estimator import OnlineEstimator
 from skate_ros.core.interfaces import BoardEstimate, MarkerFrame
 from skate_ros.nodes import convert
@@ -159,3 +159,53 @@ def test_margins_and_diagnostics():
     assert (st.level, st.name, st.hardware_id, st.message) == (b'\x02', 'n', 'h', 'm')
     assert [(p.key, p.value) for p in st.values] == [('k', '0.5')]
     assert convert.to_seconds(arr.header.stamp) == 1.5
+
+
+def test_the_pose_yaw_and_which_markers_it_needs():
+    labels = ('board', 'front', 'rear')
+    pos = np.array([[1.0, 2.0, 0.5], [1.0, 2.5, 0.5], [1.0, 1.5, 0.5]])   # heading +y
+    msgs = convert.BridgeMessages('world', 'board_link')
+    pose = msgs.fill(MarkerFrame(1, 1.0, labels, pos), 1.0)[2]
+    np.testing.assert_allclose([pose.pose.orientation.z, pose.pose.orientation.w],
+                               [np.sin(np.pi / 4), np.cos(np.pi / 4)], rtol=1e-15)
+    pos[:, 0] = [3.0, 3.5, 2.5]                                           # heading 45 deg
+    pos[:, 1] = [2.0, 2.5, 1.5]
+    pose = msgs.fill(MarkerFrame(2, 1.0, labels, pos), 1.0)[2]
+    np.testing.assert_allclose([pose.pose.orientation.z, pose.pose.orientation.w],
+                               [np.sin(np.pi / 8), np.cos(np.pi / 8)], rtol=1e-15)
+    for hidden in range(3):                    # any of the three occluded: no pose
+        seen = pos.copy()
+        seen[hidden] = np.nan
+        assert msgs.fill(MarkerFrame(3, 1.0, labels, seen), 1.0)[2] is None
+
+
+def test_the_cloud_header_and_a_cloud_not_ours():
+    labels = ('board', 'front', 'rear')
+    cloud = convert.marker_cloud_msg(MarkerFrame(4, 2.0, labels, np.zeros((3, 3))), 2.0, 'world')
+    assert cloud.header.frame_id == 'world' and cloud.is_dense and not cloud.is_bigendian
+    assert (cloud.height, cloud.point_step) == (1, 32)
+    assert [f.name for f in cloud.fields] == ['x', 'y', 'z', 'marker_id', 'flags', 'frame_number']
+    assert convert.marker_frame_from_cloud(cloud, labels).labels == labels
+    cloud.is_bigendian = True
+    with pytest.raises(FormatError, match='big-endian'):
+        convert.marker_frame_from_cloud(cloud, labels)
+    cloud.is_bigendian, cloud.height = False, 2
+    with pytest.raises(FormatError, match='height must be 1'):
+        convert.marker_frame_from_cloud(cloud, labels)
+
+
+@pytest.mark.parametrize('field', ['state', 'state_cov', 'wheel_angles', 'wheel_rates',
+                                   'wheel_angle_sigma', 'force_n', 'force_sigma_n', 'torque_nm',
+                                   'torque_sigma_nm', 'fit', 'fit_sigma'])
+def test_any_non_finite_part_of_an_estimate_sends_nothing(field):
+    value = getattr(_estimate(), field)
+    bad = np.full_like(value, np.nan) if isinstance(value, np.ndarray) else float('nan')
+    assert EstimateMessages('world', 'board_link').fill(_estimate(**{field: bad})) is None
+
+
+def test_a_status_keeps_its_key_value_pairs_while_the_keys_stay():
+    s = convert.StatusMessage('wobble', 'board')
+    first = list(s.fill(1.0, 0, 'ok', {'u': 1.0, 'v': 2.0}).status[0].values)
+    again = list(s.fill(1.25, 0, 'ok', {'u': 1.5, 'v': 2.5}).status[0].values)
+    assert all(a is b for a, b in zip(first, again))           # refilled, not rebuilt
+    assert [p.value for p in again] == ['1.5', '2.5']
