@@ -50,3 +50,14 @@ convert:
   "- self._keys: tuple = () / + self._keys: tuple = None": >-
     either differs from the first fill's keys (a tuple), so the pairs are built; for no values
     at all both leave the status with no pairs
+  '- return all(map(math.isfinite, values)) / + return all(None)': the fast path's TypeError falls through to the numpy path below, which gives the same answer (slower)
+  '- return all(map(math.isfinite, values)) / + return all(map(None, values))': the fast path's TypeError falls through to the numpy path below, which gives the same answer (slower)
+  '- return all(map(math.isfinite, values)) / + return all(map(math.isfinite, None))': the fast path's TypeError falls through to the numpy path below, which gives the same answer (slower)
+  '- return all(map(math.isfinite, values)) / + return all(map(values))': the fast path's TypeError falls through to the numpy path below, which gives the same answer (slower)
+  '- return all(map(math.isfinite, values)) / + return all(map(math.isfinite, ))': the fast path's TypeError falls through to the numpy path below, which gives the same answer (slower)
+  ? '- self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0]) / + self._cov = np.diag([1.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0])'
+  : the observed diagonal entries (0, 1, 5) are overwritten by the EKF's blocks on every fill before the covariance is sent
+  ? '- self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0]) / + self._cov = np.diag([0.0, 1.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0])'
+  : the observed diagonal entries (0, 1, 5) are overwritten by the EKF's blocks on every fill before the covariance is sent
+  ? '- self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0]) / + self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [1.0])'
+  : the observed diagonal entries (0, 1, 5) are overwritten by the EKF's blocks on every fill before the covariance is sent

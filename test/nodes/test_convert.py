@@ -209,3 +209,15 @@ def test_a_status_keeps_its_key_value_pairs_while_the_keys_stay():
     again = list(s.fill(1.25, 0, 'ok', {'u': 1.5, 'v': 2.5}).status[0].values)
     assert all(a is b for a, b in zip(first, again))           # refilled, not rebuilt
     assert [p.value for p in again] == ['1.5', '2.5']
+
+
+def test_stamp_limits_frames_and_the_finite_fallback():
+    assert convert.to_time(0.75).nanosec == 750_000_000
+    convert.to_time(2.0 ** 31 - 1.5)
+    with pytest.raises(DataError, match='does not fit a ROS stamp'):
+        convert.to_time(2.0 ** 31 - 1)        # the int32 bound itself is refused
+    m = EstimateMessages('world', 'board_link')
+    assert m.wrench.header.frame_id == 'board_link'
+    assert m.denoised_joints.header.frame_id == 'board_link'
+    # what math.isfinite cannot take goes through numpy: a numeric string, as its comment says
+    assert convert.finite('2.5') and not convert.finite('nan') and not convert.finite(None)
