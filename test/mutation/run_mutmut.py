@@ -11,7 +11,7 @@ Each module is run on its own, in a copy of the tree under ``.mutmut-work/<modul
 named for it (``pytest_add_cli_args_test_selection``), on one core at ``nice 15``. A module that
 does not finish within its budget is stopped and reported with the mutants not yet checked.
 The figures of every module run go to docs/mutations/mutmut.md (a module not run keeps its
-section from the previous page). Not part of ``./skate test``: it takes tens of minutes.
+section from the previous page). Not part of ``./skate test``: a module takes minutes.
 """
 from __future__ import annotations
 
