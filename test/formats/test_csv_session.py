@@ -53,7 +53,8 @@ def test_what_the_reader_accepts(tmp_path):
     # holding '=' (a header value is everything after the first '=')
     path = _write(tmp_path, f'{MAGIC}, rate_hz=0.5, force_label=F=N\n'
                   't_s,frame,front_toe_x,front_toe_y,front_toe_z,F=N\n'
-                  '0,9007199254740993,1,2,3,7\n   # an indented note\n2,9007199254740994,4,5,6,8\n')
+                  '0,9007199254740993,1,2,3,7\n   # an indented note\n'
+                  '2,9007199254740994,4,5,6,8\n')
     s = read_csv(path)
     assert s.rate_hz == 0.5 and s.labels == ('front_toe',) and s.force_label == 'F=N'
     assert s.force_n.tolist() == [7.0, 8.0]
