@@ -54,8 +54,9 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     'ekf': (f'{EST}/ekf.py', [f'{T_EST}/test_ekf.py', f'{T_EST}/test_jacobians.py']),
     'estimator': (f'{EST}/estimator.py', [f'{T_EST}/test_estimator.py']),
 }
-# what the tests read besides the package and test/ (config/*.yaml through core/params.py)
-ALSO_COPY = ['config/', 'pytest.ini', 'package.xml', 'resource/', 'bags/']
+# what the tests read besides the package and test/ (config/*.yaml through core/params.py,
+# docs/ for the pages some tests hold the code to)
+ALSO_COPY = ['config/', 'pytest.ini', 'package.xml', 'resource/', 'bags/', 'docs/']
 # mutmut's exit codes (mutmut/stats.py status_by_exit_code)
 STATUS = {1: 'killed', 3: 'killed', 0: 'survived', 5: 'no tests', 33: 'no tests',
           34: 'skipped', 36: 'timeout', 24: 'timeout', -24: 'timeout', 152: 'timeout',
@@ -132,7 +133,7 @@ def run_module(name: str, mutmut: Path, budget_s: float) -> dict:
             stopped = True
     elapsed = time.monotonic() - start
     meta = work / 'mutants' / (source + '.meta')
-    if not meta.exists():
+    if not meta.exists() or (proc.returncode != 0 and not stopped):   # the clean run failed
         tail = log.read_text(encoding='utf-8', errors='replace').strip().splitlines()[-15:]
         raise RuntimeError(f'{name}: mutmut left no results (exit {proc.returncode}); '
                            f'{log}:\n' + '\n'.join(tail))
