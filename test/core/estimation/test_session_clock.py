@@ -183,8 +183,15 @@ def test_phases_within_2_5_sigma_although_the_mapping_stretched(seed):
 def test_ten_minutes_of_frames_keep_a_bounded_sample():
     clock = SessionClock(TOLERANCE_S)
     clock.start(7, 100.0)
-    for k in range(1, 72_000):              # ten minutes at 120 Hz: 7 halvings
+    for k in range(1, 72_000):              # ten minutes at 120 Hz
         t = clock.time(7 + k, 100.0 - 0.0005 + k / RATE)
     assert len(clock._periods) <= SessionClock.SAMPLES
+    # a sample per frame once the ring spans SPAN numbers (from the 17th frame after the first)
+    assert clock._seen == 71_999 - SessionClock.SPAN
+    # SAMPLES + 1 kept -> halved, the spacing doubled: after h halvings 513 + 257 (2^h - 2)
+    # samples have been seen, so 8 halvings by 71 983; then each 256th seen is kept
+    last_halving = 513 + 257 * (2 ** 8 - 2)
+    assert clock._spacing == 2 ** 8
+    assert len(clock._periods) == 256 + clock._seen // 256 - last_halving // 256
     # 1e-6 s: stamps near 700 s resolve 1.1e-13 s, times 72 000 frames
     assert t == pytest.approx(71_999 / RATE, abs=1e-6)
