@@ -1,21 +1,15 @@
 # Surviving mutants examined and found equivalent (no input tells them from the code), per
 # module of test/mutation/run_mutmut.py, by their change as docs/mutations/mutmut.md shows it.
 frame_gate:
-  "- pos[bad_rows] = np.nan  # an inf or half-NaN row is no measurement / + pos[bad_rows] = None  # an inf or half-NaN row is no measurement": >-
-    positions are a float64 array, where numpy stores None as NaN
-  "- if -self.restart_after_frames < step < 0: / + if -self.restart_after_frames < step <= 0:": >-
-    a step of 0 has already returned DROP (a duplicate) two lines above
-  "- if -self.restart_after_frames < step < 0: / + if -self.restart_after_frames < step < 1:": >-
-    frame numbers are integers, and a step of 0 has already returned DROP
-  "- if step < 0 or frame.stamp_s < last.stamp_s: / + if step <= 0 or frame.stamp_s < last.stamp_s:": >-
-    a step of 0 has already returned DROP (a duplicate)
-  "- if step < 0 or frame.stamp_s < last.stamp_s: / + if step < 1 or frame.stamp_s < last.stamp_s:": >-
-    frame numbers are integers, and a step of 0 has already returned DROP
-  "- elif step > 1: / + elif step >= 1:": >-
-    a step of 1 adds step - 1 = 0 dropped frames
+  ? '- pos[bad_rows] = np.nan  # an inf or half-NaN row is no measurement / + pos[bad_rows] = None  # an inf or half-NaN row is no measurement'
+  : positions are a float64 array, where numpy stores None as NaN
+  '- if -self.restart_after_frames < step < 0: / + if -self.restart_after_frames < step <= 0:': a step of 0 has already returned DROP (a duplicate) two lines above
+  '- if -self.restart_after_frames < step < 0: / + if -self.restart_after_frames < step < 1:': frame numbers are integers, and a step of 0 has already returned DROP
+  '- if step < 0 or frame.stamp_s < last.stamp_s: / + if step <= 0 or frame.stamp_s < last.stamp_s:': a step of 0 has already returned DROP (a duplicate)
+  '- if step < 0 or frame.stamp_s < last.stamp_s: / + if step < 1 or frame.stamp_s < last.stamp_s:': frame numbers are integers, and a step of 0 has already returned DROP
+  '- elif step > 1: / + elif step >= 1:': a step of 1 adds step - 1 = 0 dropped frames
 wobble_table:
-  "- return list(rows[min(j, len(speeds) - 1)]) / + return list(rows[min(j, len(speeds) + 1)])": >-
-    j is bisect_right(...) - 1, never above len(speeds) - 1: both minima are j
+  '- return list(rows[min(j, len(speeds) - 1)]) / + return list(rows[min(j, len(speeds) + 1)])': 'j is bisect_right(...) - 1, never above len(speeds) - 1: both minima are j'
 warning:
   '- self._clear_since: float | None = None / + self._clear_since: float | None = ""': 'never read before it is set: the first frame either raises (setting None) or keeps OK (raw >= OK always)'
   '- self._stale_published: float | None = None / + self._stale_published: float | None = ""': read only when the level is already STALE, which check_stale reaches only by setting it
@@ -33,6 +27,14 @@ csv_session:
   '- text = path.read_text(encoding=''utf-8'') / + text = path.read_text(encoding=None)': None is the locale's encoding, UTF-8 on every machine the project runs on (Python's C-locale coercion included); a Latin-1 locale would tell them apart
   '- text = path.read_text(encoding=''utf-8'') / + text = path.read_text(encoding=''UTF-8'')': 'codec names are case-insensitive: the same codec'
   '- markers[np.isnan(markers).any(axis=2)] = np.nan / + markers[np.isnan(markers).any(axis=2)] = None': markers is a float64 array, where numpy stores None as NaN
+  '- force = np.full(n, np.nan) / + force = np.full(n, None)': Session holds force_n as a float64 array, where None becomes NaN
+  ? '- row += [cell(float(v) * scale) for v in session.markers[i].reshape(-1)] / + row += [cell(float(v) * scale) for v in session.markers[i].reshape(-2)]'
+  : numpy's reshape takes any negative size as the one to infer
+  ? '- Path(path).write_text(''\n''.join(lines) + ''\n'', encoding=''utf-8'') / + Path(path).write_text(''\n''.join(lines) + ''\n'', encoding=None)'
+  : None is the locale's encoding, UTF-8 on every machine the project runs on (Python's C-locale coercion included); a Latin-1 locale would tell them apart
+  '- Path(path).write_text(''\n''.join(lines) + ''\n'', encoding=''utf-8'') / + Path(path).write_text(''\n''.join(lines) + ''\n'', )': None is the locale's encoding, UTF-8 on every machine the project runs on (Python's C-locale coercion included); a Latin-1 locale would tell them apart
+  ? '- Path(path).write_text(''\n''.join(lines) + ''\n'', encoding=''utf-8'') / + Path(path).write_text(''\n''.join(lines) + ''\n'', encoding=''UTF-8'')'
+  : 'codec names are case-insensitive: the same codec'
 marker_cloud:
   ? '- data = bytes(data) if not isinstance(data, np.ndarray) else data.tobytes() / + data = bytes(data) if (not isinstance(data, np.ndarray)) or True else data.tobytes()'
   : bytes() of a numpy array is its buffer in C order, the bytes tobytes() gives
@@ -44,12 +46,9 @@ marker_cloud:
   '- if flags is None and k <= SMALL_CLOUD: / + if flags is None and k < SMALL_CLOUD:': a cloud of exactly SMALL_CLOUD markers then goes through the numpy path, which packs the same bytes (test_small_clouds_pack_and_unpack_as_the_array_path)
   '- flag_arr = np.zeros(k, dtype=np.int64) / + flag_arr = np.zeros(k, )': 'the default dtype is float64: its zeros written into the uint16 flags field are the same zeros'
 clock:
-  '- self._last_source: float | None = None / + self._last_source: float | None = ""': >-
-    read only once the applied offset is set, by a previous map() that also set it
+  '- self._last_source: float | None = None / + self._last_source: float | None = ""': read only once the applied offset is set, by a previous map() that also set it
 convert:
-  "- self._keys: tuple = () / + self._keys: tuple = None": >-
-    either differs from the first fill's keys (a tuple), so the pairs are built; for no values
-    at all both leave the status with no pairs
+  '- self._keys: tuple = () / + self._keys: tuple = None': either differs from the first fill's keys (a tuple), so the pairs are built; for no values at all both leave the status with no pairs
   '- return all(map(math.isfinite, values)) / + return all(None)': the fast path's TypeError falls through to the numpy path below, which gives the same answer (slower)
   '- return all(map(math.isfinite, values)) / + return all(map(None, values))': the fast path's TypeError falls through to the numpy path below, which gives the same answer (slower)
   '- return all(map(math.isfinite, values)) / + return all(map(math.isfinite, None))': the fast path's TypeError falls through to the numpy path below, which gives the same answer (slower)

@@ -221,11 +221,45 @@ def write_page(results: list[dict]) -> None:
     PAGE.write_text('\n'.join(parts), encoding='utf-8')
 
 
+def read_page() -> list[dict]:
+    """The results on the page (for ``--render``: the sections again after test/mutation/
+    equivalent.yaml changed, without running mutmut)."""
+    text = PAGE.read_text(encoding='utf-8') if PAGE.exists() else ''
+    out = []
+    for name, (source, _) in MODULES.items():
+        begin, end = BEGIN.format(name=name), END.format(name=name)
+        if begin not in text:
+            continue
+        body = text.split(begin, 1)[1].split(end, 1)[0]
+        run = re.search(r'^Tests: (.*)\. Run (complete|stopped at its budget) in (\d+) s of a '
+                        r'(\d+) s budget\.$', body, re.M)
+        if not run:
+            continue            # not run yet
+        rows = [ln for ln in body.splitlines() if ln.startswith('| ')]
+        cells = [c.strip() for c in rows[1].strip('|').split('|')]
+        keys = ('total', 'killed', 'survived', 'no tests', 'timeout', 'not checked', 'other')
+        figures = dict(zip(keys, (int(c.split()[0]) for c in cells[:7])))
+        survivors = []
+        for ln in rows[3:]:
+            key, status, change = re.match(r'^\| `([^`]*)` \| ([a-z ]+) \| `(.*)` \| .* \|$',
+                                           ln).groups()
+            survivors.append((key, status, change.replace('\\|', '|')))
+        counts = {k: figures[k] for k in keys[1:] if figures[k]}
+        out.append({'name': name, 'source': source,
+                    'tests': re.findall(r'`([^`]*)`', run.group(1)), 'counts': counts,
+                    'total': figures['total'], 'survivors': survivors,
+                    'stopped': run.group(2) != 'complete', 'elapsed_s': float(run.group(3)),
+                    'budget_s': float(run.group(4))})
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('modules', nargs='*', help=f'default: all, in this order: {list(MODULES)}')
     ap.add_argument('--budget-s', type=float, default=600.0, help='per module (default 600)')
     ap.add_argument('--list', action='store_true', help='the modules and their tests')
+    ap.add_argument('--render', action='store_true',
+                    help="rewrite the page's sections with test/mutation/equivalent.yaml")
     ap.add_argument('--venv', type=Path, default=VENV, help='default: .venv-mutation')
     args = ap.parse_args(argv)
     unknown = [m for m in args.modules if m not in MODULES]
@@ -235,6 +269,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.list:
         for name in names:
             print(f'{name}: {MODULES[name][0]} <- {" ".join(MODULES[name][1])}')
+        return 0
+    if args.render:
+        write_page(read_page())
         return 0
     mutmut = ensure_venv(args.venv)
     python = args.venv / 'bin' / 'python'
