@@ -195,3 +195,17 @@ def test_ten_minutes_of_frames_keep_a_bounded_sample():
     assert len(clock._periods) == 256 + clock._seen // 256 - last_halving // 256
     # 1e-6 s: stamps near 700 s resolve 1.1e-13 s, times 72 000 frames
     assert t == pytest.approx(71_999 / RATE, abs=1e-6)
+
+
+def test_a_frame_delivered_twice_adds_no_period_sample():
+    once, twice = SessionClock(TOLERANCE_S), SessionClock(TOLERANCE_S)
+    for clock in (once, twice):
+        clock.start(0, 50.0)
+    for k in range(1, 400):
+        stamp = 50.0 + k / RATE
+        once.time(k, stamp)
+        twice.time(k, stamp)
+        twice.time(k, stamp)                # the same frame again (a duplicated datagram)
+    assert twice._seen == once._seen == 399 - SessionClock.SPAN
+    assert twice.period_s == pytest.approx(once.period_s, rel=1e-12)
+    assert once.period_s == pytest.approx(1 / RATE, rel=1e-9)   # stamps near 50 s: 7e-15 s
