@@ -209,3 +209,12 @@ def test_a_frame_delivered_twice_adds_no_period_sample():
     assert twice._seen == once._seen == 399 - SessionClock.SPAN
     assert twice.period_s == pytest.approx(once.period_s, rel=1e-12)
     assert once.period_s == pytest.approx(1 / RATE, rel=1e-9)   # stamps near 50 s: 7e-15 s
+
+
+def test_a_slow_source_finds_its_period_from_the_frame_numbers():
+    # 0.5 Hz: the stamps' seconds run ahead of the frame numbers; spans are counted in numbers
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(0, 20.0)
+    for k in range(1, 60):
+        clock.time(k, 20.0 + 2.0 * k)
+    assert clock.period_s == pytest.approx(2.0, rel=1e-12)
