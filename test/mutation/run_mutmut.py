@@ -201,7 +201,10 @@ HEAD = """# mutmut over the rider's and the lab's modules
 `python3 test/mutation/run_mutmut.py` (see docs/TESTING.md) runs mutmut on each module below
 with only its own tests and writes this page. A surviving mutant is either killed by a new test
 or listed as equivalent with the reason (`test/mutation/equivalent.yaml`). The target is at most
-10 % surviving per module.
+10 % surviving per module. A module's figures are those of its last run, on a 2-core x86_64
+machine shared with other work (one core at nice 15, so the run times vary with the load); a
+module not run shows no figures. "No test reaches it": no selected test calls the function, a
+survivor too.
 """
 
 
