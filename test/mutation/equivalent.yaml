@@ -47,6 +47,18 @@ marker_cloud:
   '- flag_arr = np.zeros(k, dtype=np.int64) / + flag_arr = np.zeros(k, )': 'the default dtype is float64: its zeros written into the uint16 flags field are the same zeros'
 clock:
   '- self._last_source: float | None = None / + self._last_source: float | None = ""': read only once the applied offset is set, by a previous map() that also set it
+  '- self.start(-1, float(''nan'')) / + self.start(-2, float(''nan''))': 'any negative first number means no session started: -2 takes the same branch as -1'
+  '- self.start(-1, float(''nan'')) / + self.start(-1, float(''NAN''))': float() reads NaN in any case
+  ? '- self._ring: deque[tuple[int, float]] = deque(maxlen=4 * self.SPAN) / + self._ring: deque[tuple[int, float]] = deque(maxlen=None)'
+  : 'the ring never reaches its maxlen: the loop above it keeps at most SPAN + 1 entries'
+  ? '- self._ring: deque[tuple[int, float]] = deque(maxlen=4 * self.SPAN) / + self._ring: deque[tuple[int, float]] = deque(maxlen=5 * self.SPAN)'
+  : 'the ring never reaches its maxlen: the loop above it keeps at most SPAN + 1 entries'
+  ? '- self._last_t = -math.inf   # the last time returned, and its frame''s stamp - first / + self._last_t = None   # the last time returned, and its frame''s stamp - first'
+  : 'never read as set: after start() the period is NaN until MIN_SAMPLES spans, and those first frames are timed by _stamp_time, which sets it'
+  ? '- self._last_t = -math.inf   # the last time returned, and its frame''s stamp - first / + self._last_t = +math.inf   # the last time returned, and its frame''s stamp - first'
+  : 'never read as set: after start() the period is NaN until MIN_SAMPLES spans, and those first frames are timed by _stamp_time, which sets it'
+  '- self._last_since = 0.0 / + self._last_since = None': 'never read as set: the first frames after start() are timed by _stamp_time, which sets it'
+  '- self._last_since = 0.0 / + self._last_since = 1.0': 'never read as set: the first frames after start() are timed by _stamp_time, which sets it'
 convert:
   '- self._keys: tuple = () / + self._keys: tuple = None': either differs from the first fill's keys (a tuple), so the pairs are built; for no values at all both leave the status with no pairs
   '- return all(map(math.isfinite, values)) / + return all(None)': the fast path's TypeError falls through to the numpy path below, which gives the same answer (slower)
