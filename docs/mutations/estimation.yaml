@@ -49,3 +49,8 @@
   replace: "    share = 0.0"
   why: the frequency's share of the phases at t = 0 cancels in a relative phase
   test: test/core/estimation/test_row_summary.py::test_relative_phases_drop_the_frequency_share_of_the_phases_at_t0
+- file: skate_ros/core/estimation/frame_gate.py
+  find: "            if -self.restart_after_frames < step < 0:"
+  replace: "            if -self.restart_after_frames <= step < 0:"
+  why: a frame exactly restart_after_frames behind the last is a restart, not a late frame
+  test: test/core/estimation/test_frame_gate.py::test_a_step_back_of_exactly_restart_after_frames_restarts_one_less_is_late

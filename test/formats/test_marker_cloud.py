@@ -155,3 +155,83 @@ def test_unpacking_a_small_cloud_costs_per_point_not_per_label():
     # the arrays themselves: 65536 x 3 x 8 + 65536 x 2 bytes = 1.7 MB; a list of 65536 Python
     # rows would add ~8 MB of objects
     assert peak < 2.5e6
+
+
+@pytest.mark.parametrize('k', [3, mc.SMALL_CLOUD + 2])   # point by point, and through numpy
+def test_every_refusal_says_exactly_what_is_wrong_on_both_paths(k):
+    good, _ = mc.pack_markers(np.zeros((k, 3)), 5)
+
+    def cloud(mutate):
+        arr = np.frombuffer(good, dtype=mc.POINT_DTYPE).copy()
+        mutate(arr)
+        return arr.tobytes()
+
+    ids = list(range(k))
+    repeated, numbers = [0] + ids[:1] + ids[2:], [5] * (k - 1) + [6]
+    cases = [
+        (lambda a: a['marker_id'].__setitem__(1, 0),
+         rf'^marker cloud repeats a marker_id: \[{", ".join(map(str, repeated))}\]$'),
+        (lambda a: a['marker_id'].__setitem__(1, k),        # one past the last label
+         rf'^marker_id {k} out of range for {k} labels$'),
+        (lambda a: a['frame_number'].__setitem__(k - 1, 6),
+         rf'^marker cloud points disagree on frame_number: \[{", ".join(map(str, numbers))}\]$'),
+        (lambda a: a['y'].__setitem__(0, np.nan),
+         r'^marker cloud holds a non-finite coordinate \(occluded markers must be left out\)$'),
+    ]
+    for mutate, message in cases:
+        with pytest.raises(FormatError, match=message):
+            mc.unpack_markers(cloud(mutate), k, 32, mc.FIELDS, k)
+    inf = np.zeros((k, 3))
+    inf[1, 2] = -np.inf
+    with pytest.raises(FormatError, match=r'^positions must be finite or NaN \(occluded\), got an '
+                                          r'infinity$'):
+        mc.pack_markers(inf, 1)
+    positions, number, flags = mc.unpack_markers(good, k, 32, mc.FIELDS, k + 1)
+    assert flags.dtype == np.uint16 and flags.tolist() == [0] * (k + 1) and number == 5
+    assert positions.dtype == np.float64 and np.isnan(positions[k]).all()
+
+
+def test_the_layout_check_defaults_messages_and_field_order():
+    mc.check_layout(32, mc.FIELDS)                        # little-endian, height 1 by default
+    mc.check_layout(32, tuple(reversed(mc.FIELDS)))       # the same fields in another order
+    mc.check_layout(32, mc.FIELDS[3:] + mc.FIELDS[:3])
+    with pytest.raises(FormatError, match=r'^marker cloud is big-endian; the layout is '
+                                          r'little-endian$'):
+        mc.check_layout(32, mc.FIELDS, True)
+    with pytest.raises(FormatError, match=r'^marker cloud height must be 1, got 2$'):
+        mc.check_layout(32, mc.FIELDS, False, 2)
+    with pytest.raises(FormatError, match=r'^marker cloud point_step 24 != 32$'):
+        mc.check_layout(24, mc.FIELDS)
+    with pytest.raises(FormatError, match=r"^marker cloud fields \[\('x', 0, 8, 1\)"):
+        mc.check_layout(32, mc.FIELDS[:5])
+    data, width = mc.pack_markers(np.zeros((2, 3)), 1)
+    with pytest.raises(FormatError, match='height must be 1, got 2'):
+        mc.unpack_markers(data, width, 32, mc.FIELDS, 2, False, 2)
+    positions, _, _ = mc.unpack_markers(data, width, 32, tuple(reversed(mc.FIELDS)), 2)
+    np.testing.assert_array_equal(positions, np.zeros((2, 3)))
+
+
+def test_pack_limits_flags_and_inputs():
+    # 65536 markers fit the UINT16 marker_id field, 65537 do not
+    assert mc.pack_markers(np.zeros((2 ** 16, 3)), 1)[1] == 2 ** 16
+    with pytest.raises(FormatError, match=r'^65537 markers do not fit the UINT16 marker_id '
+                                          r'field$'):
+        mc.pack_markers(np.zeros((2 ** 16 + 1, 3)), 1)
+    data, _ = mc.pack_markers(np.zeros((1, 3)), 2 ** 32 - 1)        # the largest frame number
+    assert mc.unpack_markers(data, 1, 32, mc.FIELDS, 1)[1] == 2 ** 32 - 1
+    pos = np.zeros((3, 3))
+    for bad in ([-1, 0, 0], [0, 2 ** 16, 0]):
+        with pytest.raises(FormatError, match=r'^flags outside the UINT16 field$'):
+            mc.pack_markers(pos, 1, flags=bad)
+    with pytest.raises(FormatError, match=r'^flags must have one entry per marker \(3\), got '
+                                          r'\(2,\)$'):
+        mc.pack_markers(pos, 1, flags=[0, 1])
+    # flags as a column, or as text digits (as a file gives them): one entry per marker
+    for flags in ([[65535], [0], [6]], ['65535', '0', '6']):
+        data, width = mc.pack_markers(pos, 1, flags=flags)
+        assert mc.unpack_markers(data, width, 32, mc.FIELDS, 3)[2].tolist() == [65535, 0, 6]
+    # positions as plain lists, None for an occluded coordinate (as numpy reads it: NaN)
+    for k in (2, mc.SMALL_CLOUD + 2):
+        rows = [[1, 2, 3]] + [[None, None, None]] * (k - 1)
+        data, width = mc.pack_markers(rows, 1)
+        assert width == 1
