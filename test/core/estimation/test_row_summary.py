@@ -4,10 +4,12 @@ metronome's row is the valid fit's, untouched."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 from skate_ros.core.board.caster import SineInputs
 from skate_ros.core.board.realism import RealismParams, RealisticInputs
@@ -65,13 +67,21 @@ def _session(trial: int, seed: int, **rider):
     return simulate_session(p, inputs=inputs)
 
 
-@pytest.mark.parametrize('trial, seed, rider', [
+@functools.lru_cache(maxsize=None)
+def _fitted(trial: int, seed: int, rider: tuple):
+    sim = _session(trial, seed, **dict(rider))
+    return sim, fit_online(sim.session, 'estimator.yaml')
+
+
+NONSTATIONARY = [
     (2, 1, {}),                                                     # 30 deg/sqrt(s), 20 % AM
     (4, 2, {'phase_wander_deg_per_sqrt_s': 15.0, 'am_depth': 0.1}),
-    (5, 3, {'drift_hz_per_s': 0.0, 'dropout_rate_hz': 0.0})])
+    (5, 3, {'drift_hz_per_s': 0.0, 'dropout_rate_hz': 0.0})]
+
+
+@pytest.mark.parametrize('trial, seed, rider', NONSTATIONARY)
 def test_every_entry_covers_the_truth_over_the_last_window(trial, seed, rider):
-    sim = _session(trial, seed, **rider)
-    out = fit_online(sim.session, 'estimator.yaml')
+    sim, out = _fitted(trial, seed, tuple(sorted(rider.items())))
     assert out['status'] in ('nonstationary', 'converging', 'coasting'), out['status']
     assert out['fit_valid'] is False
     truth = _truth(sim, float(sim.session.t[-1] - sim.session.t[0]))
@@ -94,3 +104,33 @@ def test_a_metronome_keeps_the_valid_fits_row():
     # the marker fit's relative phase is within 4 of its sigma (a fifth of a degree here)
     assert abs(rel[0] - (truth['phi2_deg'] - truth['phi1_deg'])) <= 4.0 * rel[1]
     assert rel[1] < 0.5
+
+
+def _rms_z_floor(k: int) -> float:
+    """The rms of k standard normal z's exceeds this but with probability 0.1 % (chi^2(k)'s
+    0.1 % quantile over k); a sigma inflated 3x or more gives rms z below it."""
+    return math.sqrt(chi2.ppf(0.001, k) / k)
+
+
+def test_the_sigmas_are_not_grossly_wide():
+    zs = []
+    # the metronome's valid fit: every entry (trial 5, 6 s, three seeds)
+    for seed in (1, 2, 3):
+        sim = simulate_session(RiderParams.from_config(trial=5, duration_s=6.0, seed=seed))
+        out = fit_online(sim.session, 'estimator.yaml')
+        assert out['status'] == 'ok'
+        truth = sim.inputs.table_row()
+        truth['phi2_minus_phi1_deg'] = truth['phi2_deg'] - truth['phi1_deg']
+        truth['phiF_minus_phi1_deg'] = truth['phiF_deg'] - truth['phi1_deg']
+        got = {**{k: (out['row'][k], out['sigma'][k]) for k in ('f_hz', 'A1_deg', 'A2_deg',
+                                                                  'FA_N', 'TA_Nm')},
+               **{k: tuple(v) for k, v in out['relative_phases'].items()}}
+        zs += [(v - truth[k]) / sd for k, (v, sd) in got.items()]
+    # the non-stationary rows' f and T_A, whose errors the window's rows measure (their
+    # amplitudes', F_A's and relative phases' sigmas are wide: docs/ESTIMATION.md)
+    for trial, seed, rider in NONSTATIONARY:
+        sim, out = _fitted(trial, seed, tuple(sorted(rider.items())))
+        truth = _truth(sim, float(sim.session.t[-1] - sim.session.t[0]))
+        zs += [(out['row'][k] - truth[k]) / out['sigma'][k] for k in ('f_hz', 'TA_Nm')]
+    rms = math.sqrt(float(np.mean(np.square(zs))))
+    assert rms >= _rms_z_floor(len(zs)), (rms, zs)
