@@ -8,7 +8,7 @@ averaged over the last ``fit_window_s`` before the final frame (RealisticInputs.
 straight line of least squares through the stride phase for f and the phases, the mean
 amplitude factor for the amplitudes; the trial's row itself for the metronome). Prints, per
 rider and entry: the share of sessions within 2 of their own sigma (coverage, target 90-98 %),
-the RMS error, the median sigma and the largest |error| / sigma; and the sessions' status.
+the RMS error, the median sigma, the rms and the largest |error| / sigma; and the sessions' status.
 Usage: python benchmarks/coverage.py [--short] [--seeds N] [--duration S] [--jobs N]
 """
 from __future__ import annotations
@@ -108,20 +108,27 @@ def report(results: dict, trials, seeds, duration: float) -> str:
              f'sessions; the row is `skate-ros fit --json`\'s at the last frame, the truth the '
              f'rider\'s row averaged over the last fit window (module docstring).', '',
              f'Target: coverage (|error| <= 2 sigma) {TARGET[0]:.0%}-{TARGET[1]:.0%} for every '
-             'entry at every level.', '']
+             'entry at every level. rms z is the rms of error / sigma over the sessions (1 '
+             'for a calibrated sigma; below 1 the sigma is wide: docs/ESTIMATION.md says why '
+             'for the amplitudes, F_A and the relative phases of a rider who is not a '
+             'metronome).', '']
     for rider, (zs, errs, sigs, status) in results.items():
         lines += [f'### rider `{rider}` ({len(zs)} sessions; status '
                   f'{", ".join(f"{k} {v}" for k, v in sorted(status.items()))})', '',
-                  '| entry | coverage 2 sigma | RMS error | median sigma | max abs(z) |',
-                  '| --- | --- | --- | --- | --- |']
+                  '| entry | coverage 2 sigma | RMS error | median sigma | rms z | max abs(z) |',
+                  '| --- | --- | --- | --- | --- | --- |']
+        outside = []
         for key in ENTRIES:
             z = np.array([d[key] for d in zs])
             e = np.array([d[key] for d in errs])
             s = np.array([d[key] for d in sigs])
-            lines.append(f'| {key} | {np.mean(np.abs(z) <= 2.0):.0%} | '
-                         f'{math.sqrt(np.mean(e ** 2)):.3g} | {np.median(s):.3g} | '
-                         f'{np.max(np.abs(z)):.2f} |')
-        lines.append('')
+            cover, rms_z = np.mean(np.abs(z) <= 2.0), math.sqrt(np.mean(z ** 2))
+            lines.append(f'| {key} | {cover:.0%} | {math.sqrt(np.mean(e ** 2)):.3g} | '
+                         f'{np.median(s):.3g} | {rms_z:.2f} | {np.max(np.abs(z)):.2f} |')
+            if not TARGET[0] <= cover <= TARGET[1]:
+                outside.append(f'{key} {cover:.0%} (rms z {rms_z:.2f})')
+        lines += ['', 'Outside the target: ' + (', '.join(outside) if outside else 'none')
+                  + '.', '']
     return '\n'.join(lines)
 
 

@@ -49,3 +49,13 @@
   replace: "    share = 0.0"
   why: the frequency's share of the phases at t = 0 cancels in a relative phase
   test: test/core/estimation/test_row_summary.py::test_relative_phases_drop_the_frequency_share_of_the_phases_at_t0
+- file: skate_ros/core/estimation/row_summary.py
+  find: "        return mean, lrv / n + own, own"
+  replace: "        return mean, 100.0 * (lrv / n + own), own"
+  why: the non-stationary row's sigma must not be grossly wide (f's and T_A's are calibrated)
+  test: test/core/estimation/test_row_summary.py::test_the_nonstationary_f_and_TA_sigmas_are_not_grossly_wide
+- file: skate_ros/core/estimation/marker_fit.py
+  find: "        sigma = np.sqrt(np.maximum(np.diag(G @ cov @ G.T), 0.0))"
+  replace: "        sigma = 10.0 * np.sqrt(np.maximum(np.diag(G @ cov @ G.T), 0.0))"
+  why: the metronome's row sigma is the fit's covariance, not a wide margin
+  test: test/core/estimation/test_row_summary.py::test_the_metronomes_sigmas_are_not_grossly_wide

@@ -107,14 +107,15 @@ def test_a_metronome_keeps_the_valid_fits_row():
 
 
 def _rms_z_floor(k: int) -> float:
-    """The rms of k standard normal z's exceeds this but with probability 0.1 % (chi^2(k)'s
-    0.1 % quantile over k); a sigma inflated 3x or more gives rms z below it."""
+    """The rms of k independent standard normal z's is below this with probability 0.1 %
+    (chi^2(k)'s 0.1 % quantile over k): 0.55 for 21, 0.25 for 6."""
     return math.sqrt(chi2.ppf(0.001, k) / k)
 
 
-def test_the_sigmas_are_not_grossly_wide():
+def test_the_metronomes_sigmas_are_not_grossly_wide():
+    # the valid marker fit's row, every entry (trial 5, 6 s, three seeds): rms z 1.12 measured,
+    # so a sigma inflated 2.5x or more fails
     zs = []
-    # the metronome's valid fit: every entry (trial 5, 6 s, three seeds)
     for seed in (1, 2, 3):
         sim = simulate_session(RiderParams.from_config(trial=5, duration_s=6.0, seed=seed))
         out = fit_online(sim.session, 'estimator.yaml')
@@ -126,8 +127,15 @@ def test_the_sigmas_are_not_grossly_wide():
                                                                   'FA_N', 'TA_Nm')},
                **{k: tuple(v) for k, v in out['relative_phases'].items()}}
         zs += [(v - truth[k]) / sd for k, (v, sd) in got.items()]
-    # the non-stationary rows' f and T_A, whose errors the window's rows measure (their
-    # amplitudes', F_A's and relative phases' sigmas are wide: docs/ESTIMATION.md)
+    rms = math.sqrt(float(np.mean(np.square(zs))))
+    assert rms >= _rms_z_floor(len(zs)), (rms, zs)
+
+
+def test_the_nonstationary_f_and_TA_sigmas_are_not_grossly_wide():
+    # f and T_A, whose errors the window's rows measure (rms z 0.56 measured over these six;
+    # the amplitudes', F_A's and relative phases' sigmas are 4-15x wide: docs/ESTIMATION.md),
+    # so a sigma inflated 3x or more fails
+    zs = []
     for trial, seed, rider in NONSTATIONARY:
         sim, out = _fitted(trial, seed, tuple(sorted(rider.items())))
         truth = _truth(sim, float(sim.session.t[-1] - sim.session.t[0]))
