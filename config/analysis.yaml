@@ -72,6 +72,11 @@
       # Levenberg-Marquardt iterations of one whole-session fit (it converges in 4-8 from the
       # local regression's seed).
       max_iterations: 15
+      # A significant candidate that cannot reach the best one's penalised LR less
+      # distinguishable_lr stops iterating: its penalised LR plus this many times the gain a
+      # Gauss-Newton step would still make stays below it (the step's gain is exact for a
+      # quadratic cost; the factor covers the curvature the quadratic misses).
+      give_up_factor: 10.0
       # Sessions of noise alone simulated from the final model for the floor (parametric
       # bootstrap); 0 skips the floor.
       floor_replicates: 3

@@ -57,6 +57,7 @@ class SelectionParams:
     max_rounds: int = field(metadata=spec('', 'int>0'))
     full_fit_candidates: int = field(metadata=spec('', 'int>0'))
     max_iterations: int = field(metadata=spec('', 'int>0'))
+    give_up_factor: float = field(metadata=spec('', 'positive'))
     floor_replicates: int = field(metadata=spec('', 'int>=0'))
     detection_power: float = field(metadata=spec('', 'positive'))
 
@@ -214,12 +215,14 @@ class WholeSession:
         self.local: dict[frozenset, ModelFit] = {}
         self.fits: dict[frozenset, lk.OutputFit] = {}
 
-    def polish(self, fit: lk.OutputFit) -> lk.OutputFit:
+    def polish(self, fit: lk.OutputFit, give_up=None) -> lk.OutputFit:
         """``fit`` iterated on to convergence (a model that becomes the null of the next
-        round: an unconverged null would inflate every candidate's likelihood ratio)."""
+        round: an unconverged null would inflate every candidate's likelihood ratio), or until
+        ``give_up`` (:func:`~skate_ros.core.identification.likelihood.fit_output_error`)."""
         if fit.converged:
             return fit
-        out = lk.fit_output_error(self.data, fit.kinds, fit.values, 4 * self.sel.max_iterations)
+        out = lk.fit_output_error(self.data, fit.kinds, fit.values, 4 * self.sel.max_iterations,
+                                  give_up=give_up)
         self.fits[frozenset(fit.kinds)] = out
         return out
 
@@ -297,16 +300,9 @@ def select_effects(ws: WholeSession, sel: SelectionParams):
                              fitted=True, penalised=float(lr - 2 * dk))
             scores[kind] = entry
         # the choice compares likelihoods: an unconverged fit understates its candidate's LR by
-        # however far its optimiser stopped short, so every significant candidate is iterated to
-        # convergence before they are ranked
-        for kind in [c for c, e in scores.items() if e['significant']]:
-            say(f'round {round_no}: whole-session fit with {kind} to convergence')
-            alt = ws.polish(ws(current.kinds + (kind,), current))
-            lr = lk.likelihood_ratio(current, alt)
-            dk = len(lk.kind_names(kind))
-            p = float(stats.chi2.sf(lr, dk))
-            scores[kind].update(lr=float(lr), p_value=p, significant=bool(p < level),
-                                penalised=float(lr - 2 * dk))
+        # however far its optimiser stopped short, so the significant candidates are iterated
+        # to convergence before they are ranked (rank_significant)
+        rank_significant(ws, current, scores, level, round_no)
         record = {'step': 'forward', 'round': round_no, 'level': level, 'candidates': scores,
                   'added': None}
         rounds.append(record)
@@ -332,10 +328,41 @@ def select_effects(ws: WholeSession, sel: SelectionParams):
     return current, rounds, ambiguous
 
 
+def rank_significant(ws: WholeSession, current: lk.OutputFit, scores: dict[str, dict],
+                     level: float, round_no: int) -> None:
+    """Iterate ``scores``' significant candidates to convergence, best penalised LR first, and
+    update their entries. Only the best and those within ``distinguishable_lr`` of it matter
+    to the choice, and a fit's LR only rises as it iterates (no step raises its cost): a
+    candidate stops iterating (``converged`` false in its entry, its LR a lower bound) once its
+    penalised LR plus ``give_up_factor`` times the gain a Gauss-Newton step would still make
+    (:func:`~skate_ros.core.identification.likelihood.remaining_gain`) stays below the best's
+    less ``distinguishable_lr``."""
+    sel, null_ll = ws.sel, current.log_likelihood()
+    order = sorted((c for c, e in scores.items() if e['significant']),
+                   key=lambda c: -scores[c]['penalised'])
+    best = -math.inf
+    for kind in order:
+        dk = len(lk.kind_names(kind))
+
+        def hopeless(ll: float, remaining: float, dk: int = dk) -> bool:
+            reach = 2.0 * (ll - null_ll) - 2 * dk + sel.give_up_factor * remaining
+            return reach < best - sel.distinguishable_lr
+
+        ws.say(f'round {round_no}: whole-session fit with {kind} to convergence')
+        alt = ws.polish(ws(current.kinds + (kind,), current), hopeless)
+        lr = lk.likelihood_ratio(current, alt)
+        p = float(stats.chi2.sf(lr, dk))
+        scores[kind].update(lr=float(lr), p_value=p, significant=bool(p < level),
+                            penalised=float(lr - 2 * dk), converged=bool(alt.converged))
+        if scores[kind]['significant']:
+            best = max(best, scores[kind]['penalised'])
+
+
 def backward_check(ws: WholeSession, current: lk.OutputFit, sel: SelectionParams,
                    rounds: list[dict[str, Any]]) -> lk.OutputFit:
     """Every effect of ``current`` against ``current`` itself: dropped, the rest refitted (to
-    convergence), the likelihood ratio tested at the level at which the effect would be added
+    convergence, or until the LR is above the critical value by more than the refit could
+    still take off it), the likelihood ratio tested at the level at which the effect would be added
     to the smaller model (``significance_level`` over that round's number of candidates). The
     weakest effect that fails is removed and the check repeats; each pass is appended to
     ``rounds`` (step ``backward``). Returns the model in which every effect earns its place."""
@@ -343,11 +370,19 @@ def backward_check(ws: WholeSession, current: lk.OutputFit, sel: SelectionParams
     while current.kinds:
         level = sel.significance_level / (len(CANDIDATE_KINDS) - len(current.kinds) + 1)
         members = {}
+        full_ll = current.log_likelihood()
         for kind in current.kinds:
-            say(f'backward: whole-session fit without {kind}')
-            reduced = ws.polish(ws(tuple(k for k in current.kinds if k != kind), current))
-            lr = lk.likelihood_ratio(reduced, current)
             dk = len(lk.kind_names(kind))
+            critical = float(stats.chi2.isf(level, dk))
+
+            # iterating the smaller model only lowers the LR: it stops (the effect kept) once
+            # even give_up_factor times its Gauss-Newton gain leaves the LR above the critical
+            def kept(ll: float, remaining: float, critical: float = critical) -> bool:
+                return 2.0 * (full_ll - ll) - sel.give_up_factor * remaining > critical
+
+            say(f'backward: whole-session fit without {kind}')
+            reduced = ws.polish(ws(tuple(k for k in current.kinds if k != kind), current), kept)
+            lr = lk.likelihood_ratio(reduced, current)
             p = float(stats.chi2.sf(lr, dk))
             members[kind] = {'lr': float(lr), 'p_value': p, 'significant': bool(p < level),
                              'penalised': float(lr - 2 * dk)}

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy import stats
@@ -183,13 +184,38 @@ def jacobian(data: SessionData, names: list[str], x: np.ndarray):
     return r, jac, pred
 
 
+def _profiled_log_likelihood(data: SessionData, r: np.ndarray) -> float:
+    rss_m, rss_f = _split_rss(data, r)
+    return float(-0.5 * data.n_marker * math.log(max(rss_m / data.n_marker, 1e-300))
+                 - 0.5 * data.n_force * math.log(max(rss_f / max(data.n_force, 1), 1e-300)))
+
+
+def remaining_gain(data: SessionData, r: np.ndarray, jac: np.ndarray) -> tuple[float, float]:
+    """(log-likelihood, twice the gain in it that a Gauss-Newton step would make) at a point
+    with whitened residual ``r`` and Jacobian ``jac``: the step weighted by both noise
+    variances at their profiled values (the score statistic's), its gain the profiled
+    log-likelihood of the linearised residual ``r - J step`` (exact for a quadratic cost)."""
+    nm = data.n_marker
+    rss_m, rss_f = _split_rss(data, r)
+    wm = data.sigma_marker ** 2 / max(rss_m / nm, 1e-300)
+    wf = data.sigma_force ** 2 / max(rss_f / max(data.n_force, 1), 1e-300)
+    info = wm * (jac[:nm].T @ jac[:nm]) + wf * (jac[nm:].T @ jac[nm:])
+    g = wm * (jac[:nm].T @ r[:nm]) + wf * (jac[nm:].T @ r[nm:])
+    step = np.linalg.lstsq(info, g, rcond=None)[0]
+    ll = _profiled_log_likelihood(data, r)
+    return ll, max(0.0, 2.0 * (_profiled_log_likelihood(data, r - jac @ step) - ll))
+
+
 def fit_output_error(data: SessionData, kinds, x0: dict[str, float], max_iterations: int = 12,
-                     tolerance: float = 1e-7) -> OutputFit:
+                     tolerance: float = 1e-7,
+                     give_up: Callable[[float, float], bool] | None = None) -> OutputFit:
     """Levenberg-Marquardt fit of the model ``kinds`` to the raw data, from ``x0``.
 
     Each iteration integrates four damped steps and the Jacobian at the least damped one in one
     batch, and keeps the step of lowest cost (none that raises it); the Jacobian is integrated
-    again only when a more damped step wins.
+    again only when a more damped step wins. ``give_up(log_likelihood, remaining)``
+    (:func:`remaining_gain`), asked before every iteration, ends the fit early (unconverged)
+    when it returns True.
     """
     names = data.base_names() + effect_names(kinds)
     x = np.array([float(x0.get(n, 0.0)) for n in names])
@@ -198,6 +224,9 @@ def fit_output_error(data: SessionData, kinds, x0: dict[str, float], max_iterati
     r, jac, pred = jacobian(data, names, x)
     cost = float(r @ r)
     for it in range(1, max_iterations + 1):
+        if give_up is not None and give_up(*remaining_gain(data, r, jac)):
+            it -= 1
+            break
         jtj, g = jac.T @ jac, jac.T @ r
         scale = np.sqrt(np.maximum(np.diag(jtj), 1e-300))
         a = jtj / np.outer(scale, scale)

@@ -136,6 +136,26 @@ def test_score_test_matches_the_likelihood_ratio_for_a_small_effect():
     assert abs(score['rolling_resistance_viscous'] - lr) < 0.2 * lr + 1.0
 
 
+def test_remaining_gain_predicts_the_likelihood_a_fit_has_still_to_gain(clean_fit):
+    """The Gauss-Newton gain that lets a ranked candidate stop iterating: at the optimum it is
+    nil; 3 sigma off in T_A (nearly linear there) it is the likelihood ratio of the optimum
+    against that point (9, the chi2 of 3 sigma), within 10 % (the quadratic's error at 3 sigma
+    with the noise variances profiled) plus 0.2."""
+    _, ws, fit = clean_fit
+    ll, remaining = lk.remaining_gain(fit.data, *lk.jacobian(fit.data, fit.names, fit.x)[:2])
+    assert ll == pytest.approx(fit.log_likelihood(), abs=1e-6 * abs(fit.log_likelihood()))
+    assert remaining < 0.05  # converged: a fraction of the chi2's unit left
+    # 3 conditional sigma (the others held): T_A is nearly collinear with the inputs, so its
+    # marginal sigma would take the trajectory far outside the quadratic regime
+    j = fit.names.index('T_A_Nm')
+    x = fit.x.copy()
+    x[j] += 3.0 / math.sqrt(np.linalg.pinv(fit.cov)[j, j])
+    ll_off, remaining = lk.remaining_gain(fit.data, *lk.jacobian(fit.data, fit.names, x)[:2])
+    gained = 2.0 * (fit.log_likelihood() - ll_off)
+    assert gained > 5.0  # the step is visible at all (9 expected)
+    assert remaining == pytest.approx(gained, rel=0.1, abs=0.2)
+
+
 def test_detection_noncentrality_gives_the_power_asked():
     for dof, level in ((1, 1e-3 / 11), (2, 1e-3 / 11), (1, 0.05)):
         lam = lk.detection_noncentrality(dof, level, 0.5)
