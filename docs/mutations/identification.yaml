@@ -69,3 +69,13 @@
   replace: "if not pair[0] <= size:"
   why: a fitted value above its physical range is flagged implausible
   test: test/core/identification/test_analysis.py::test_a_value_outside_its_physical_range_is_flagged_beside_it
+- file: skate_ros/core/identification/likelihood.py
+  find: "return ll, max(0.0, 2.0 * (_profiled_log_likelihood(data, r - jac @ step) - ll))"
+  replace: "return ll, max(0.0, 2.0 * (_profiled_log_likelihood(data, r + jac @ step) - ll))"
+  why: the gain still to make is that of the Gauss-Newton step towards the optimum
+  test: test/core/identification/test_likelihood.py::test_remaining_gain_predicts_the_likelihood_a_fit_has_still_to_gain
+- file: skate_ros/core/identification/analysis.py
+  find: "            best = max(best, scores[kind]['penalised'])"
+  replace: "            best = best"
+  why: a ranked candidate that cannot come within distinguishable_lr of the best stops iterating
+  test: test/core/identification/test_analysis.py::test_a_ranked_candidate_stops_iterating_only_where_it_could_not_have_been_chosen

@@ -510,3 +510,26 @@ def test_backward_check_removes_an_effect_the_final_model_does_not_need():
     assert first['level'] == pytest.approx(sel.significance_level / (len(CANDIDATE_KINDS) - 1))
     assert not first['candidates']['force_time_offset']['significant']
     assert first['candidates']['rolling_resistance_viscous']['lr'] > 1000.0
+
+
+def test_a_ranked_candidate_stops_iterating_only_where_it_could_not_have_been_chosen():
+    """case_g (Coulomb 1 N): round 1 has three significant candidates; the two that cannot come
+    within distinguishable_lr of Coulomb's penalised LR stop iterating (their entries say
+    converged false) and the choice is Coulomb's. Each of them, iterated to convergence on the
+    same null, stays that far below: stopping changed no decision."""
+    from skate_ros.core.identification import likelihood as lk
+    from skate_ros.core.identification.analysis import SelectionParams, WholeSession
+    sel = SelectionParams.from_config()
+    first = result('case_g').rounds[0]
+    best = first['candidates'][first['added']]
+    assert first['added'] == 'rolling_resistance_coulomb' and best['converged']
+    stopped = [k for k, e in first['candidates'].items()
+               if e['significant'] and not e['converged']]
+    assert stopped, 'no candidate stopped early: the round iterated every one to convergence'
+    ws = WholeSession(result('case_g').identifier, sel, lambda _m: None)
+    null = ws.polish(ws.polish(ws(())))  # the round's null, as analyze_session reaches it
+    for kind in stopped:
+        assert first['candidates'][kind]['penalised'] < best['penalised'] - sel.distinguishable_lr
+        converged = ws.polish(ws((kind,), null))
+        penalised = lk.likelihood_ratio(null, converged) - 2 * len(lk.kind_names(kind))
+        assert penalised < best['penalised'] - sel.distinguishable_lr, (kind, penalised)
