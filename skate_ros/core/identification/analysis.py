@@ -332,11 +332,11 @@ def rank_significant(ws: WholeSession, current: lk.OutputFit, scores: dict[str, 
                      level: float, round_no: int) -> None:
     """Iterate ``scores``' significant candidates to convergence, best penalised LR first, and
     update their entries. Only the best and those within ``distinguishable_lr`` of it matter
-    to the choice, and a fit's LR only rises as it iterates (no step raises its cost): a
-    candidate stops iterating (``converged`` false in its entry, its LR a lower bound) once its
-    penalised LR plus ``give_up_factor`` times the gain a Gauss-Newton step would still make
-    (:func:`~skate_ros.core.identification.likelihood.remaining_gain`) stays below the best's
-    less ``distinguishable_lr``."""
+    to the choice: a candidate stops iterating (``converged`` false in its entry, its LR where
+    it stopped) once its penalised LR plus ``give_up_factor`` times the gain a Gauss-Newton
+    step would still make (:func:`~skate_ros.core.identification.likelihood.remaining_gain`)
+    stays below the best's less ``distinguishable_lr``. (Iterating lowers the fit's cost at
+    the fixed noise weights; its LR, with both variances profiled, can also fall.)"""
     sel, null_ll = ws.sel, current.log_likelihood()
     order = sorted((c for c, e in scores.items() if e['significant']),
                    key=lambda c: -scores[c]['penalised'])
@@ -375,8 +375,8 @@ def backward_check(ws: WholeSession, current: lk.OutputFit, sel: SelectionParams
             dk = len(lk.kind_names(kind))
             critical = float(stats.chi2.isf(level, dk))
 
-            # iterating the smaller model only lowers the LR: it stops (the effect kept) once
-            # even give_up_factor times its Gauss-Newton gain leaves the LR above the critical
+            # the smaller model's refit stops (the effect kept) once even give_up_factor times
+            # the Gauss-Newton gain it could still make leaves the LR above the critical value
             def kept(ll: float, remaining: float, critical: float = critical) -> bool:
                 return 2.0 * (full_ll - ll) - sel.give_up_factor * remaining > critical
 
