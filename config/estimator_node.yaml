@@ -21,11 +21,13 @@ estimator:
       wheel_length_m: 0.07        # a caster wheel is drawn this long along its rolling direction
       velocity_arrow_s: 0.2       # the velocity arrow spans the distance covered in this time
     # Every frame is estimated; what goes out is bounded on the frames' stamps (docs/TOPICS.md):
-    drain_queue: true             # frames queued behind a callback are estimated first, then
-                                  #   the newest published once; false: each in turn (replay
-                                  #   into a bag: every frame's estimate, within the bounds)
-    odometry_max_rate_hz: 1000.0  # the monitor's input: every frame up to this rate, else the
-                                  #   newest at this rate
+    drain_queue: true             # frames queued behind a callback are taken from the queue
+                                  #   and estimated at once, each published within the bounds
+                                  #   and the newest's odometry in any case; false: each in
+                                  #   turn through the executor (replay into a bag)
+    odometry_max_rate_hz: 300.0   # the monitor's input: every frame up to this rate (120-250 Hz
+                                  #   cameras), above it this many a second and the newest of
+                                  #   each burst (a level change: within a few frames' stamps)
     publish_max_rate_hz: 300.0    # wheel angles, wrench, sine fit, band-passed inputs: every
                                   #   frame of a source up to this rate (120-250 Hz cameras);
                                   #   above it the newest estimate at this rate (a 1 kHz

@@ -145,6 +145,10 @@ def test_graph_bag_has_the_current_topics_types_and_schemas(graph_bag):
     # and the row summary beside /board/sine_fit (config/estimator_node.yaml, docs/TOPICS.md)
     expected[load_ros_parameters('estimator_node.yaml')['summary_topic']] = \
         TOPIC_TYPES['sine_fit']
+    # and the warning's compact form for firmware (config/wobble_monitor.yaml, docs/WEARABLE.md)
+    compact = load_ros_parameters('wobble_monitor.yaml')['compact_topics']
+    expected[compact['level']] = 'std_msgs/msg/UInt8'
+    expected[compact['time_to_wobble']] = 'std_msgs/msg/Float32'
     recorded = {topic: schema.name for topic, (_, schema, _) in graph_bag.items()}
     assert recorded == expected, REGENERATE
     for topic, (channel, schema, _) in graph_bag.items():

@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
         served cut a run to 74 estimates of 241)."""
         obs = session['observer']
         with obs.lock:
-            estimated = len(obs.odometry)
+            estimated = frames_estimated(obs)
         if estimated >= server.stats.sent - 1:
             return True
         if estimated != session['progress'][0]:
@@ -191,6 +191,14 @@ def problems(summary: dict, discovered: bool | None, discovery_timeout_s: float,
     return out
 
 
+def frames_estimated(obs) -> int:
+    """Frames the estimator ran on: its own count (``fused`` in its /diagnostics, every
+    ``diagnostics_period_s``), or the odometry heard if more. Odometry alone undercounts: a
+    burst of queued frames is estimated frame by frame and published once (docs/TOPICS.md)."""
+    fused = obs.diagnostics.get('skate_ros: estimator', {}).get('fused')
+    return max(len(obs.odometry), int(float(fused)) if fused not in (None, 'none') else 0)
+
+
 def _number(text: str) -> float | None:
     """A diagnostic value (a string; 'none' where undefined) as a number."""
     return None if text == 'none' else float(text)
@@ -213,7 +221,8 @@ def summarize(result, truth, server, sim) -> dict:
     return {
         'bag': result.bag_path, 'wall_s': result.wall_s,
         'frames': {'simulated': len(sim.session), 'served': server.stats.sent,
-                   'published_by_bridge': obs.frames, 'estimated': len(obs.odometry),
+                   'published_by_bridge': obs.frames, 'estimated': frames_estimated(obs),
+                   'odometry_published': len(obs.odometry),
                    'dropped': bridge.get('dropped_frames'),
                    'occluded_markers': {k: v for k, v in bridge.items()
                                         if k.startswith('occluded_')}},

@@ -183,8 +183,10 @@ class Estimator(Node):
 
     def _estimate(self, ready: list) -> None:
         """Estimate the ``ready`` frames and every frame queued behind them (at most
-        ``queue_depth``), then publish the newest estimate once, then run the last frame's
-        stage of the fits (each earlier frame's ran before the next frame was fused)."""
+        ``queue_depth``), each published within the bounds as it is estimated (a source at or
+        below them has every message, queued or not), the newest state's odometry in any
+        case; then run the last frame's stage of the fits (each earlier frame's ran before the
+        next frame was fused). Above the bounds a burst costs their share of publications."""
         if not self.drain:            # every frame published in turn (replay into a bag)
             for frame in ready:
                 state = self._fuse(frame)
@@ -194,7 +196,8 @@ class Estimator(Node):
             return
         if not ready:
             return
-        state = newest = None      # the newest state; the newest frame fed (assemble()s)
+        state = None               # the newest state
+        sent = False               # whether its odometry went out
         owed = False               # a fits' stage not run yet
         n = 0
         taken = True
@@ -205,15 +208,13 @@ class Estimator(Node):
                 got = self._fuse(frame)
                 owed, n = True, n + 1
                 if got is not None:
-                    state = got
-                # the newest state's frame is the one fed last (a frame dropped by the
-                # screening after it leaves it so): its whole estimate can be assembled
-                newest = self.estimator.assemblable
-            # what is left beyond queue_depth stays queued for the executor to deliver: a
-            # publication at least every queue_depth frames
+                    # the frame fed last can be assembled whole (a frame dropped by the
+                    # screening after it leaves it so)
+                    state, sent = got, self._publish(got, self.estimator.assemblable)
+            # what is left beyond queue_depth stays queued for the executor to deliver
             taken, ready = self._queued_frame() if n < self.depth else (False, [])
-        if state is not None:
-            self._publish(state, newest)
+        if state is not None and not sent:   # the monitor's input: the newest, always
+            self._publish(state, False, force_odometry=True)
         if owed:
             self._advance_fits()
 
@@ -239,28 +240,32 @@ class Estimator(Node):
         self._guarded(self.estimator.advance_fits)
         self.fit_cost.add(time.perf_counter() - start)
 
-    def _publish(self, state, assemble: bool) -> None:
-        """The odometry of ``state`` (within its bound), then (``assemble``: ``state`` is the
-        frame fed last) the rest of its estimate, within its bound."""
-        if self.odometry_bound.due(state.stamp_s):
+    def _publish(self, state, assemble: bool, force_odometry: bool = False) -> bool:
+        """The odometry of ``state`` (within its bound, or ``force_odometry``), then
+        (``assemble``: ``state`` is the frame fed last) the rest of its estimate, within its
+        bound. Whether the odometry went out."""
+        sent = False
+        if self.odometry_bound.due(state.stamp_s) or force_odometry:
             odom = self.messages.fill_odometry(state)
             if odom is None:
                 self.counts['nonfinite_dropped'] += 1
-                return
+                return True     # nothing finite to send: not owed either
             self.pub_odom.publish(odom)
             self.counts['odometry'] += 1
             self.last_odometry = time.monotonic()
+            sent = True
         if not assemble or not self.rest.due(state.stamp_s):
-            return
+            return sent
         est = self._guarded(self.estimator.assemble)
         if est is None:
-            return
+            return sent
         if not convert.estimate_finite(est):
             self.counts['nonfinite_dropped'] += 1
-            return
+            return sent
         self.rest.publish(est)
         self.counts['estimates'] += 1
         self.last_estimate = est
+        return sent
 
     def _guarded(self, step):
         """``step()``, or None after a bad message or any failure inside the estimator

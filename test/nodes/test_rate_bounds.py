@@ -110,10 +110,12 @@ def test_a_1khz_source_is_estimated_every_frame_and_bounded_on_the_rest(ros):
     for topic in BOUNDED:
         assert 0 < got[topic] <= bound, (topic, got[topic], bound)
     assert counts['estimates'] <= bound
-    # the odometry: every frame up to odometry_max_rate_hz (1 kHz here), the newest of a
-    # backlog otherwise; the monitor's margins are bounded as the estimator's rest
-    assert 0 < got['/board/odometry'] <= min(ODOMETRY_MAX * span_s + BURST, n - 1)
-    assert counts['odometry'] <= ODOMETRY_MAX * span_s + BURST
+    # the odometry: every frame up to odometry_max_rate_hz, above it that many a second and
+    # the newest of each burst (at most one a callback beyond the bound); the monitor's
+    # margins are bounded as the estimator's rest
+    callbacks = counts['frames'] - counts['drained']
+    assert 0 < got['/board/odometry'] <= min(ODOMETRY_MAX * span_s + BURST + callbacks, n - 1)
+    assert counts['odometry'] <= ODOMETRY_MAX * span_s + BURST + callbacks
     monitor_bound = config_defaults('wobble_monitor.yaml', 'wobble_monitor')[
         'publish_max_rate_hz'] * span_s + BURST
     assert 0 < got['/wobble/margins'] <= monitor_bound
@@ -123,7 +125,7 @@ def test_a_1khz_source_is_estimated_every_frame_and_bounded_on_the_rest(ros):
     assert {kv.key: kv.value for kv in last[-1].values}['fused'] == str(n - 1)
 
 
-def test_a_backlog_is_estimated_whole_then_published_once(ros):
+def test_a_backlog_is_taken_from_the_queue_and_each_frame_published_within_the_bounds(ros):
     n = 50                                     # 50 frames at 120 Hz, queued before any spin
     frames = Frames(ros, 120.0, (n - 1) / 120.0)
     with SpinningGraph(ros) as graph:
@@ -154,15 +156,17 @@ def test_a_backlog_is_estimated_whole_then_published_once(ros):
             executor.shutdown(timeout_sec=1.0)
     counts = estimator.counts
     assert counts['frames'] == n and counts['fused'] == n - 1, counts
-    # a callback took the other clouds (and their F_N) from the queue, estimated every
-    # frame, then published the newest estimate once. (When the executor hands over every
-    # F_N first, the first cloud's has left the pairing's buffer of 16 and that cloud waits
-    # for the next one, which the executor hands over too: 48 taken, not 49.)
+    # a callback took the other clouds (and their F_N) from the queue and estimated every
+    # frame. (When the executor hands over every F_N first, the first cloud's has left the
+    # pairing's buffer of 16 and that cloud waits for the next one, which the executor hands
+    # over too: 48 taken, not 49.) 120 Hz is below both bounds (300 Hz): every frame's
+    # messages went out, queued or not, in the frames' order, the newest last
     assert counts['drained'] >= n - 2, counts
-    assert counts['odometry'] == counts['estimates'] == 1, counts
-    assert sink.count('/board/odometry') == 1 and sink.count('/board/wheel_angles') == 1
-    newest = convert.to_seconds(sink.messages['/board/odometry'][0].header.stamp)
-    assert abs(newest - (1000.0 + (n - 1) / 120.0)) < 1e-6   # the last frame's stamp
+    assert counts['odometry'] == counts['estimates'] == n - 1, counts
+    assert sink.count('/board/odometry') == n - 1 and sink.count('/board/wheel_angles') == n - 1
+    stamps = [convert.to_seconds(m.header.stamp) for m in sink.messages['/board/odometry']]
+    assert stamps == sorted(stamps)
+    assert abs(stamps[-1] - (1000.0 + (n - 1) / 120.0)) < 1e-6   # the last frame's stamp
 
 
 def test_a_120hz_source_gets_every_message_of_every_topic(ros, tmp_path):
@@ -249,11 +253,13 @@ def test_a_bag_recorded_at_1khz_replays_and_compares_with_the_truth(tmp_path, ca
     n = len(sim.session)
     assert n == 3001
     recorded = BagReader(tmp_path / 'at_1khz').topics
-    # what was published: every frame's markers and F_N and odometry (odometry_max_rate_hz
-    # 1 kHz), the rest of the frame at most publish_max_rate_hz on the stamps
+    # what was published: every frame's markers and F_N; the odometry at most
+    # odometry_max_rate_hz and the rest of the frame at most publish_max_rate_hz on the stamps
+    # (replay publishes each frame in turn: drain_queue false, no burst beyond the bounds)
     assert recorded['/mocap/markers'].message_count == n
     assert recorded['/mocap/force'].message_count == n
-    assert recorded['/board/odometry'].message_count == n - 1
+    odometry_bound = ODOMETRY_MAX * (n - 1) / 1000.0 + BURST
+    assert 0.5 * odometry_bound < recorded['/board/odometry'].message_count <= odometry_bound
     bound = PUBLISH_MAX * (n - 1) / 1000.0 + BURST
     for topic in BOUNDED:
         assert 0.5 * bound < recorded[topic].message_count <= bound, topic
