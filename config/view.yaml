@@ -13,3 +13,5 @@ view:
     poles_period_s: 0.1           # Model 2's poles at the current speed
     marker_radius_m: 0.012        # measured markers drawn as spheres this big
     server_memory_limit: 1GiB     # what the web viewer's stream keeps for late browsers
+    nice: 10                      # the viewer's CPU priority below the graph's (os.nice): on a
+                                  #   2-core machine it took the warning's 120 Hz p50 from 4 to 127 ms

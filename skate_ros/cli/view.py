@@ -107,6 +107,9 @@ def run(args: argparse.Namespace) -> int:
     built, out = _settings(args)
     out.check()
     _require_rerun()
+    # the picture yields the CPU to the graph beside it: a person's view may lag a frame,
+    # the rider's warning must not (docs/VIEW.md)
+    os.nice(int(built['settings']['nice']))
     from skate_ros.nodes.node_params import graph_topics
     from skate_ros.view import layout
     from skate_ros.view.feed import Feed
