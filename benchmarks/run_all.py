@@ -20,7 +20,7 @@ BENCHMARKS = [
     ['graph_latency.py', '--processes'],
     ['wearable_latency.py'],
     ['accuracy.py'],
-    ['coverage.py'],
+    ['row_coverage.py'],
     ['warnings.py'],
     ['archive.py'],
     ['identification.py'],

@@ -19,7 +19,7 @@ from skate_ros.core.estimation.row_summary import newey_west, relative_phases, w
 
 # |error| <= 3 of its own sigma for every entry: a two-sided normal tail of 0.27 %, so the
 # 7 entries x 3 sessions below fail by chance with probability ~5 %... at most, if the sigmas
-# were exact; they are conservative (benchmarks/coverage.py: coverage at 2 sigma >= 90 %)
+# were exact; they are conservative (benchmarks/row_coverage.py: coverage at 2 sigma >= 90 %)
 N_SIGMA = 3.0
 WINDOW_S = 2.0   # config/estimator.yaml online.fit_window_s
 

@@ -9,7 +9,7 @@ straight line of least squares through the stride phase for f and the phases, th
 amplitude factor for the amplitudes; the trial's row itself for the metronome). Prints, per
 rider and entry: the share of sessions within 2 of their own sigma (coverage, target 90-98 %),
 the RMS error, the median sigma, the rms and the largest |error| / sigma; and the sessions' status.
-Usage: python benchmarks/coverage.py [--short] [--seeds N] [--duration S] [--jobs N]
+Usage: python benchmarks/row_coverage.py [--short] [--seeds N] [--duration S] [--jobs N]
 """
 from __future__ import annotations
 
@@ -145,7 +145,7 @@ def main(argv=None) -> int:
     body = report(run(trials, seeds, duration, args.jobs), trials, seeds, duration)
     print(body)
     if not args.short:
-        record('coverage', 'Coverage of the reported row\'s sigma, riders who are not '
+        record('row_coverage', 'Coverage of the reported row\'s sigma, riders who are not '
                'metronomes', body)
     return 0
 
