@@ -7,8 +7,8 @@
 - file: skate_ros/nodes/estimator.py
   find: "            taken, ready = self._queued_frame() if n < self.depth else (False, [])"
   replace: "            taken, ready = False, []"
-  why: a backlog of queued frames is estimated whole, then published once (not one message per frame behind)
-  test: test/nodes/test_rate_bounds.py::test_a_backlog_is_estimated_whole_then_published_once
+  why: a backlog of queued frames is taken from the queue and estimated at once, each frame published within the bounds
+  test: test/nodes/test_rate_bounds.py::test_a_backlog_is_taken_from_the_queue_and_each_frame_published_within_the_bounds
 - file: config/estimator_node.yaml
   find: "    publish_max_rate_hz: 300.0    #"
   replace: "    publish_max_rate_hz: 100.0    #"

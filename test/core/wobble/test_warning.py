@@ -275,7 +275,9 @@ def test_nonfinite_margins_go_out_as_none():
 
 def test_the_values_are_the_keys_docs_wearable_md_lists():
     text = (Path(__file__).resolve().parents[3] / 'docs' / 'WEARABLE.md').read_text()
-    documented = re.findall(r'^\| `(\w+)` \|', text, re.M)
+    # the table of the section on what each message holds (the link's parameters have one too)
+    section = text.split('## What each message holds', 1)[1].split('\n## ', 1)[0]
+    documented = re.findall(r'^\| `(\w+)` \|', section, re.M)
     a = policy().assess(0.0, margins(4.0, self_stable=0.5, divergence=0.25))
     v = a.values()
     # latency_ms is the node's (the policy does not know when a message leaves)
