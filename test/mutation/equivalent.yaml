@@ -59,6 +59,8 @@ clock:
   : 'never read as set: after start() the period is NaN until MIN_SAMPLES spans, and those first frames are timed by _stamp_time, which sets it'
   '- self._last_since = 0.0 / + self._last_since = None': 'never read as set: the first frames after start() are timed by _stamp_time, which sets it'
   '- self._last_since = 0.0 / + self._last_since = 1.0': 'never read as set: the first frames after start() are timed by _stamp_time, which sets it'
+  '- len(self._periods) < 64 or self._seen % self.SPAN == 0): / + len(self._periods) <= 64 or self._seen % self.SPAN == 0):': 'the samples number 64 only once, at the 64th seen (every sample is kept until 512, and a decimation leaves 256), where 64 % SPAN == 0 updates the period anyway'
+  '- len(self._periods) < 64 or self._seen % self.SPAN == 0): / + len(self._periods) < 65 or self._seen % self.SPAN == 0):': 'the samples number 64 only once, at the 64th seen (every sample is kept until 512, and a decimation leaves 256), where 64 % SPAN == 0 updates the period anyway'
 convert:
   '- self._keys: tuple = () / + self._keys: tuple = None': either differs from the first fill's keys (a tuple), so the pairs are built; for no values at all both leave the status with no pairs
   '- return all(map(math.isfinite, values)) / + return all(None)': the fast path's TypeError falls through to the numpy path below, which gives the same answer (slower)

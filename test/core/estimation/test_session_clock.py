@@ -218,3 +218,134 @@ def test_a_slow_source_finds_its_period_from_the_frame_numbers():
     for k in range(1, 60):
         clock.time(k, 20.0 + 2.0 * k)
     assert clock.period_s == pytest.approx(2.0, rel=1e-12)
+
+
+def test_a_clock_not_started_counts_no_mismatch():
+    clock = SessionClock(TOLERANCE_S)
+    # no session: no first stamp to measure from, so no time; nor is any frame a mismatch
+    for n in (0, 1, 5):
+        assert math.isnan(clock.time(n, 10.0 + n / RATE))
+    assert clock.mismatches == 0
+
+
+def test_a_session_started_without_a_number_is_timed_by_the_stamps():
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(-1, 10.0)
+    # later frames carry numbers, but there is no first number to count from: stamps time
+    # them (1 ms ahead of their numbers' times, so either axis would show; 1e-9: rounding)
+    for k in range(1, 100):
+        assert clock.time(k, 10.0 + k / RATE + 0.001) == pytest.approx(k / RATE + 0.001,
+                                                                      abs=1e-9)
+    assert clock.mismatches == 0
+
+
+def test_frames_without_a_number_in_a_numbered_session_are_no_mismatch():
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(0, 10.0)
+    for k in range(1, 100):
+        t = clock.time(-1 if k % 10 == 0 else k, 10.0 + k / RATE)
+        assert t == pytest.approx(k / RATE, abs=1e-9)         # 1e-9: rounding near 11 s
+    assert clock.mismatches == 0
+
+
+def test_a_number_repeated_on_advancing_stamps_moves_half_a_period_each_time():
+    clock = SessionClock(TOLERANCE_S)
+    clock.start(0, 20.0)
+    numbers = list(range(1, 100))
+    numbers[60] = numbers[61] = numbers[59]          # frames 61 and 62 both numbered 60
+    times = np.array([clock.time(n, 20.0 + k / RATE) for k, n in zip(range(1, 100), numbers)])
+    # each repeat half a period after the time before it (1e-9: rounding near 21 s)
+    assert times[60] - times[59] == pytest.approx(0.5 / RATE, abs=1e-9)
+    assert times[61] - times[60] == pytest.approx(0.5 / RATE, abs=1e-9)
+    assert np.all(np.diff(times) > 0.25 / RATE)
+    assert clock.mismatches == 2
+
+
+def test_a_frame_exactly_at_the_tolerance_is_timed_by_its_number():
+    # binary fractions throughout (a 128 Hz source, tolerance 1/16 s): stamps, period and
+    # their difference are exact, so the frame sits on the tolerance itself
+    clock = SessionClock(0.0625)
+    clock.start(0, 0.0)
+    for k in range(1, 100):
+        assert clock.time(k, k / 128.0) == pytest.approx(k / 128.0, abs=1e-12)
+    assert clock.period_s == pytest.approx(1 / 128.0, rel=1e-12)
+    assert clock.time(100, 100 / 128.0 + 0.0625) == pytest.approx(100 / 128.0, abs=1e-12)
+    assert clock.mismatches == 0
+    # beyond it, the stamp times the frame, less the last offset measured (the 1/16 s of
+    # frame 100), and it is counted
+    assert clock.time(101, 101 / 128.0 + 0.0626) == pytest.approx(101 / 128.0 + 0.0001,
+                                                                  abs=1e-12)
+    assert clock.mismatches == 1
+
+
+def off_period(clock, frames=400, gap=1, step_at=200):
+    """Period samples further than rounding from the period, for frames ``gap`` numbers apart
+    whose stamps step by -0.4 ms at frame ``step_at``. Stamps near 50 s resolve 7e-15 s:
+    1e-9 s separates the exact spans from those across the step (0.4 ms / span)."""
+    clock.start(0, 50.0)
+    for n in range(gap, frames, gap):
+        clock.time(n, 50.0 + n / RATE - (0.0004 if n >= step_at else 0.0))
+    return sum(abs(p - 1 / RATE) > 1e-9 for p in clock._periods)
+
+
+@pytest.mark.parametrize('gap, across', [(1, SessionClock.SPAN), (20, 1)])
+def test_each_period_sample_spans_the_latest_frame_at_least_span_numbers_back(gap, across):
+    # consecutive frames: spans of exactly SPAN numbers, so SPAN of them cross the step;
+    # frames 20 numbers apart: each span is one gap, one of them crosses it
+    assert off_period(SessionClock(TOLERANCE_S), gap=gap) == across
+
+
+def drifting(clock, frames):
+    """Frames 0..frames-1 whose stamps drift by 1e-9 s k^2: every span of SPAN frames has its
+    own period, (2k - 16) 1e-9 s above 1/RATE, 2e-9 s from the next."""
+    clock.start(0, 50.0)
+    for k in range(frames):                           # frame 0 timed too, as the estimator does
+        clock.time(k, 50.0 + k / RATE + 1e-9 * k * k)
+        yield k
+
+
+def span_period(seen: int) -> float:
+    k = seen + SessionClock.SPAN - 1                  # the frame ending the seen-th span
+    return 1 / RATE + 1e-9 * (2 * k - SessionClock.SPAN)
+
+
+def test_period_samples_are_kept_at_an_even_spacing_through_each_decimation():
+    clock = SessionClock(TOLERANCE_S)
+    for _ in drifting(clock, SessionClock.SAMPLES + SessionClock.SPAN):
+        pass
+    # exactly SAMPLES seen: all kept
+    assert clock._seen == len(clock._periods) == SessionClock.SAMPLES and clock._spacing == 1
+    for _ in drifting(clock, 1100):
+        pass
+    # two decimations: every 4th sample seen is kept, as if the spacing had been 4 from the
+    # start (1e-12 s: rounding of the stamps near 50 s over a span, well under the 2e-9 s
+    # between neighbouring samples)
+    assert clock._spacing == 4
+    kept = [span_period(j) for j in range(1, clock._seen + 1) if j % 4 == 0]
+    assert len(clock._periods) == len(kept)
+    assert np.abs(np.array(clock._periods) - np.array(kept)).max() < 1e-12
+
+
+def test_after_64_samples_the_period_is_updated_every_span_th_sample():
+    clock = SessionClock(TOLERANCE_S)
+    updated, before = [], clock.period_s
+    for _ in drifting(clock, 400):
+        # each update moves the period by at least 1e-11 s (the drift of the samples); a
+        # frame without one leaves it as it was
+        if before == before and abs(clock.period_s - before) > 1e-13:
+            updated.append(clock._seen)
+        before = clock.period_s
+    late = [s for s in updated if s > 64]
+    assert late == list(range(80, clock._seen + 1, SessionClock.SPAN))
+    assert list(range(SessionClock.MIN_SAMPLES + 1, 65)) == [s for s in updated if s <= 64]
+
+
+def test_the_central_mean_keeps_a_sample_exactly_at_the_boundary():
+    # binary fractions: median 0, median deviation 0.25, so the boundary is 1 + 1e-12 exactly,
+    # and the sample there is kept (a sample beyond it would be an outlier)
+    clock = SessionClock(TOLERANCE_S)
+    edge = 4 * 0.25 + 1e-12
+    clock._periods = [0.0, 0.0, 0.0, 0.25, 0.25, -0.25, -0.25, -0.25, edge]
+    assert clock._central_mean() == pytest.approx((edge - 0.25) / 9, rel=1e-12)
+    clock._periods[-1] = 1.01
+    assert clock._central_mean() == pytest.approx(-0.25 / 8, rel=1e-12)
