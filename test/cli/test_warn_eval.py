@@ -31,6 +31,17 @@ def test_a_ramp_through_the_wobble_speed_is_warned_ahead_without_false_alarms(ra
     assert result['lead_time_s'] >= 1.0
     assert result['first_s']['WARN'] < result['wobble_reached_s'] <= result['first_s']['ERROR'] + 0.05
     assert sum(result['counts'].values()) == result['estimates']
+    assert result['session'] == str(ramp) and 'truth_note' not in result
+    assert result['model1_critical_speed_mps'] > 0.0
+    # the first estimate is at the second frame (the estimator starts from two), 1/120 s
+    # after the first; the wobble is reached where the truth first reaches its speed, on
+    # the truth's time from the session's first frame (1e-9 s: rounding of those times)
+    assert result['first_s']['OK'] == pytest.approx(1 / 120, abs=1e-9)
+    traj = json.loads(ramp.with_name('trial2.truth.json').read_text())['trajectory']
+    first = next(i for i, u in enumerate(traj['u_mps'])
+                 if abs(u) >= result['wobble_speed_mps'])
+    assert result['wobble_reached_s'] == pytest.approx(traj['t_s'][first] - traj['t_s'][0],
+                                                       abs=1e-9)
     # --json prints exactly evaluate()'s dict
     assert main(['warn-eval', str(ramp), '--somatosensory-weight', '0.05', '--json']) == 0
     assert json.loads(capsys.readouterr().out) == json.loads(json.dumps(result))
@@ -46,6 +57,14 @@ def test_table1_rider_never_buzzes_and_without_truth_no_false_alarm_score(ramp, 
     assert result['false_alarms'] is None and result['lead_time_s'] is None
     assert main(['warn-eval', str(alone), '--somatosensory-weight', '0.5']) == 0
     assert 'no truth JSON' in capsys.readouterr().out
+    assert 'truth_note' not in result
+    # a truth JSON without the true speed is set aside, and the result says why
+    noted = tmp_path / 'noted.csv'
+    shutil.copy(ramp, noted)
+    noted.with_name('noted.truth.json').write_text('{}', encoding='utf-8')
+    result = evaluate(str(noted), somatosensory_weight=0.5)
+    assert result['truth'] is False
+    assert result['truth_note'].startswith("noted.truth.json not used (no true speed: KeyError")
 
 
 def test_the_recorded_graph_bag_with_table1_rider_and_a_missing_file(capsys):

@@ -74,3 +74,35 @@ convert:
   : the observed diagonal entries (0, 1, 5) are overwritten by the EKF's blocks on every fill before the covariance is sent
   ? '- self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [0.0]) / + self._cov = np.diag([0.0, 0.0] + [self.UNOBSERVED_VARIANCE] * 3 + [1.0])'
   : the observed diagonal entries (0, 1, 5) are overwritten by the EKF's blocks on every fill before the covariance is sent
+evaluate:
+  '- out = est.update(frame, defer_fits=True) / + out = est.update(frame, defer_fits=None)': 'the window and marker fits (advance_fits) never touch the EKF''s state: the same speeds, only slower (the comment
+    in estimated_speeds)'
+  '- out = est.update(frame, defer_fits=True) / + out = est.update(frame, )': 'the window and marker fits (advance_fits) never touch the EKF''s state: the same speeds, only slower (the comment in estimated_speeds)'
+  '- out = est.update(frame, defer_fits=True) / + out = est.update(frame, defer_fits=False)': 'the window and marker fits (advance_fits) never touch the EKF''s state: the same speeds, only slower (the comment
+    in estimated_speeds)'
+  '- if math.isfinite(u) and math.isfinite(out.stamp_s): / + if math.isfinite(u) or math.isfinite(out.stamp_s):': the estimator returns no estimate with a non-finite stamp (dropped_invalid) or a non-finite
+    state (it restarts), so both are finite or neither is read
+  ? '- config = load_ros_parameters(''estimator_node.yaml'', ''estimator'')[''estimator_config''] / + config = load_ros_parameters(''estimator_node.yaml'', None)[''estimator_config'']'
+  : 'estimator_node.yaml holds one node, estimator: None takes the only one'
+  ? '- config = load_ros_parameters(''estimator_node.yaml'', ''estimator'')[''estimator_config''] / + config = load_ros_parameters(''estimator_node.yaml'', )[''estimator_config'']'
+  : 'estimator_node.yaml holds one node, estimator: None takes the only one'
+  ? '- t, speed = np.asarray(t, float), np.abs(np.asarray(speed, float)) / + t, speed = np.asarray(t, None), np.abs(np.asarray(speed, float))'
+  : 'the series are floats (or JSON numbers): without a dtype numpy keeps their values, and every use compares them or converts with float()'
+  ? '- t, speed = np.asarray(t, float), np.abs(np.asarray(speed, float)) / + t, speed = np.asarray(t, ), np.abs(np.asarray(speed, float))'
+  : 'the series are floats (or JSON numbers): without a dtype numpy keeps their values, and every use compares them or converts with float()'
+  ? '- t, speed = np.asarray(t, float), np.abs(np.asarray(speed, float)) / + t, speed = np.asarray(t, float), np.abs(np.asarray(speed, None))'
+  : 'the series are floats (or JSON numbers): without a dtype numpy keeps their values, and every use compares them or converts with float()'
+  ? '- t, speed = np.asarray(t, float), np.abs(np.asarray(speed, float)) / + t, speed = np.asarray(t, float), np.abs(np.asarray(speed, ))'
+  : 'the series are floats (or JSON numbers): without a dtype numpy keeps their values, and every use compares them or converts with float()'
+  '- duration = float(t[-1] - t[0]) if t.size > 1 else 0.0 / + duration = float(t[-1] - t[0]) if t.size >= 1 else 0.0': a single time gives t[-1] - t[0] = 0.0, the duration the else gives
+  '- t_truth = np.asarray(traj[''t_s''], float) / + t_truth = np.asarray(traj[''t_s''], None)': 'the series are floats (or JSON numbers): without a dtype numpy keeps their values, and every use compares
+    them or converts with float()'
+  '- t_truth = np.asarray(traj[''t_s''], float) / + t_truth = np.asarray(traj[''t_s''], )': 'the series are floats (or JSON numbers): without a dtype numpy keeps their values, and every use compares them
+    or converts with float()'
+  ? '- ref_t, ref_u, reference = t_truth + origin, np.asarray(traj[''u_mps''], float), ''truth'' / + ref_t, ref_u, reference = t_truth + origin, np.asarray(traj[''u_mps''], None), ''truth'''
+  : 'the series are floats (or JSON numbers): without a dtype numpy keeps their values, and every use compares them or converts with float()'
+  ? '- ref_t, ref_u, reference = t_truth + origin, np.asarray(traj[''u_mps''], float), ''truth'' / + ref_t, ref_u, reference = t_truth + origin, np.asarray(traj[''u_mps''], ), ''truth'''
+  : 'the series are floats (or JSON numbers): without a dtype numpy keeps their values, and every use compares them or converts with float()'
+  '- truth = json.loads(candidate.read_text(encoding=''utf-8'')) / + truth = json.loads(candidate.read_text(encoding=None))': None is the locale's encoding, UTF-8 on every machine the project runs on (Python's
+    C-locale coercion included); a Latin-1 locale would tell them apart
+  '- truth = json.loads(candidate.read_text(encoding=''utf-8'')) / + truth = json.loads(candidate.read_text(encoding=''UTF-8''))': 'codec names are case-insensitive: the same codec'

@@ -6,15 +6,20 @@ scoring names (at or above the wobble speed, the horizon's end, the stale gap) a
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
-from skate_ros.core.errors import ParameterError
+import yaml
+
+from skate_ros.core.errors import DataError, ParameterError
 from skate_ros.core.params import load_ros_parameters
 from skate_ros.core.wobble.evaluate import (MonitorModels, _episodes, _speed_ahead,
-                                            levels_reached, score, score_session, truth_beside)
+                                            evaluate_session, levels_reached, score,
+                                            score_session, truth_beside)
+from formats.session_factory import make_session
 from skate_ros.core.wobble.warning import ERROR, OK, STALE, WARN, Assessment
 
 HORIZON_S = 5.0      # config/wobble_monitor.yaml scoring.approach_horizon_s
@@ -55,6 +60,10 @@ def test_without_a_wobble_speed_every_alarm_is_false(monitor):
     assert r['duration_s'] == 6.0
     one = score(runs[:1], monitor.params, None, t[:1], np.ones(1), HORIZON_S)
     assert one['duration_s'] == 0.0 and one['alarms'] == 0
+    two = score(runs[:2], monitor.params, None, t[:2], np.ones(2), HORIZON_S)
+    assert two['duration_s'] == 1.0 and two['alarms'] == 1
+    empty = score([], monitor.params, None, np.zeros(0), np.zeros(0), HORIZON_S)
+    assert empty['duration_s'] == 0.0 and sum(empty['counts'].values()) == 0
 
 
 RAMP_T = np.arange(21) * 0.5          # 0 .. 10 s
@@ -95,19 +104,30 @@ def test_an_alarm_is_false_only_if_the_speed_stays_below_the_margin_to_the_horiz
         assert r['false_alarm_times_s'] == ([start] if false else [])
 
 
+def same(got, want):
+    """Equal length and values (1e-12: sums of binary fractions, exact but for rounding)."""
+    return np.shape(got) == np.shape(want) and np.allclose(got, want, atol=1e-12)
+
+
 def test_the_speed_past_the_series_end_is_extrapolated_at_the_last_seconds_acceleration():
     t = np.arange(9) * 0.5                                   # 0 .. 4 s
-    u = np.where(t < 3.0, 1.0, 1.0 + 2.0 * (t - 3.0))        # 2 m/s^2 over the last second
-    # inside [3, 8]: 1, 2, 3; at 8 s: 3 + 2 * (8 - 4) = 11
-    assert np.allclose(_speed_ahead(t, u, 3.0, 5.0), [1.0, 2.0, 3.0, 11.0], atol=1e-12)
+    u = np.array([1.0] * 7 + [1.5, 3.0])                     # 1.5 at 3.5 s, 3 at 4 s
+    # the last second runs from 3 s (included): (3 - 1) / 1 = 2 m/s^2; inside [3, 8]: 1,
+    # 1.5, 3; at 8 s: 3 + 2 * (8 - 4) = 11
+    assert same(_speed_ahead(t, u, 3.0, 5.0), [1.0, 1.5, 3.0, 11.0])
     # a horizon ending at the series' last frame needs nothing past it
-    assert np.allclose(_speed_ahead(t, u, 1.0, 3.0), [1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 3.0],
-                       atol=1e-12)
+    assert same(_speed_ahead(t, u, 1.0, 3.0), [1.0, 1.0, 1.0, 1.0, 1.0, 1.5, 3.0])
     # one frame: nothing to extrapolate from
-    assert np.allclose(_speed_ahead(t[:1], u[:1], 0.0, 5.0), [1.0])
+    assert same(_speed_ahead(t[:1], u[:1], 0.0, 5.0), [1.0])
+    # two frames half a second apart: 2 m/s^2, 2 + 2 * (5.5 - 0.5) = 12 at the end
+    assert same(_speed_ahead(np.array([0.0, 0.5]), np.array([1.0, 2.0]), 0.5, 5.0),
+                [2.0, 12.0])
+    # the last second holds frames 0.75 s apart: (2.5 - 1.75) / 0.75 = 1 m/s^2
+    assert same(_speed_ahead(np.array([0.0, 1.5, 2.25, 3.0]), np.array([1.0, 1.0, 1.75, 2.5]),
+                             2.0, 5.0), [1.75, 2.5, 6.5])
     # frames more than a second apart: no acceleration measured, the last speed held
-    assert np.allclose(_speed_ahead(np.array([0.0, 2.0]), np.array([1.0, 3.0]), 2.0, 5.0),
-                       [3.0, 3.0], atol=1e-12)
+    assert same(_speed_ahead(np.array([0.0, 2.0]), np.array([1.0, 3.0]), 2.0, 5.0),
+                [3.0, 3.0])
 
 
 def test_an_alarm_near_the_series_end_is_judged_on_the_extrapolated_speed(monitor):
@@ -128,6 +148,8 @@ def test_a_gap_longer_than_stale_after_is_a_stale_assessment_where_the_monitor_f
     assert [a.level for a in out] == [OK, STALE, OK, STALE, OK, STALE, OK, STALE, OK]
     assert np.allclose([a.stamp_s for a in out],
                        [0.0, 0.2, 0.25, 0.45, 1.0, 1.2, 1.25, 1.45, 1.5], atol=1e-12)
+    # the STALE says how long the input has been silent: stale_after_s at its instant
+    assert out[1].message.startswith('stale: no odometry for 0.20 s')
     # a gap of exactly stale_after_s is not yet stale
     out = monitor.run([0.0, 0.2, 0.4], [1.0, 1.0, 1.0])
     assert [a.level for a in out] == [OK, OK, OK]
@@ -142,12 +164,30 @@ def test_the_models_take_the_configs_weight_or_the_one_given(monitor):
     assert given.approach_horizon_s == HORIZON_S
 
 
-def test_a_horizon_not_positive_is_refused():
+def test_a_horizon_not_positive_is_refused(tmp_path):
     p = copy.deepcopy(load_ros_parameters('wobble_monitor.yaml'))
+    p['scoring']['approach_horizon_s'] = 0.5                  # short, but positive
+    assert MonitorModels.from_parameters(p).approach_horizon_s == 0.5
     p['scoring']['approach_horizon_s'] = 0.0
     with pytest.raises(ParameterError,
                        match=r'^here.yaml: scoring.approach_horizon_s must be positive, got 0.0'):
         MonitorModels.from_parameters(p, path='here.yaml')
+    # from a file: the error names it
+    path = tmp_path / 'monitor.yaml'
+    path.write_text(yaml.safe_dump({'wobble_monitor': {'ros__parameters': p}}), encoding='utf-8')
+    with pytest.raises(ParameterError, match=f'^{path}: scoring.approach_horizon_s'):
+        MonitorModels.from_config(path=str(path))
+
+
+def test_a_bad_warning_section_or_model_file_is_an_error_naming_it():
+    p = copy.deepcopy(load_ros_parameters('wobble_monitor.yaml'))
+    del p['warning']['hold_s']
+    with pytest.raises(ParameterError, match=r'^here.yaml: warning'):
+        MonitorModels.from_parameters(p, path='here.yaml')
+    p = copy.deepcopy(load_ros_parameters('wobble_monitor.yaml'))
+    p['rosatello_config'] = 'no_such_rosatello.yaml'
+    with pytest.raises(ParameterError, match='no_such_rosatello.yaml'):
+        MonitorModels.from_parameters(p)
 
 
 @pytest.mark.parametrize('content, why', [
@@ -196,3 +236,14 @@ def test_a_session_is_scored_on_the_truth_from_its_first_frame_number():
     # 1.5 s before the session, when no alarm was up
     late = score_session(near, stamps, speeds, 50.0, ramp, 99)
     assert late['wobble_reached_s'] == -1.5 and late['missed'] is True
+    # a truth of one sample spans no time: no rate per hour
+    point = {'trajectory': {'t_s': [0.0], 'u_mps': [1.0]}}
+    r = score_session(near, stamps, speeds, 50.0, point, 0)
+    assert r['duration_s'] == 0.0 and r['false_alarms_per_hour'] is None
+
+
+def test_a_session_without_an_estimate_is_an_error_naming_it():
+    session = make_session(n=60)
+    session = dataclasses.replace(session, markers=np.full_like(session.markers, np.nan))
+    with pytest.raises(DataError, match=r'^ride.csv: no frame with the board, front and rear'):
+        evaluate_session(session, 'ride.csv')
