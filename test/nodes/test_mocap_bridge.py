@@ -229,6 +229,13 @@ def test_marker_set_renamed_in_motive_is_reported_and_followed(ros):
                                                     value='skateboard_2')])[0].successful
             assert wait_for(lambda: bridge.published > before + 20, 5.0)
             assert wait_for(lambda: sink.count('/mocap/marker_labels') > labels_before, 3.0)
+
+            def markers_again():   # frames go on without markers until the new model is in
+                clouds = sink.messages['/mocap/markers']
+                return bool(clouds) and np.isfinite(
+                    convert.marker_frame_from_cloud(clouds[-1], LABELS).positions).all()
+            # 5 s: the model asked for again (recheck_model_after_s 0.3) on a loaded machine
+            assert wait_for(markers_again, 5.0), 'no markers under the new name'
     finally:
         server.stop()
     frames = [convert.marker_frame_from_cloud(m, LABELS) for m in sink.messages['/mocap/markers']]
