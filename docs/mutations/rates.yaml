@@ -14,8 +14,8 @@
   replace: "    publish_max_rate_hz: 100.0    #"
   why: the default bound lets a 120-250 Hz camera's every estimate through
   test: test/nodes/test_rate_bounds.py::test_a_120hz_source_gets_every_message_of_every_topic
-- file: skate_ros/core/estimation/marker_fit.py
-  find: "        return self._frames >= self.p.fit_every_frames and self._rate_allows(t, dt)"
-  replace: "        return self._frames >= self.p.fit_every_frames"
+- file: skate_ros/core/estimation/staged.py
+  find: "            self._fit_t is None or t - self._fit_t >= 1.0 / self.p.fit_max_rate_hz - 0.5 * dt)"
+  replace: "            True)"
   why: at 1 kHz the marker fits start at most fit_max_rate_hz (frames come 8x as often as at 120 Hz, each fit costs more)
   test: test/core/estimation/test_fit_schedule.py::test_at_1khz_the_fits_start_at_most_fit_max_rate_hz

@@ -177,14 +177,7 @@ class MarkerFit(StagedFit):
         if self._first_t is None:
             self._first_t = t
         self._frames += 1
-        dt, self._t_newest = t - (self._t_newest if self._t_newest is not None else t), t
-        return self._frames >= self.p.fit_every_frames and self._rate_allows(t, dt)
-
-    def _rate_allows(self, t: float, dt: float) -> bool:
-        """At most ``fit_max_rate_hz`` fits a second: above the frame rate fit_every_frames
-        is meant for, frames come faster than fits are worth (a fit's cost grows with its
-        window's samples), half a frame's tolerance so that the frame count decides below."""
-        return self._fit_t is None or t - self._fit_t >= 1.0 / self.p.fit_max_rate_hz - 0.5 * dt
+        return self._fit_due(t)
 
     def samples(self) -> np.ndarray:
         """(n, COLUMNS) the samples inside the window, oldest first (a view)."""
